@@ -1,0 +1,216 @@
+//! The `eulerbush` command line: run, sweep, verify, presets, show.
+
+use clap::{Parser, Subcommand};
+use eulerbush::output::{self, SweepRow};
+use eulerbush::scene::{DEFAULT_SCENE, PRESETS};
+use eulerbush::{Error, Scene, Simulation};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "eulerbush",
+    version,
+    about = "Full-Eulerian simulator of rubber and hydro bushes"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run a scene (a preset name or a TOML file; default: annulus-elastic).
+    Run {
+        /// Preset name or path to a scene TOML file.
+        scene: Option<String>,
+        /// Override a key by its dotted path, VALUE read as TOML (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Run a scene at several drive frequencies and fit K and C at each.
+    Sweep {
+        /// Preset name or path.
+        scene: String,
+        /// Frequencies in Hz, comma-separated (e.g. 200,300,400).
+        #[arg(long, value_delimiter = ',', required = true)]
+        freq: Vec<f64>,
+        /// Override a key (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
+    /// Verification against exact solutions at several resolutions.
+    Verify {
+        /// Smaller resolutions and shorter runs.
+        #[arg(long)]
+        quick: bool,
+        /// Output directory.
+        #[arg(long, default_value = "out/verify")]
+        out: PathBuf,
+        /// Only these cases (comma-separated).
+        #[arg(long, value_delimiter = ',')]
+        cases: Vec<String>,
+    },
+    /// Pack the FMU (not yet available: see the README).
+    Fmu {
+        /// Output directory.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
+    /// List the embedded presets.
+    Presets,
+    /// Print a preset as TOML.
+    Show {
+        /// Preset name.
+        name: String,
+    },
+}
+
+fn progress_bar(quiet: bool) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(1000);
+    pb.set_style(
+        ProgressStyle::with_template(
+            "{bar:40} {percent:>3}% t = {msg} [{elapsed_precise} < {eta}]",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    pb
+}
+
+fn run_one(scene: &Scene, out: &std::path::Path, quiet: bool) -> Result<eulerbush::Outputs, Error> {
+    let mut sim = Simulation::new(scene)?;
+    let pb = progress_bar(quiet);
+    let res = sim.run(&mut |t, te| {
+        pb.set_position((1000.0 * t / te) as u64);
+        pb.set_message(format!("{t:.4e} s"));
+    });
+    pb.finish_and_clear();
+    let o = res?;
+    output::ensure_dir(out)?;
+    output::write_history(out, &o)?;
+    output::write_summary(out, scene, &o)?;
+    Ok(o)
+}
+
+fn real_main() -> Result<(), Error> {
+    let cli = Cli::parse();
+    match cli.cmd {
+        Cmd::Run {
+            scene,
+            sets,
+            out,
+            quiet,
+        } => {
+            let name = scene.unwrap_or_else(|| DEFAULT_SCENE.to_string());
+            let sc = Scene::load(&name, &sets)?;
+            let o = run_one(&sc, &out, quiet)?;
+            match o.fit {
+                Some(f) => println!(
+                    "{}: K = {:.6e} N/m, C = {:.6e} N s/m, r2 = {:.6}, {} steps, {:.1} s wall, {:.0} ns/cell/step -> {}",
+                    sc.name,
+                    f.k,
+                    f.c,
+                    f.r2,
+                    o.steps,
+                    o.wall_s,
+                    o.ns_per_cell_step,
+                    out.display()
+                ),
+                None => println!(
+                    "{}: {} steps, {:.1} s wall, {:.0} ns/cell/step -> {}",
+                    sc.name,
+                    o.steps,
+                    o.wall_s,
+                    o.ns_per_cell_step,
+                    out.display()
+                ),
+            }
+        }
+        Cmd::Sweep {
+            scene,
+            freq,
+            sets,
+            out,
+        } => {
+            let mut rows = vec![];
+            for f in freq {
+                if !(f.is_finite() && f > 0.0) {
+                    return Err(Error::Invalid(format!(
+                        "--freq: {f} is not a positive frequency in Hz"
+                    )));
+                }
+                let mut s = sets.clone();
+                s.push(format!("drive.frequency={f}"));
+                let sc = Scene::load(&scene, &s)?;
+                let dir = out.join(format!("f{f}"));
+                let o = run_one(&sc, &dir, false)?;
+                let fit = o.fit.ok_or_else(|| {
+                    Error::Invalid(format!(
+                        "{scene}: no K/C fit (needs a drive and >= 2 periods)"
+                    ))
+                })?;
+                println!(
+                    "{f} Hz: K = {:.6e} N/m, C = {:.6e} N s/m, r2 = {:.5}",
+                    fit.k, fit.c, fit.r2
+                );
+                rows.push(SweepRow {
+                    freq: f,
+                    k: fit.k,
+                    c: fit.c,
+                    r2: fit.r2,
+                    wall_s: o.wall_s,
+                });
+            }
+            output::ensure_dir(&out)?;
+            output::write_kc(&out, &rows)?;
+            println!("wrote {}", out.join("kc.csv").display());
+        }
+        Cmd::Verify { quick, out, cases } => {
+            eulerbush::verify::run_cli(quick, &out, &cases)?;
+        }
+        Cmd::Fmu { .. } => {
+            return Err(Error::Invalid(
+                "eulerbush fmu: the FMI 2.0 adapter is not built yet (issue 3)".into(),
+            ))
+        }
+        Cmd::Presets => {
+            for p in PRESETS {
+                let sc = Scene::from_toml(p.name, p.toml, &[])?;
+                println!("{:<18} {}", p.name, sc.description);
+            }
+        }
+        Cmd::Show { name } => {
+            let text = eulerbush::scene::preset_text(&name)
+                .ok_or_else(|| Error::UnknownScene(name.clone()))?;
+            print!("{text}");
+        }
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match real_main() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            if e.is_input_error() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
+        }
+    }
+}

@@ -1,0 +1,140 @@
+//! The state arrays a scene needs, and no others. An FMU state is a copy of [`Fields`]
+//! plus the clock; scratch arrays live in [`Work`] and are not state.
+
+use crate::grid::Grid;
+use crate::material::Material;
+
+/// Node is free.
+pub const FREE: u8 = 0;
+/// Node is covered by the shaft and moves with it.
+pub const SHAFT: u8 = 1;
+/// Node is fixed (housing or a wall at rest).
+pub const FIXED: u8 = 2;
+/// Node lies on a moving wall; the side is `MOVING + 2 * axis + side`.
+pub const MOVING: u8 = 3;
+
+/// The simulation state on the mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fields<const D: usize> {
+    /// Nodal velocity, one array per axis (m/s).
+    pub v: [Vec<f64>; D],
+    /// Cell pressure (Pa).
+    pub p: Vec<f64>,
+    /// Left Cauchy-Green tensor of each elastic material at the cell's Gauss points,
+    /// laid out `[cell][gauss point][symmetric component]`.
+    pub b: Vec<Vec<f64>>,
+    /// Share of the deformable volume held by deformable material 0 (only when two
+    /// deformable materials are present; otherwise the one material fills it).
+    pub share: Option<Vec<f64>>,
+    /// Shaft volume fraction (from the exact geometry each step).
+    pub phi_shaft: Option<Vec<f64>>,
+    /// Housing volume fraction (static).
+    pub phi_housing: Option<Vec<f64>>,
+}
+
+impl<const D: usize> Fields<D> {
+    /// Allocates the fields the scene needs: B only for elastic materials, `share` only
+    /// with two deformable materials, rigid fractions only where rigid bodies exist.
+    pub fn new(
+        grid: &Grid<D>,
+        deformables: &[Material],
+        has_shaft: bool,
+        has_housing: bool,
+    ) -> Self {
+        let nb = grid.ncells * Grid::<D>::GPS * Grid::<D>::SYM;
+        let mut identity = vec![0.0; nb];
+        for blk in identity.chunks_mut(Grid::<D>::SYM) {
+            blk[..D].fill(1.0);
+        }
+        let b = deformables
+            .iter()
+            .filter(|m| m.is_elastic())
+            .map(|_| identity.clone())
+            .collect();
+        Fields {
+            v: std::array::from_fn(|_| vec![0.0; grid.nnodes]),
+            p: vec![0.0; grid.ncells],
+            b,
+            share: (deformables.len() == 2).then(|| vec![1.0; grid.ncells]),
+            phi_shaft: has_shaft.then(|| vec![0.0; grid.ncells]),
+            phi_housing: has_housing.then(|| vec![0.0; grid.ncells]),
+        }
+    }
+
+    /// Names and sizes (bytes) of the allocated state arrays.
+    pub fn inventory(&self, deformables: &[Material]) -> Vec<(String, usize)> {
+        let axes = ["x", "y", "z"];
+        let mut out = vec![];
+        for (k, v) in self.v.iter().enumerate() {
+            out.push((format!("velocity_{}", axes[k]), v.len() * 8));
+        }
+        out.push(("pressure".into(), self.p.len() * 8));
+        for (m, b) in deformables.iter().filter(|m| m.is_elastic()).zip(&self.b) {
+            out.push((
+                format!(
+                    "B_{} ({} gauss points x {} components)",
+                    m.name,
+                    1 << D,
+                    D * (D + 1) / 2
+                ),
+                b.len() * 8,
+            ));
+        }
+        if let Some(s) = &self.share {
+            out.push((format!("share_{}", deformables[0].name), s.len() * 8));
+        }
+        if let Some(s) = &self.phi_shaft {
+            out.push(("phi_shaft".into(), s.len() * 8));
+        }
+        if let Some(s) = &self.phi_housing {
+            out.push(("phi_housing".into(), s.len() * 8));
+        }
+        out
+    }
+
+    /// True if every value is finite.
+    pub fn all_finite(&self) -> bool {
+        self.v.iter().all(|v| v.iter().all(|x| x.is_finite()))
+            && self.p.iter().all(|x| x.is_finite())
+            && self.b.iter().all(|b| b.iter().all(|x| x.is_finite()))
+    }
+}
+
+/// Scratch arrays of one step (not part of the state).
+#[derive(Debug, Clone)]
+pub struct Work<const D: usize> {
+    /// Lumped nodal mass (kg per metre in 2D).
+    pub mass: Vec<f64>,
+    /// Nodal force.
+    pub f: [Vec<f64>; D],
+    /// Node kind: [`FREE`], [`SHAFT`], [`FIXED`] or [`MOVING`] + side.
+    pub kind: Vec<u8>,
+    /// Node kinds from walls and housing alone (static).
+    pub base_kind: Vec<u8>,
+    /// Cell mixture density.
+    pub rho: Vec<f64>,
+    /// Copy of the velocity for advection.
+    pub vtmp: [Vec<f64>; D],
+    /// Copy of a cell field for advection.
+    pub qtmp: Vec<f64>,
+}
+
+impl<const D: usize> Work<D> {
+    /// Allocates scratch space.
+    pub fn new(grid: &Grid<D>) -> Self {
+        Work {
+            mass: vec![0.0; grid.nnodes],
+            f: std::array::from_fn(|_| vec![0.0; grid.nnodes]),
+            kind: vec![FREE; grid.nnodes],
+            base_kind: vec![FREE; grid.nnodes],
+            rho: vec![0.0; grid.ncells],
+            vtmp: std::array::from_fn(|_| vec![0.0; grid.nnodes]),
+            qtmp: vec![0.0; grid.ncells],
+        }
+    }
+
+    /// Bytes allocated.
+    pub fn bytes(&self) -> usize {
+        8 * (self.mass.len() * (1 + 2 * D) + self.rho.len() + self.qtmp.len()) + self.kind.len() * 2
+    }
+}

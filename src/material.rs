@@ -1,0 +1,169 @@
+//! Constitutive laws: rigid, incompressible neo-Hookean (optionally Kelvin-Voigt), Newtonian.
+//!
+//! Symmetric tensors are stored by their independent components: in 2D `[xx, yy, xy]`,
+//! in 3D `[xx, yy, zz, xy, yz, xz]`. In plane strain B_zz = 1 (F_zz = 1) and the in-plane
+//! block has det = 1, so the full det B = 1.
+
+use crate::scene::schema::{MaterialSpec, Model};
+
+/// A constitutive law with its parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Law {
+    /// Rigid body: no stress law, motion imposed.
+    Rigid,
+    /// sigma' = G dev(B) + 2 mu D.
+    NeoHookean {
+        /// Shear modulus G (Pa).
+        g: f64,
+        /// Kelvin-Voigt viscosity (Pa s), 0 for a purely elastic solid.
+        mu: f64,
+    },
+    /// sigma' = 2 mu D.
+    Newtonian {
+        /// Dynamic viscosity (Pa s).
+        mu: f64,
+    },
+}
+
+/// A named material.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Material {
+    /// Name in the scene.
+    pub name: String,
+    /// Density (kg/m^3).
+    pub density: f64,
+    /// Law.
+    pub law: Law,
+}
+
+impl Material {
+    /// From a scene entry.
+    pub fn from_spec(name: &str, m: &MaterialSpec) -> Self {
+        let law = match m.model {
+            Model::Rigid => Law::Rigid,
+            Model::NeoHookean => Law::NeoHookean {
+                g: m.shear_modulus.unwrap_or(0.0),
+                mu: m.viscosity.unwrap_or(0.0),
+            },
+            Model::Newtonian => Law::Newtonian {
+                mu: m.viscosity.unwrap_or(0.0),
+            },
+        };
+        Material {
+            name: name.to_string(),
+            density: m.density,
+            law,
+        }
+    }
+
+    /// Shear modulus (0 unless elastic).
+    pub fn shear_modulus(&self) -> f64 {
+        match self.law {
+            Law::NeoHookean { g, .. } => g,
+            _ => 0.0,
+        }
+    }
+
+    /// Viscosity (fluid or Kelvin-Voigt; 0 if none).
+    pub fn viscosity(&self) -> f64 {
+        match self.law {
+            Law::NeoHookean { mu, .. } | Law::Newtonian { mu } => mu,
+            Law::Rigid => 0.0,
+        }
+    }
+
+    /// Whether the material carries a left Cauchy-Green tensor B.
+    pub fn is_elastic(&self) -> bool {
+        matches!(self.law, Law::NeoHookean { .. })
+    }
+}
+
+/// Index of component (i, j) of a symmetric tensor in `D` dimensions.
+#[inline]
+pub const fn sym_index<const D: usize>(i: usize, j: usize) -> usize {
+    if i == j {
+        i
+    } else if D == 2 {
+        2
+    } else {
+        // xy -> 3, yz -> 4, xz -> 5
+        match i + j {
+            1 => 3,
+            3 => 4,
+            _ => 5,
+        }
+    }
+}
+
+/// Unpacks a symmetric tensor.
+#[inline]
+pub fn sym_to_full<const D: usize>(s: &[f64]) -> [[f64; D]; D] {
+    std::array::from_fn(|i| std::array::from_fn(|j| s[sym_index::<D>(i, j)]))
+}
+
+/// Determinant of a D x D matrix (D = 2, 3).
+#[inline]
+pub fn det<const D: usize>(m: &[[f64; D]; D]) -> f64 {
+    if D == 2 {
+        m[0][0] * m[1][1] - m[0][1] * m[1][0]
+    } else {
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    }
+}
+
+/// Deviatoric Cauchy stress of the incompressible neo-Hookean solid, G dev(B), in-plane
+/// (plane strain: the trace includes B_zz = 1), into `out` (symmetric components).
+#[inline]
+pub fn neo_hookean_dev<const D: usize>(g: f64, b: &[f64], out: &mut [f64]) {
+    let mut tr = 0.0;
+    for i in 0..D {
+        tr += b[i];
+    }
+    if D == 2 {
+        tr += 1.0;
+    }
+    let m = tr / 3.0;
+    for i in 0..D {
+        out[i] = g * (b[i] - m);
+    }
+    for c in D..(D * (D + 1) / 2) {
+        out[c] = g * b[c];
+    }
+}
+
+/// Scales B so that det B = 1 (incompressibility of the rubber).
+#[inline]
+pub fn normalise_det<const D: usize>(b: &mut [f64]) {
+    let d = det::<D>(&sym_to_full::<D>(b));
+    if d > 0.0 {
+        let s = if D == 2 { d.sqrt() } else { d.cbrt() };
+        let inv = 1.0 / s;
+        for x in b.iter_mut().take(D * (D + 1) / 2) {
+            *x *= inv;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dev_is_traceless_and_det_normalised() {
+        let mut b = [1.3, 0.9, 1.1, 0.2, -0.1, 0.05];
+        normalise_det::<3>(&mut b);
+        assert!((det::<3>(&sym_to_full::<3>(&b)) - 1.0).abs() < 1e-14);
+        let mut s = [0.0; 6];
+        neo_hookean_dev::<3>(2.0, &b, &mut s);
+        assert!((s[0] + s[1] + s[2]).abs() < 1e-14);
+        assert!((s[3] - 2.0 * b[3]).abs() < 1e-15);
+        // plane strain: in-plane trace of the deviator equals -(zz part) = -(1 - tr/3) G
+        let b2 = [1.2, 1.0 / 1.2, 0.0];
+        let mut s2 = [0.0; 3];
+        neo_hookean_dev::<2>(1.0, &b2, &mut s2);
+        let tr = 1.2 + 1.0 / 1.2 + 1.0;
+        assert!((s2[0] + s2[1] + (1.0 - tr / 3.0)).abs() < 1e-14);
+    }
+}

@@ -1,0 +1,121 @@
+//! Files a run writes: history.csv, summary.json (the command-line contract of DESIGN.md),
+//! kc.csv for sweeps, and plots.
+
+pub mod plot;
+
+use crate::error::{Error, Result};
+use crate::simulation::Outputs;
+use crate::Scene;
+use serde_json::json;
+use std::io::Write;
+use std::path::Path;
+
+fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>> {
+    let f = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
+    Ok(std::io::BufWriter::new(f))
+}
+
+/// Creates the output directory.
+pub fn ensure_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
+}
+
+/// Writes DIR/history.csv: time_s,shaft_x_m,shaft_y_m,shaft_vx_m_s,shaft_vy_m_s,force_x_N,force_y_N.
+pub fn write_history(dir: &Path, out: &Outputs) -> Result<()> {
+    let path = dir.join("history.csv");
+    let mut w = create(&path)?;
+    let mut s =
+        String::from("time_s,shaft_x_m,shaft_y_m,shaft_vx_m_s,shaft_vy_m_s,force_x_N,force_y_N\n");
+    for r in &out.history {
+        s.push_str(&format!(
+            "{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e},{:.9e}\n",
+            r.t, r.x[0], r.x[1], r.v[0], r.v[1], r.f[0], r.f[1]
+        ));
+    }
+    w.write_all(s.as_bytes()).map_err(|e| Error::io(&path, e))?;
+    w.flush().map_err(|e| Error::io(&path, e))
+}
+
+/// The summary as JSON (what summary.json holds).
+pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
+    let st = &out.stats;
+    let n = (out.steps.max(1) as f64) * out.ncells as f64;
+    let ph = &st.phases;
+    let (k, c, r2) = match out.fit {
+        Some(f) => (json!(f.k), json!(f.c), json!(f.r2)),
+        None => (json!(null), json!(null), json!(null)),
+    };
+    json!({
+        "scene": scene.name,
+        "dimension": scene.dimension,
+        "K_N_per_m": k,
+        "C_Ns_per_m": c,
+        "r2": r2,
+        "cells": out.cells,
+        "total_cells": out.ncells,
+        "steps": out.steps,
+        "dt_s": out.dt_mean,
+        "dt_min_s": st.dt_min,
+        "dt_max_s": st.dt_max,
+        "dt_material_limit_s": out.material_dt,
+        "safety": scene.time.safety,
+        "end_time_s": scene.end_time(),
+        "wall_s": out.wall_s,
+        "ns_per_cell_step": out.ns_per_cell_step,
+        "phase_ns_per_cell_step": {
+            "momentum": ph.momentum * 1e9 / n,
+            "projection": ph.projection * 1e9 / n,
+            "b_source": ph.b_source * 1e9 / n,
+            "advection": ph.advection * 1e9 / n,
+            "interface": ph.interface * 1e9 / n,
+            "shaft": ph.shaft * 1e9 / n,
+        },
+        "bytes_per_cell": out.bytes_per_cell,
+        "state_bytes_per_cell": out.state_bytes_per_cell,
+        "fields": out.fields,
+        "scheme": format!("{:?}", scene.solver.scheme).to_lowercase(),
+        "poisson_tolerance": scene.solver.poisson_tolerance,
+        "poisson_iterations_mean": st.poisson_iterations as f64 / out.steps.max(1) as f64,
+        "poisson_iterations_max": st.poisson_iterations_max,
+        "multigrid_levels": out.multigrid_levels,
+        "div_max_per_s": st.div_max,
+        "div_rms_mean_per_s": st.div_rms_mean / scene.end_time().max(1e-300),
+        "material_volumes_m3": out.volumes,
+        "axial_length_m": scene.axial_length,
+    })
+}
+
+/// Writes DIR/summary.json.
+pub fn write_summary(dir: &Path, scene: &Scene, out: &Outputs) -> Result<()> {
+    let path = dir.join("summary.json");
+    let text = serde_json::to_string_pretty(&summary_json(scene, out)).unwrap_or_default();
+    std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))
+}
+
+/// A row of a frequency sweep.
+#[derive(Debug, Clone, Copy)]
+pub struct SweepRow {
+    /// Frequency (Hz).
+    pub freq: f64,
+    /// Stiffness (N/m).
+    pub k: f64,
+    /// Damping (N s/m).
+    pub c: f64,
+    /// Fit quality.
+    pub r2: f64,
+    /// Wall time (s).
+    pub wall_s: f64,
+}
+
+/// Writes DIR/kc.csv: freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s.
+pub fn write_kc(dir: &Path, rows: &[SweepRow]) -> Result<()> {
+    let path = dir.join("kc.csv");
+    let mut s = String::from("freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s\n");
+    for r in rows {
+        s.push_str(&format!(
+            "{},{:.9e},{:.9e},{:.9},{:.3}\n",
+            r.freq, r.k, r.c, r.r2, r.wall_s
+        ));
+    }
+    std::fs::write(&path, s).map_err(|e| Error::io(&path, e))
+}

@@ -1,0 +1,411 @@
+//! The TOML scene schema: what a user writes. All quantities SI.
+//!
+//! Deserialization refuses unknown keys; physical checks live in [`super::validate`].
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+fn one() -> f64 {
+    1.0
+}
+fn default_periods() -> f64 {
+    3.0
+}
+fn default_ramp() -> f64 {
+    0.5
+}
+fn default_direction() -> [f64; 2] {
+    [1.0, 0.0]
+}
+fn default_cells_z() -> u32 {
+    2
+}
+fn default_safety() -> f64 {
+    0.5
+}
+fn default_tol() -> f64 {
+    1e-6
+}
+fn default_max_iter() -> u32 {
+    200
+}
+fn default_dt_floor() -> f64 {
+    1e-12
+}
+fn default_history() -> u32 {
+    256
+}
+fn default_housing_density() -> f64 {
+    7800.0
+}
+fn default_shaft_material() -> String {
+    "shaft".to_string()
+}
+fn default_sweeps() -> u32 {
+    1
+}
+
+/// A whole scene: geometry, materials, drive and numerical settings.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    /// Short name (presets use their preset name).
+    #[serde(default)]
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// 2 = plane-strain cross-section, 3 = 3D (a 2D cross-section extruded as a z-periodic slab).
+    pub dimension: u32,
+    /// Axial length of the bush (m). Forces of 2D scenes (per metre) and of slabs
+    /// (per metre of slab thickness) are multiplied by it.
+    #[serde(default = "one")]
+    pub axial_length: f64,
+    /// The fixed Eulerian mesh.
+    pub grid: GridSpec,
+    /// Domain boundary conditions.
+    #[serde(default)]
+    pub boundary: BoundarySpec,
+    /// Materials by name. Presets use `shaft`, `rubber`, `fluid`.
+    pub materials: BTreeMap<String, MaterialSpec>,
+    /// The deformable material that fills every point no region paints.
+    pub background: String,
+    /// Regions painted over the background, in order (a later one wins).
+    #[serde(default)]
+    pub regions: Vec<Region>,
+    /// The rigid driven shaft (a circle in the cross-section).
+    #[serde(default)]
+    pub shaft: Option<ShaftSpec>,
+    /// The rigid fixed housing: everything outside a circle.
+    #[serde(default)]
+    pub housing: Option<HousingSpec>,
+    /// Prescribed shaft motion.
+    #[serde(default)]
+    pub drive: Option<DriveSpec>,
+    /// Run length and time-step control.
+    #[serde(default)]
+    pub time: TimeSpec,
+    /// Numerical scheme settings.
+    #[serde(default)]
+    pub solver: SolverSpec,
+    /// Output settings.
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+/// Number of cells: one count for the longest side, or one per axis.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum Cells {
+    /// Cells along the longest side; the other axes get the same spacing.
+    Longest(u32),
+    /// Cells per axis.
+    PerAxis(Vec<u32>),
+}
+
+/// The fixed mesh: a box split into uniform cells.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GridSpec {
+    /// Cells along the longest side, or an array per axis.
+    pub cells: Cells,
+    /// Cells across the slab thickness when a 2D cross-section runs with `dimension = 3`.
+    #[serde(default = "default_cells_z")]
+    pub cells_z: u32,
+    /// Lower corner of the domain (m), x y [z].
+    pub min: Vec<f64>,
+    /// Upper corner of the domain (m), x y [z].
+    pub max: Vec<f64>,
+}
+
+/// One side's boundary condition, as written in the file.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum SideSpec {
+    /// `"wall"` (no slip, at rest) or `"periodic"`.
+    Named(String),
+    /// A wall moving tangentially: `{ type = "moving_wall", velocity = [vx, vy], frequency = f }`.
+    Moving(MovingWall),
+}
+
+/// A wall whose velocity is `velocity * sin(2 pi frequency t)` (or constant if frequency = 0).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MovingWall {
+    /// Must be `"moving_wall"`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// Velocity amplitude (m/s), one entry per in-plane axis.
+    pub velocity: Vec<f64>,
+    /// Frequency (Hz); 0 means a steady wall velocity.
+    #[serde(default)]
+    pub frequency: f64,
+}
+
+/// Boundary conditions: `x`, `y`, `z` set both sides, `x_min`... one side.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct BoundarySpec {
+    /// Both x sides.
+    #[serde(default)]
+    pub x: Option<SideSpec>,
+    /// Both y sides.
+    #[serde(default)]
+    pub y: Option<SideSpec>,
+    /// Both z sides (3D; default periodic).
+    #[serde(default)]
+    pub z: Option<SideSpec>,
+    /// Side x = min.
+    #[serde(default)]
+    pub x_min: Option<SideSpec>,
+    /// Side x = max.
+    #[serde(default)]
+    pub x_max: Option<SideSpec>,
+    /// Side y = min.
+    #[serde(default)]
+    pub y_min: Option<SideSpec>,
+    /// Side y = max.
+    #[serde(default)]
+    pub y_max: Option<SideSpec>,
+}
+
+/// Constitutive model names.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "kebab-case")]
+pub enum Model {
+    /// Rigid body (the shaft).
+    Rigid,
+    /// Incompressible neo-Hookean solid, sigma' = G dev(B) (+ 2 mu D, Kelvin-Voigt).
+    NeoHookean,
+    /// Newtonian fluid, sigma' = 2 mu D.
+    Newtonian,
+}
+
+/// One material's parameters.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSpec {
+    /// Constitutive model.
+    pub model: Model,
+    /// Density (kg/m^3).
+    pub density: f64,
+    /// Shear modulus G (Pa), neo-Hookean only.
+    #[serde(default)]
+    pub shear_modulus: Option<f64>,
+    /// Dynamic viscosity (Pa s): the fluid's, or the rubber's Kelvin-Voigt viscosity.
+    #[serde(default)]
+    pub viscosity: Option<f64>,
+}
+
+/// A painted region: a material inside a shape.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Region {
+    /// Material name (a deformable one).
+    pub material: String,
+    /// Where it is.
+    pub shape: Shape,
+}
+
+/// Shapes in the cross-section plane (x, y), in metres; angles in degrees.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "type", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Shape {
+    /// Disc.
+    Circle {
+        /// Centre.
+        centre: [f64; 2],
+        /// Radius.
+        radius: f64,
+    },
+    /// Ring inner < r < outer.
+    Annulus {
+        /// Centre.
+        centre: [f64; 2],
+        /// Inner radius.
+        inner: f64,
+        /// Outer radius.
+        outer: f64,
+    },
+    /// Axis-aligned rectangle.
+    Box {
+        /// Lower corner.
+        min: [f64; 2],
+        /// Upper corner.
+        max: [f64; 2],
+    },
+    /// Annular sector inner < r < outer, theta_min < theta < theta_max (degrees, from +x).
+    Sector {
+        /// Centre.
+        centre: [f64; 2],
+        /// Inner radius.
+        inner: f64,
+        /// Outer radius.
+        outer: f64,
+        /// Start angle (deg).
+        theta_min: f64,
+        /// End angle (deg).
+        theta_max: f64,
+    },
+    /// Simple polygon (even-odd rule), vertices in order.
+    Polygon {
+        /// Vertices.
+        points: Vec<[f64; 2]>,
+    },
+}
+
+/// The rigid shaft.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ShaftSpec {
+    /// Name of its (rigid) material.
+    #[serde(default = "default_shaft_material")]
+    pub material: String,
+    /// Rest position of the centre (m).
+    #[serde(default)]
+    pub centre: [f64; 2],
+    /// Radius (m).
+    pub radius: f64,
+}
+
+/// The rigid, fixed housing: the region outside `radius` around `centre`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct HousingSpec {
+    /// Centre (m).
+    #[serde(default)]
+    pub centre: [f64; 2],
+    /// Inner radius of the housing bore (m).
+    pub radius: f64,
+    /// Density used for the mixture mass of cells the housing cuts (kg/m^3).
+    #[serde(default = "default_housing_density")]
+    pub density: f64,
+}
+
+/// Sinusoidal shaft drive x(t) = amplitude * ramp(t) * sin(2 pi f t) * direction.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DriveSpec {
+    /// Amplitude (m).
+    pub amplitude: f64,
+    /// Frequency (Hz).
+    pub frequency: f64,
+    /// Number of periods to run (default 3; K and C are fitted over whole periods after the first).
+    #[serde(default = "default_periods")]
+    pub periods: f64,
+    /// Direction in the cross-section (normalised on use).
+    #[serde(default = "default_direction")]
+    pub direction: [f64; 2],
+    /// Periods over which the amplitude rises smoothly from 0 (C1 raised-cosine); 0 = impulsive start.
+    #[serde(default = "default_ramp")]
+    pub ramp_periods: f64,
+}
+
+/// Run length and time-step control.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    /// End time (s). Default: drive.periods / drive.frequency.
+    #[serde(default)]
+    pub end: Option<f64>,
+    /// Safety factor on the stable time step (0 < safety <= 1).
+    #[serde(default = "default_safety")]
+    pub safety: f64,
+    /// Optional upper bound on the time step (s).
+    #[serde(default)]
+    pub dt_max: Option<f64>,
+    /// Floor below which a time step is a solver failure (s).
+    #[serde(default = "default_dt_floor")]
+    pub dt_floor: f64,
+}
+
+impl Default for TimeSpec {
+    fn default() -> Self {
+        TimeSpec {
+            end: None,
+            safety: default_safety(),
+            dt_max: None,
+            dt_floor: default_dt_floor(),
+        }
+    }
+}
+
+/// Advection scheme names.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scheme {
+    /// First-order upwind (the paper's scheme).
+    #[default]
+    Upwind,
+}
+
+/// How the deviatoric stress of a cell cut by a rigid body is weighted.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum CutCell {
+    /// The rigid part takes no strain: the deformable part carries the cell's whole
+    /// deformation, so its stress is concentrated by 1 / phi_deformable (series rule),
+    /// with phi_deformable floored at `cut_cell_min_fraction`.
+    #[default]
+    Concentrated,
+    /// Plain volume-fraction (Voigt) weighting of Eq. 11.
+    Voigt,
+}
+
+fn default_cut_min() -> f64 {
+    0.25
+}
+
+/// Numerical settings.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSpec {
+    /// Stress weighting in cells cut by the shaft or housing.
+    #[serde(default)]
+    pub cut_cell: CutCell,
+    /// Floor of the deformable fraction in the concentrated rule (0 < f <= 1).
+    #[serde(default = "default_cut_min")]
+    pub cut_cell_min_fraction: f64,
+    /// Advection scheme for velocity and B.
+    #[serde(default)]
+    pub scheme: Scheme,
+    /// Relative residual tolerance of the pressure Poisson solve.
+    #[serde(default = "default_tol")]
+    pub poisson_tolerance: f64,
+    /// Iteration cap of the multigrid-preconditioned CG.
+    #[serde(default = "default_max_iter")]
+    pub poisson_max_iterations: u32,
+    /// SMAC projections per step (each one solves the Poisson equation again on the residual divergence).
+    #[serde(default = "default_sweeps")]
+    pub projection_sweeps: u32,
+}
+
+impl Default for SolverSpec {
+    fn default() -> Self {
+        SolverSpec {
+            cut_cell: CutCell::Concentrated,
+            cut_cell_min_fraction: default_cut_min(),
+            scheme: Scheme::Upwind,
+            poisson_tolerance: default_tol(),
+            poisson_max_iterations: default_max_iter(),
+            projection_sweeps: default_sweeps(),
+        }
+    }
+}
+
+/// Output settings.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Rows of history.csv per drive period (every step is used for the fit regardless).
+    #[serde(default = "default_history")]
+    pub history_per_period: u32,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec {
+            history_per_period: default_history(),
+        }
+    }
+}

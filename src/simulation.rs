@@ -1,0 +1,722 @@
+//! `Sim<D>`: built from a [`Scene`], owns the fields, the clock and the solver scratch,
+//! and advances one step at a time in the order of the paper's computational flow.
+
+use crate::error::{Error, Result};
+use crate::fields::{Fields, Work, FIXED, FREE, MOVING, SHAFT};
+use crate::grid::{Boundaries, Grid, Side};
+use crate::identify::{Fit, FitSums};
+use crate::material::Material;
+use crate::scene::validate::resolve_grid;
+use crate::scene::Scene;
+use crate::step::momentum::{self, RigidDensities};
+use crate::step::projection::{self, Poisson};
+use crate::step::shaft::{self, Kinematics, Motion, Shaft};
+use crate::step::{advection, interface};
+use std::time::Instant;
+
+/// One row of the force history (all at the same instant).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Sample {
+    /// Time (s).
+    pub t: f64,
+    /// Shaft displacement (m), x and y.
+    pub x: [f64; 2],
+    /// Shaft velocity (m/s).
+    pub v: [f64; 2],
+    /// Force of the bush on the shaft (N), x and y, scaled to `axial_length`.
+    pub f: [f64; 2],
+}
+
+/// Wall-clock time spent in each phase (s).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PhaseTimes {
+    /// Force assembly and predictor.
+    pub momentum: f64,
+    /// Poisson solve and correction.
+    pub projection: f64,
+    /// Upper-convected source of B.
+    pub b_source: f64,
+    /// Transport of velocity and B.
+    pub advection: f64,
+    /// Interface (material share) transport.
+    pub interface: f64,
+    /// Shaft geometry, constraints, reaction force.
+    pub shaft: f64,
+}
+
+/// What the last step did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepReport {
+    /// Time step (s).
+    pub dt: f64,
+    /// Poisson iterations (sum over projection sweeps).
+    pub poisson_iterations: u32,
+    /// Relative residual of the last Poisson solve.
+    pub poisson_residual: f64,
+    /// Max |div v| after the projection (1/s).
+    pub div_max: f64,
+    /// RMS div v after the projection (1/s).
+    pub div_rms: f64,
+}
+
+/// Statistics gathered over a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RunStats {
+    /// Steps taken.
+    pub steps: u64,
+    /// Smallest time step.
+    pub dt_min: f64,
+    /// Largest time step.
+    pub dt_max: f64,
+    /// Total Poisson iterations.
+    pub poisson_iterations: u64,
+    /// Most Poisson iterations in one step.
+    pub poisson_iterations_max: u32,
+    /// Largest max |div v| after projection, relative to the drive's strain rate scale.
+    pub div_max: f64,
+    /// Time-averaged RMS divergence.
+    pub div_rms_mean: f64,
+    /// Phase timings.
+    pub phases: PhaseTimes,
+}
+
+/// The simulation in `D` dimensions.
+#[derive(Debug, Clone)]
+pub struct Sim<const D: usize> {
+    /// The scene it was built from.
+    pub scene: Scene,
+    /// The mesh.
+    pub grid: Grid<D>,
+    /// Domain boundaries.
+    pub bc: Boundaries,
+    /// Deformable materials present, background first.
+    pub mats: Vec<Material>,
+    /// Densities of the rigid bodies.
+    pub rigid: RigidDensities,
+    /// The shaft, if any.
+    pub shaft: Option<Shaft>,
+    /// The state.
+    pub fields: Fields<D>,
+    /// Scratch.
+    pub work: Work<D>,
+    poisson: Poisson<D>,
+    dp: Vec<f64>,
+    rhs: Vec<f64>,
+    /// Time (s).
+    pub time: f64,
+    /// Current shaft kinematics (at `time`).
+    pub kin: Kinematics,
+    /// Report of the last step.
+    pub last: StepReport,
+    /// Run statistics.
+    pub stats: RunStats,
+    /// Force of the bush on the shaft at the start of the last step (N per metre of
+    /// thickness, unscaled).
+    pub raw_force: [f64; D],
+    dt_material: f64,
+    reach: f64,
+    force_scale: f64,
+}
+
+impl<const D: usize> Sim<D> {
+    /// Builds the simulation: mesh, materials painted, rigid fractions, constraints.
+    pub fn new(scene: &Scene) -> Result<Self> {
+        let src = scene.name.as_str();
+        let rg = resolve_grid(src, D, &scene.grid)?;
+        let bc = Boundaries::from_spec(&scene.boundary, D);
+        let n: [usize; D] = std::array::from_fn(|k| rg.n[k]);
+        let h: [f64; D] = std::array::from_fn(|k| rg.h[k]);
+        let min: [f64; D] = std::array::from_fn(|k| rg.min[k]);
+        let periodic: [bool; D] = std::array::from_fn(|k| bc.periodic[k]);
+        let grid = Grid::new(n, h, min, periodic);
+
+        let mut names = vec![scene.background.clone()];
+        for r in &scene.regions {
+            if !names.contains(&r.material) {
+                names.push(r.material.clone());
+            }
+        }
+        let mats: Vec<Material> = names
+            .iter()
+            .map(|nm| Material::from_spec(nm, &scene.materials[nm]))
+            .collect();
+        let shaft = scene.shaft.as_ref().map(|s| {
+            let d = scene.drive.as_ref().expect("validated: shaft has a drive");
+            let nrm = (d.direction[0].powi(2) + d.direction[1].powi(2)).sqrt();
+            Shaft {
+                radius: s.radius,
+                rest: s.centre,
+                dir: [d.direction[0] / nrm, d.direction[1] / nrm],
+                motion: Motion::Sine {
+                    amplitude: d.amplitude,
+                    omega: 2.0 * std::f64::consts::PI * d.frequency,
+                    ramp: d.ramp_periods / d.frequency,
+                },
+                density: scene.materials[&s.material].density,
+            }
+        });
+        let rigid = RigidDensities {
+            shaft: shaft.as_ref().map_or(0.0, |s| s.density),
+            housing: scene.housing.as_ref().map_or(0.0, |h| h.density),
+        };
+        let mut fields = Fields::new(&grid, &mats, shaft.is_some(), scene.housing.is_some());
+        let mut work = Work::new(&grid);
+
+        // paint the share of material 0 by 8x8 sub-sampling of each cell's cross-section
+        if let Some(share) = fields.share.as_mut() {
+            let s = 8;
+            let nz = if D == 3 { grid.n[2] } else { 1 };
+            for j in 0..grid.n[1] {
+                for i in 0..grid.n[0] {
+                    let mut cnt = 0;
+                    for sj in 0..s {
+                        for si in 0..s {
+                            let x =
+                                grid.min[0] + (i as f64 + (si as f64 + 0.5) / s as f64) * grid.h[0];
+                            let y =
+                                grid.min[1] + (j as f64 + (sj as f64 + 0.5) / s as f64) * grid.h[1];
+                            let mut m = 0;
+                            for r in &scene.regions {
+                                if r.shape.contains(x, y) {
+                                    m = names.iter().position(|n| *n == r.material).unwrap();
+                                }
+                            }
+                            if m == 0 {
+                                cnt += 1;
+                            }
+                        }
+                    }
+                    for kz in 0..nz {
+                        share[i + grid.n[0] * (j + grid.n[1] * kz)] = cnt as f64 / (s * s) as f64;
+                    }
+                }
+            }
+        }
+
+        // static node kinds: walls and moving walls, then the housing
+        for a in 0..grid.nnodes {
+            let ijk = grid.node_ijk(a);
+            for k in 0..D {
+                if grid.periodic[k] {
+                    continue;
+                }
+                for (side, at) in [(0usize, 0usize), (1, grid.nn[k] - 1)] {
+                    if ijk[k] == at {
+                        let kd = match bc.sides[k][side] {
+                            Side::Moving { .. } => MOVING + (2 * k + side) as u8,
+                            _ => FIXED,
+                        };
+                        // a fixed wall wins over a moving one at corners
+                        if work.base_kind[a] == FREE || kd == FIXED {
+                            work.base_kind[a] = kd;
+                        }
+                    }
+                }
+            }
+        }
+        if let (Some(ho), Some(ph)) = (&scene.housing, fields.phi_housing.as_mut()) {
+            shaft::housing(&grid, ho.centre, ho.radius, ph, &mut work.base_kind);
+        }
+        work.kind.copy_from_slice(&work.base_kind);
+
+        // stable step of the material laws (REFERENCE.md section 5)
+        let lam = grid.lambda_max();
+        let mut dt_material = f64::INFINITY;
+        for m in &mats {
+            let g = m.shear_modulus() / m.density;
+            let nu = m.viscosity() / m.density;
+            let dtm = if g > 0.0 {
+                let w = (lam * g).sqrt();
+                let xi = nu * lam / (2.0 * w);
+                2.0 / w * ((1.0 + xi * xi).sqrt() - xi)
+            } else if nu > 0.0 {
+                2.0 / (nu * lam)
+            } else {
+                f64::INFINITY
+            };
+            dt_material = dt_material.min(dtm);
+        }
+        // cells and nodes the shaft can touch or leave within one step (CFL <= 1)
+        let reach = shaft
+            .as_ref()
+            .map_or(0.0, |s| s.radius + 2.0 * grid.h[0].max(grid.h[1]));
+        let force_scale = scene.axial_length / grid.thickness();
+        let ncells = grid.ncells;
+        let poisson = Poisson::new(&grid);
+        let mut sim = Sim {
+            scene: scene.clone(),
+            grid,
+            bc,
+            mats,
+            rigid,
+            shaft,
+            fields,
+            work,
+            poisson,
+            dp: vec![0.0; ncells],
+            rhs: vec![0.0; ncells],
+            time: 0.0,
+            kin: Kinematics::default(),
+            last: StepReport::default(),
+            stats: RunStats {
+                dt_min: f64::INFINITY,
+                ..Default::default()
+            },
+            raw_force: [0.0; D],
+            dt_material,
+            reach,
+            force_scale,
+        };
+        sim.kin = sim.kinematics(0.0);
+        sim.place_shaft(sim.kin.x, true);
+        let v = sim.kin.v;
+        sim.apply_constraints(0.0, v);
+        Ok(sim)
+    }
+
+    /// Shaft kinematics at time t (zero without a shaft).
+    pub fn kinematics(&self, t: f64) -> Kinematics {
+        self.shaft
+            .as_ref()
+            .map_or(Kinematics::default(), |s| s.motion.at(t))
+    }
+
+    /// Recomputes the shaft fraction and shaft nodes for displacement x.
+    fn place_shaft(&mut self, x: f64, all: bool) {
+        let Some(s) = &self.shaft else { return };
+        let centre = s.centre(x);
+        let reach = if all { f64::INFINITY } else { self.reach };
+        let reach = reach.min(1e3);
+        if let Some(phi) = self.fields.phi_shaft.as_mut() {
+            if all {
+                phi.fill(0.0);
+            }
+            shaft::disc_fraction(&self.grid, centre, s.radius, reach, phi);
+        }
+        shaft::mark_shaft_nodes(
+            &self.grid,
+            centre,
+            s.radius,
+            reach,
+            &self.work.base_kind,
+            &mut self.work.kind,
+        );
+    }
+
+    /// Imposes the velocity of constrained nodes: the shaft velocity `vs` along its
+    /// direction, walls at time `t`.
+    fn apply_constraints(&mut self, t: f64, vs: f64) {
+        let dir = self.shaft.as_ref().map_or([0.0; 2], |s| s.dir);
+        for a in 0..self.grid.nnodes {
+            match self.work.kind[a] {
+                FREE => {}
+                SHAFT => {
+                    for k in 0..D {
+                        self.fields.v[k][a] = if k < 2 { vs * dir[k] } else { 0.0 };
+                    }
+                }
+                FIXED => {
+                    for k in 0..D {
+                        self.fields.v[k][a] = 0.0;
+                    }
+                }
+                m => {
+                    let id = (m - MOVING) as usize;
+                    let side = &self.bc.sides[id / 2][id % 2];
+                    for k in 0..D {
+                        self.fields.v[k][a] = side.velocity(k, t);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The stable time step now: material limit and advective limit, times the safety factor.
+    pub fn stable_dt(&self) -> f64 {
+        let mut adv: f64 = 0.0;
+        for a in 0..self.grid.nnodes {
+            let mut s = 0.0;
+            for k in 0..D {
+                s += self.fields.v[k][a].abs() / self.grid.h[k];
+            }
+            adv = adv.max(s);
+        }
+        if let Some(sh) = &self.shaft {
+            let vmax = sh.motion.max_speed();
+            adv = adv
+                .max(vmax * (sh.dir[0].abs() / self.grid.h[0] + sh.dir[1].abs() / self.grid.h[1]));
+        }
+        for sides in &self.bc.sides {
+            for s in sides {
+                adv = adv.max(s.max_speed() / self.grid.h_min());
+            }
+        }
+        let dt_adv = if adv > 0.0 { 1.0 / adv } else { f64::INFINITY };
+        let mut dt = self.scene.time.safety * self.dt_material.min(dt_adv);
+        if let Some(m) = self.scene.time.dt_max {
+            dt = dt.min(m);
+        }
+        dt
+    }
+
+    /// The material (elastic/viscous) stable step before the safety factor.
+    pub fn material_dt(&self) -> f64 {
+        self.dt_material
+    }
+
+    /// Advances by `dt` (the caller chooses it; see [`Sim::stable_dt`]).
+    pub fn step_dt(&mut self, dt: f64) -> Result<()> {
+        if !(dt >= self.scene.time.dt_floor) {
+            return Err(Error::Solver {
+                time: self.time,
+                message: format!(
+                    "time step {dt:.3e} s below the floor {:.3e} s",
+                    self.scene.time.dt_floor
+                ),
+            });
+        }
+        let t0 = self.time;
+        let tm = t0 + 0.5 * dt;
+        let t1 = t0 + dt;
+        let k0 = self.kin;
+        let km = self.kinematics(tm);
+        let solver = self.scene.solver.clone();
+
+        // 1. momentum without advection
+        let t_a = Instant::now();
+        let rule = momentum::CutCellRule {
+            concentrate: solver.cut_cell == crate::scene::schema::CutCell::Concentrated,
+            floor: solver.cut_cell_min_fraction,
+        };
+        let sums = momentum::assemble(
+            &self.grid,
+            &self.mats,
+            self.rigid,
+            rule,
+            &self.fields,
+            &mut self.work,
+        );
+        momentum::predict(&self.work, &mut self.fields.v, dt);
+        self.apply_constraints(tm, km.v);
+        let t_b = Instant::now();
+
+        // 2. SMAC projection
+        self.poisson
+            .set_coefficients(&self.grid, &self.work.rho, &self.work.kind);
+        let mut its = 0;
+        let mut res = 0.0;
+        for _ in 0..solver.projection_sweeps {
+            let st = projection::project(
+                &self.grid,
+                &mut self.poisson,
+                &self.work,
+                &mut self.fields.v,
+                &mut self.fields.p,
+                &mut self.dp,
+                &mut self.rhs,
+                dt,
+                solver.poisson_tolerance,
+                solver.poisson_max_iterations,
+            );
+            its += st.iterations;
+            res = st.relative_residual;
+        }
+        projection::divergence(&self.grid, &self.fields.v, &mut self.rhs);
+        let active: Vec<bool> = (0..self.grid.ncells)
+            .map(|c| {
+                let nodes = self.grid.cell_nodes(self.grid.cell_ijk(c));
+                nodes[..Grid::<D>::NODES]
+                    .iter()
+                    .any(|&a| self.work.kind[a] == FREE)
+            })
+            .collect();
+        let (div_max, div_rms) = projection::divergence_norms(&self.grid, &self.rhs, &active);
+        let t_c = Instant::now();
+
+        // reaction force at t0: deviatoric + pressure on shaft nodes, less bush inertia
+        if let Some(sh) = &self.shaft {
+            let centre = sh.centre(k0.x);
+            let pf = shaft::pressure_force(
+                &self.grid,
+                centre,
+                self.reach,
+                &self.fields.p,
+                &self.work.kind,
+            );
+            for k in 0..D {
+                let dir = if k < 2 { sh.dir[k] } else { 0.0 };
+                self.raw_force[k] = sums.force[k] + pf[k] - sums.bush_mass * k0.a * dir;
+            }
+        }
+        let t_d = Instant::now();
+
+        // 3. B source with the new velocity
+        momentum::update_b(&self.grid, &self.mats, &mut self.fields, dt);
+        let t_e = Instant::now();
+
+        // 4. advection of velocity and B
+        let scheme = solver.scheme;
+        advection::advect_velocity(
+            scheme,
+            &self.grid,
+            &self.work.kind,
+            &mut self.fields.v,
+            &mut self.work.vtmp,
+            dt,
+        );
+        let per = Grid::<D>::GPS * Grid::<D>::SYM;
+        for b in self.fields.b.iter_mut() {
+            advection::advect_cells(
+                scheme,
+                &self.grid,
+                &self.fields.v,
+                b,
+                per,
+                &mut self.work.qtmp,
+                dt,
+            );
+            for blk in b.chunks_mut(Grid::<D>::SYM) {
+                crate::material::normalise_det::<D>(blk);
+            }
+        }
+        let t_f = Instant::now();
+
+        // 5. interface transport
+        if let Some(share) = self.fields.share.as_mut() {
+            interface::transport_share(
+                scheme,
+                &self.grid,
+                &self.fields.v,
+                share,
+                &mut self.work.qtmp,
+                dt,
+            );
+        }
+        let t_g = Instant::now();
+
+        // 6. shaft to t1
+        self.time = t1;
+        self.kin = self.kinematics(t1);
+        let x1 = self.kin.x;
+        self.place_shaft(x1, false);
+        self.apply_constraints(tm, km.v);
+        let t_h = Instant::now();
+
+        self.last = StepReport {
+            dt,
+            poisson_iterations: its,
+            poisson_residual: res,
+            div_max,
+            div_rms,
+        };
+        let s = &mut self.stats;
+        s.steps += 1;
+        s.dt_min = s.dt_min.min(dt);
+        s.dt_max = s.dt_max.max(dt);
+        s.poisson_iterations += its as u64;
+        s.poisson_iterations_max = s.poisson_iterations_max.max(its);
+        s.div_max = s.div_max.max(div_max);
+        s.div_rms_mean += div_rms * dt;
+        let ph = &mut s.phases;
+        ph.momentum += (t_b - t_a).as_secs_f64();
+        ph.projection += (t_c - t_b).as_secs_f64();
+        ph.shaft += (t_d - t_c).as_secs_f64() + (t_h - t_g).as_secs_f64();
+        ph.b_source += (t_e - t_d).as_secs_f64();
+        ph.advection += (t_f - t_e).as_secs_f64();
+        ph.interface += (t_g - t_f).as_secs_f64();
+
+        if s.steps % 64 == 0 && !self.fields.all_finite() {
+            return Err(Error::Solver {
+                time: self.time,
+                message: "non-finite velocity, pressure or B".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// The force of the bush on the shaft at the start of the last step, in N, scaled to
+    /// `axial_length` (x, y).
+    pub fn force(&self) -> [f64; 2] {
+        [
+            self.raw_force[0] * self.force_scale,
+            self.raw_force[1] * self.force_scale,
+        ]
+    }
+
+    /// Volume (area x thickness) of each deformable material (m^3 per metre in 2D).
+    pub fn material_volumes(&self) -> Vec<f64> {
+        let mut out = vec![0.0; self.mats.len()];
+        for c in 0..self.grid.ncells {
+            let fr = momentum::fractions(&self.fields, self.mats.len(), c);
+            for (m, o) in out.iter_mut().enumerate() {
+                *o += fr.def[m] * self.grid.vol;
+            }
+        }
+        out
+    }
+
+    /// Sets the nodal velocity from a function of position (free nodes only).
+    pub fn set_velocity(&mut self, f: impl Fn([f64; D]) -> [f64; D]) {
+        for a in 0..self.grid.nnodes {
+            if self.work.kind[a] == FREE {
+                let v = f(self.grid.node_pos(self.grid.node_ijk(a)));
+                for k in 0..D {
+                    self.fields.v[k][a] = v[k];
+                }
+            }
+        }
+    }
+
+    /// Sets B of elastic material `m` (index among elastic materials) at every Gauss point
+    /// from a function of position returning the symmetric components.
+    pub fn set_b(&mut self, m: usize, f: impl Fn([f64; D]) -> Vec<f64>) {
+        let ng = Grid::<D>::GPS;
+        let ns = Grid::<D>::SYM;
+        for c in 0..self.grid.ncells {
+            let xc = self.grid.cell_centre(self.grid.cell_ijk(c));
+            for g in 0..ng {
+                let x: [f64; D] = std::array::from_fn(|k| xc[k] + self.grid.gp_off[g][k]);
+                let b = f(x);
+                let off = (c * ng + g) * ns;
+                self.fields.b[m][off..off + ns].copy_from_slice(&b[..ns]);
+            }
+        }
+    }
+
+    /// Sets the clock (for starting from an exact state at t0).
+    pub fn set_time(&mut self, t: f64) {
+        self.time = t;
+        self.kin = self.kinematics(t);
+    }
+
+    /// Bytes of state per cell and of everything (state + scratch) per cell.
+    pub fn bytes_per_cell(&self) -> (f64, f64) {
+        let state: usize = self
+            .fields
+            .inventory(&self.mats)
+            .iter()
+            .map(|(_, b)| b)
+            .sum();
+        let all = state + self.work.bytes() + self.poisson.bytes() + 16 * self.grid.ncells;
+        let n = self.grid.ncells as f64;
+        (state as f64 / n, all as f64 / n)
+    }
+
+    /// Runs to the scene's end time, calling `progress(t, t_end)` now and then.
+    pub fn run(&mut self, progress: &mut dyn FnMut(f64, f64)) -> Result<Outputs> {
+        let t_end = self.scene.end_time();
+        let wall0 = Instant::now();
+        let freq = self.scene.drive.as_ref().map(|d| d.frequency);
+        let period = freq.map(|f| 1.0 / f);
+        let fit_start = period.unwrap_or(f64::INFINITY);
+        let per_period = self.scene.output.history_per_period as f64;
+        let sample_dt = match period {
+            Some(p) => p / per_period,
+            None => t_end / (4.0 * per_period),
+        };
+        let mut next_sample = 0.0;
+        let mut history = Vec::new();
+        let mut fit = FitSums::default();
+        let dir = self.shaft.as_ref().map_or([1.0, 0.0], |s| s.dir);
+        let eps = 1e-12 * t_end.max(1e-30);
+        let mut last_progress = Instant::now();
+        while self.time < t_end - eps {
+            let mut dt = self.stable_dt();
+            if self.time + dt > t_end {
+                dt = t_end - self.time;
+            } else if self.time + 1.5 * dt > t_end {
+                dt = 0.5 * (t_end - self.time);
+            }
+            let k0 = self.kin;
+            let t0 = self.time;
+            self.step_dt(dt)?;
+            let f = self.force();
+            let fd = f[0] * dir[0] + f[1] * dir[1];
+            if t0 >= fit_start - eps {
+                fit.add(k0.x, k0.v, fd, dt);
+            }
+            if t0 >= next_sample - eps {
+                history.push(Sample {
+                    t: t0,
+                    x: [k0.x * dir[0], k0.x * dir[1]],
+                    v: [k0.v * dir[0], k0.v * dir[1]],
+                    f,
+                });
+                next_sample += sample_dt;
+            }
+            if last_progress.elapsed().as_secs_f64() > 0.2 {
+                progress(self.time, t_end);
+                last_progress = Instant::now();
+            }
+        }
+        progress(self.time, t_end);
+        if !self.fields.all_finite() {
+            return Err(Error::Solver {
+                time: self.time,
+                message: "non-finite velocity, pressure or B".into(),
+            });
+        }
+        let wall = wall0.elapsed().as_secs_f64();
+        let steps = self.stats.steps;
+        let (state_b, all_b) = self.bytes_per_cell();
+        Ok(Outputs {
+            fit: fit.solve(),
+            history,
+            wall_s: wall,
+            steps,
+            cells: crate::scene::validate::resolve_grid(&self.scene.name, D, &self.scene.grid)
+                .map(|g| g.cells_longest())
+                .unwrap_or(0),
+            ncells: self.grid.ncells,
+            dt_mean: self.time / steps.max(1) as f64,
+            ns_per_cell_step: wall * 1e9 / (steps.max(1) as f64 * self.grid.ncells as f64),
+            bytes_per_cell: all_b,
+            state_bytes_per_cell: state_b,
+            fields: self
+                .fields
+                .inventory(&self.mats)
+                .into_iter()
+                .map(|(n, _)| n)
+                .collect(),
+            stats: self.stats,
+            material_dt: self.dt_material,
+            volumes: self.material_volumes(),
+            multigrid_levels: self.poisson.depth(),
+        })
+    }
+}
+
+/// Everything a run produces.
+#[derive(Debug, Clone)]
+pub struct Outputs {
+    /// K, C, r2 over whole periods after the first (None without a drive or data).
+    pub fit: Option<Fit>,
+    /// Force history (decimated to `output.history_per_period`).
+    pub history: Vec<Sample>,
+    /// Wall time of the stepping loop (s).
+    pub wall_s: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Cells along the longest side.
+    pub cells: usize,
+    /// Total cells.
+    pub ncells: usize,
+    /// Mean time step (s).
+    pub dt_mean: f64,
+    /// Wall time per cell per step (ns).
+    pub ns_per_cell_step: f64,
+    /// Bytes per cell, state and scratch.
+    pub bytes_per_cell: f64,
+    /// Bytes per cell of state alone.
+    pub state_bytes_per_cell: f64,
+    /// Names of the state arrays allocated.
+    pub fields: Vec<String>,
+    /// Run statistics.
+    pub stats: RunStats,
+    /// Material stable time step before the safety factor (s).
+    pub material_dt: f64,
+    /// Final volume of each deformable material.
+    pub volumes: Vec<f64>,
+    /// Multigrid levels.
+    pub multigrid_levels: usize,
+}

@@ -1,0 +1,9 @@
+//! One time step, in the order of the paper's computational flow: momentum without
+//! advection, SMAC projection, transport of velocity and B, interface transport, and the
+//! rigid shaft's geometry for the next step.
+
+pub mod advection;
+pub mod interface;
+pub mod momentum;
+pub mod projection;
+pub mod shaft;

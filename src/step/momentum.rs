@@ -1,0 +1,300 @@
+//! Momentum without advection (paper Eq. 14): explicit Q1 finite elements, lumped mass,
+//! central difference. Selective reduced integration: the deviatoric stress (elastic and
+//! viscous) is integrated with the full 2^D Gauss rule, so no hourglass mode is free; the
+//! pressure is one value per cell (the reduced, 1-point part). B is kept at the Gauss
+//! points, and its upper-convected source, B <- (I + dt L) B (I + dt L)^T, is applied
+//! with the new velocity after the projection (symplectic, as central difference needs).
+
+use crate::fields::{Fields, Work, FREE, SHAFT};
+use crate::grid::Grid;
+use crate::material::{neo_hookean_dev, normalise_det, Law, Material};
+
+/// Volume fractions of one cell.
+#[derive(Debug, Clone, Copy)]
+pub struct CellFractions {
+    /// Shaft.
+    pub shaft: f64,
+    /// Housing.
+    pub housing: f64,
+    /// Each deformable material (at most two).
+    pub def: [f64; 2],
+}
+
+/// Reads the fractions of cell `c` from the fields.
+#[inline]
+pub fn fractions<const D: usize>(f: &Fields<D>, ndef: usize, c: usize) -> CellFractions {
+    let shaft = f.phi_shaft.as_ref().map_or(0.0, |p| p[c]);
+    let housing = f.phi_housing.as_ref().map_or(0.0, |p| p[c]);
+    let rest = (1.0 - shaft - housing).max(0.0);
+    let def = match (&f.share, ndef) {
+        (Some(s), 2) => [rest * s[c], rest * (1.0 - s[c])],
+        _ => [rest, 0.0],
+    };
+    CellFractions {
+        shaft,
+        housing,
+        def,
+    }
+}
+
+/// Densities of the rigid bodies (for the mixture mass of cut cells).
+#[derive(Debug, Clone, Copy)]
+pub struct RigidDensities {
+    /// Shaft density.
+    pub shaft: f64,
+    /// Housing density.
+    pub housing: f64,
+}
+
+/// Stress weights of the deformable materials in a cell: Voigt (phi_m) or concentrated
+/// (phi_m / phi_def / max(phi_def, floor)), see [`crate::scene::schema::CutCell`].
+#[inline]
+pub fn stress_weights(fr: &CutCellRule, f: &CellFractions) -> [f64; 2] {
+    let rest = f.def[0] + f.def[1];
+    match fr.concentrate {
+        false => f.def,
+        true if rest > 0.0 => {
+            let s = 1.0 / (rest * rest.max(fr.floor));
+            [f.def[0] * s, f.def[1] * s]
+        }
+        true => [0.0, 0.0],
+    }
+}
+
+/// The cut-cell rule in force.
+#[derive(Debug, Clone, Copy)]
+pub struct CutCellRule {
+    /// Concentrate the deformable stress (true) or plain Voigt weights (false).
+    pub concentrate: bool,
+    /// Floor of the deformable fraction.
+    pub floor: f64,
+}
+
+/// Sums over the shaft's nodes gathered while assembling forces.
+#[derive(Debug, Clone, Copy)]
+pub struct ShaftSums<const D: usize> {
+    /// Deviatoric internal force on shaft nodes (N per metre in 2D).
+    pub force: [f64; D],
+    /// Mass of rubber and fluid lumped onto shaft nodes.
+    pub bush_mass: f64,
+}
+
+/// Assembles the lumped mass, the mixture density and the nodal forces
+/// f_a = -sum_g w sigma'_g grad N_a(g) + p_c V grad N_a(centre).
+/// Returns the sums over shaft nodes (deviatoric part only; the pressure part is added
+/// after the projection).
+pub fn assemble<const D: usize>(
+    grid: &Grid<D>,
+    mats: &[Material],
+    rigid: RigidDensities,
+    rule: CutCellRule,
+    fields: &Fields<D>,
+    work: &mut Work<D>,
+) -> ShaftSums<D> {
+    let nn = Grid::<D>::NODES;
+    let ng = Grid::<D>::GPS;
+    let nsym = Grid::<D>::SYM;
+    work.mass.fill(0.0);
+    for f in work.f.iter_mut() {
+        f.fill(0.0);
+    }
+    let mut sums = ShaftSums {
+        force: [0.0; D],
+        bush_mass: 0.0,
+    };
+    let w = grid.vol / ng as f64;
+    let lumped = grid.vol / nn as f64;
+    let ndef = mats.len();
+    // index of each elastic material in fields.b
+    let mut bidx = [usize::MAX; 2];
+    let mut nb = 0;
+    for (m, mat) in mats.iter().enumerate() {
+        if mat.is_elastic() {
+            bidx[m] = nb;
+            nb += 1;
+        }
+    }
+    for c in 0..grid.ncells {
+        let ijk = grid.cell_ijk(c);
+        let nodes = grid.cell_nodes(ijk);
+        let fr = fractions(fields, ndef, c);
+        let mut rho = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
+        let wt = stress_weights(&rule, &fr);
+        let mut mu = 0.0;
+        for (m, mat) in mats.iter().enumerate() {
+            rho += fr.def[m] * mat.density;
+            mu += wt[m] * mat.viscosity();
+        }
+        work.rho[c] = rho;
+        let nonshaft_mass = (rho - fr.shaft * rigid.shaft) * lumped;
+        for &node in nodes.iter().take(nn) {
+            work.mass[node] += rho * lumped;
+            if work.kind[node] == SHAFT {
+                sums.bush_mass += nonshaft_mass;
+            }
+        }
+        if fr.def[0] + fr.def[1] <= 0.0 {
+            continue;
+        }
+        let mut vel = [[0.0; D]; 8];
+        for a in 0..nn {
+            for k in 0..D {
+                vel[a][k] = fields.v[k][nodes[a]];
+            }
+        }
+        let mut fa = [[0.0; D]; 8];
+        for g in 0..ng {
+            let mut sig = [0.0; 6];
+            if mu > 0.0 {
+                // L_ij = sum_a v_i dN_a/dx_j ; sigma = mu (L + L^T)
+                let mut l = [[0.0; D]; D];
+                for a in 0..nn {
+                    for i in 0..D {
+                        for j in 0..D {
+                            l[i][j] += vel[a][i] * grid.dn_gp[g][a][j];
+                        }
+                    }
+                }
+                for i in 0..D {
+                    sig[i] = 2.0 * mu * l[i][i];
+                }
+                if D == 2 {
+                    sig[2] = mu * (l[0][1] + l[1][0]);
+                } else {
+                    sig[3] = mu * (l[0][1] + l[1][0]);
+                    sig[4] = mu * (l[1][2] + l[2][1]);
+                    sig[5] = mu * (l[0][2] + l[2][0]);
+                }
+            }
+            for (m, mat) in mats.iter().enumerate() {
+                if let Law::NeoHookean { g: gm, .. } = mat.law {
+                    if fr.def[m] > 0.0 {
+                        let off = (c * ng + g) * nsym;
+                        let b = &fields.b[bidx[m]][off..off + nsym];
+                        let mut s = [0.0; 6];
+                        neo_hookean_dev::<D>(gm * wt[m], b, &mut s);
+                        for q in 0..nsym {
+                            sig[q] += s[q];
+                        }
+                    }
+                }
+            }
+            let full = crate::material::sym_to_full::<D>(&sig);
+            for a in 0..nn {
+                for i in 0..D {
+                    let mut s = 0.0;
+                    for j in 0..D {
+                        s += full[i][j] * grid.dn_gp[g][a][j];
+                    }
+                    fa[a][i] -= w * s;
+                }
+            }
+        }
+        for a in 0..nn {
+            let node = nodes[a];
+            for i in 0..D {
+                work.f[i][node] += fa[a][i];
+            }
+            if work.kind[node] == SHAFT {
+                for i in 0..D {
+                    sums.force[i] += fa[a][i];
+                }
+            }
+        }
+        let pc = fields.p[c] * grid.vol;
+        if pc != 0.0 {
+            for a in 0..nn {
+                for i in 0..D {
+                    work.f[i][nodes[a]] += pc * grid.dn_c[a][i];
+                }
+            }
+        }
+    }
+    sums
+}
+
+/// v* = v + dt M^-1 f on free nodes.
+pub fn predict<const D: usize>(work: &Work<D>, v: &mut [Vec<f64>; D], dt: f64) {
+    for a in 0..work.mass.len() {
+        if work.kind[a] == FREE {
+            let s = dt / work.mass[a];
+            for k in 0..D {
+                v[k][a] += s * work.f[k][a];
+            }
+        }
+    }
+}
+
+/// Upper-convected source of B at every Gauss point: B <- F B F^T, F = I + dt L(v), then
+/// det B = 1. Cells without the material get B = I.
+pub fn update_b<const D: usize>(
+    grid: &Grid<D>,
+    mats: &[Material],
+    fields: &mut Fields<D>,
+    dt: f64,
+) {
+    let nn = Grid::<D>::NODES;
+    let ng = Grid::<D>::GPS;
+    let nsym = Grid::<D>::SYM;
+    let ndef = mats.len();
+    let mut nb = 0;
+    for (m, mat) in mats.iter().enumerate() {
+        if !mat.is_elastic() {
+            continue;
+        }
+        let bi = nb;
+        nb += 1;
+        for c in 0..grid.ncells {
+            let frac = fractions(fields, ndef, c).def[m];
+            let ijk = grid.cell_ijk(c);
+            let nodes = grid.cell_nodes(ijk);
+            let mut vel = [[0.0; D]; 8];
+            for a in 0..nn {
+                for k in 0..D {
+                    vel[a][k] = fields.v[k][nodes[a]];
+                }
+            }
+            let b_all = &mut fields.b[bi];
+            for g in 0..ng {
+                let off = (c * ng + g) * nsym;
+                let b = &mut b_all[off..off + nsym];
+                if frac <= 0.0 {
+                    b.fill(0.0);
+                    b[..D].fill(1.0);
+                    continue;
+                }
+                let mut f = [[0.0; D]; D];
+                for i in 0..D {
+                    f[i][i] = 1.0;
+                }
+                for a in 0..nn {
+                    for i in 0..D {
+                        for j in 0..D {
+                            f[i][j] += dt * vel[a][i] * grid.dn_gp[g][a][j];
+                        }
+                    }
+                }
+                let bf = crate::material::sym_to_full::<D>(b);
+                // F B F^T
+                let mut fb = [[0.0; D]; D];
+                for i in 0..D {
+                    for j in 0..D {
+                        for k in 0..D {
+                            fb[i][j] += f[i][k] * bf[k][j];
+                        }
+                    }
+                }
+                for i in 0..D {
+                    for j in i..D {
+                        let mut s = 0.0;
+                        for k in 0..D {
+                            s += fb[i][k] * f[j][k];
+                        }
+                        b[crate::material::sym_index::<D>(i, j)] = s;
+                    }
+                }
+                normalise_det::<D>(b);
+            }
+        }
+    }
+}

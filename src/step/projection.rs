@@ -1,0 +1,520 @@
+//! SMAC pressure projection: a cell-centred, variable-coefficient Poisson equation for the
+//! pressure correction (finite differences, harmonic face averages of 1/rho), solved by
+//! conjugate gradients preconditioned with a geometric multigrid V-cycle, then the nodal
+//! velocity correction with the Q1-P0 pressure gradient.
+//!
+//! Face conductance between cells c and n along axis k:
+//! `c_f = (free nodes on the face / nodes on the face) * 2 / (rho_c + rho_n) * V / h_k^2`.
+//! Faces whose nodes are all constrained (walls, housing, shaft interior) carry no
+//! correction and so no flux: the equation sees them as Neumann boundaries. Cells whose
+//! nodes are all constrained drop out.
+
+use crate::fields::{Work, FREE};
+use crate::grid::Grid;
+
+/// One multigrid level (the finest is the Poisson problem itself).
+#[derive(Debug, Clone)]
+struct Level<const D: usize> {
+    n: [usize; D],
+    periodic: [bool; D],
+    stride: [usize; D],
+    /// Conductance between cell c and its + neighbour along k (0 at a wall).
+    cond: [Vec<f64>; D],
+    diag: Vec<f64>,
+    x: Vec<f64>,
+    b: Vec<f64>,
+    r: Vec<f64>,
+    /// Coarsening ratio to the next level, per axis.
+    ratio: [usize; D],
+    ncells: usize,
+}
+
+impl<const D: usize> Level<D> {
+    fn new(n: [usize; D], periodic: [bool; D]) -> Self {
+        let ncells: usize = n.iter().product();
+        let mut stride = [1; D];
+        for k in 1..D {
+            stride[k] = stride[k - 1] * n[k - 1];
+        }
+        Level {
+            n,
+            periodic,
+            stride,
+            cond: std::array::from_fn(|_| vec![0.0; ncells]),
+            diag: vec![0.0; ncells],
+            x: vec![0.0; ncells],
+            b: vec![0.0; ncells],
+            r: vec![0.0; ncells],
+            ratio: [1; D],
+            ncells,
+        }
+    }
+
+    #[inline]
+    fn ijk(&self, c: usize) -> [usize; D] {
+        std::array::from_fn(|k| (c / self.stride[k]) % self.n[k])
+    }
+
+    /// Index of the + neighbour along k (wrapping), or None at a wall.
+    #[inline]
+    fn plus(&self, c: usize, i: usize, k: usize) -> Option<usize> {
+        if i + 1 < self.n[k] {
+            Some(c + self.stride[k])
+        } else if self.periodic[k] && self.n[k] > 1 {
+            Some(c + self.stride[k] - self.n[k] * self.stride[k])
+        } else {
+            None
+        }
+    }
+
+    #[inline]
+    fn minus(&self, c: usize, i: usize, k: usize) -> Option<usize> {
+        if i > 0 {
+            Some(c - self.stride[k])
+        } else if self.periodic[k] && self.n[k] > 1 {
+            Some(c + (self.n[k] - 1) * self.stride[k])
+        } else {
+            None
+        }
+    }
+
+    fn compute_diag(&mut self) {
+        self.diag.fill(0.0);
+        for c in 0..self.ncells {
+            let ijk = self.ijk(c);
+            for k in 0..D {
+                let cf = self.cond[k][c];
+                if cf != 0.0 {
+                    if let Some(p) = self.plus(c, ijk[k], k) {
+                        self.diag[c] += cf;
+                        self.diag[p] += cf;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Off-diagonal sum: sum_n c_cn x_n.
+    #[inline]
+    fn offdiag(&self, x: &[f64], c: usize, ijk: &[usize; D]) -> f64 {
+        let mut s = 0.0;
+        for k in 0..D {
+            if let Some(p) = self.plus(c, ijk[k], k) {
+                s += self.cond[k][c] * x[p];
+            }
+            if let Some(m) = self.minus(c, ijk[k], k) {
+                s += self.cond[k][m] * x[m];
+            }
+        }
+        s
+    }
+
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        for c in 0..self.ncells {
+            let ijk = self.ijk(c);
+            y[c] = self.diag[c] * x[c] - self.offdiag(x, c, &ijk);
+        }
+    }
+
+    /// One red-black Gauss-Seidel sweep, colours in the given order.
+    fn smooth(&mut self, order: [usize; 2]) {
+        for colour in order {
+            for c in 0..self.ncells {
+                let ijk = self.ijk(c);
+                if ijk.iter().sum::<usize>() % 2 != colour || self.diag[c] == 0.0 {
+                    continue;
+                }
+                let s = self.offdiag(&self.x, c, &ijk);
+                self.x[c] = (self.b[c] + s) / self.diag[c];
+            }
+        }
+    }
+
+    fn residual(&mut self) {
+        for c in 0..self.ncells {
+            let ijk = self.ijk(c);
+            self.r[c] = if self.diag[c] == 0.0 {
+                0.0
+            } else {
+                self.b[c] - self.diag[c] * self.x[c] + self.offdiag(&self.x, c, &ijk)
+            };
+        }
+    }
+}
+
+/// The pressure solver: the level hierarchy and CG vectors, reused from step to step.
+#[derive(Debug, Clone)]
+pub struct Poisson<const D: usize> {
+    levels: Vec<Level<D>>,
+    r: Vec<f64>,
+    z: Vec<f64>,
+    p: Vec<f64>,
+    q: Vec<f64>,
+    /// Multigrid pre- and post-smoothing sweeps.
+    pub sweeps: usize,
+}
+
+/// What one solve did.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SolveStats {
+    /// CG iterations (= V-cycles).
+    pub iterations: u32,
+    /// Final relative residual ||r|| / ||b||.
+    pub relative_residual: f64,
+}
+
+impl<const D: usize> Poisson<D> {
+    /// Builds the hierarchy for a grid: halve every axis that has an even count of at
+    /// least 4 (or any non-periodic axis of at least 4), down to a few cells.
+    pub fn new(grid: &Grid<D>) -> Self {
+        let mut levels = vec![Level::new(grid.n, grid.periodic)];
+        loop {
+            let last = levels.last().unwrap();
+            let mut ratio = [1; D];
+            let mut nc = last.n;
+            for k in 0..D {
+                let n = last.n[k];
+                if n >= 4 && (!last.periodic[k] || n % 2 == 0) {
+                    ratio[k] = 2;
+                    nc[k] = n.div_ceil(2);
+                }
+            }
+            if ratio.iter().all(|&r| r == 1) {
+                break;
+            }
+            let periodic = last.periodic;
+            levels.last_mut().unwrap().ratio = ratio;
+            levels.push(Level::new(nc, periodic));
+        }
+        let n = grid.ncells;
+        Poisson {
+            levels,
+            r: vec![0.0; n],
+            z: vec![0.0; n],
+            p: vec![0.0; n],
+            q: vec![0.0; n],
+            sweeps: 2,
+        }
+    }
+
+    /// Number of multigrid levels.
+    pub fn depth(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Bytes held by the solver.
+    pub fn bytes(&self) -> usize {
+        let lv: usize = self.levels.iter().map(|l| l.ncells * (D + 4)).sum();
+        8 * (lv + 4 * self.r.len())
+    }
+
+    /// Sets the fine-level conductances from the mixture density and the node kinds, and
+    /// rebuilds the coarse levels (sum of the fine faces over a coarse face, divided by the
+    /// coarsening ratio across it).
+    pub fn set_coefficients(&mut self, grid: &Grid<D>, rho: &[f64], kind: &[u8]) {
+        let fine = &mut self.levels[0];
+        for c in 0..grid.ncells {
+            let ijk = grid.cell_ijk(c);
+            let nodes = grid.cell_nodes(ijk);
+            for k in 0..D {
+                let Some(nb) = grid.cell_neighbour(ijk, k, 1) else {
+                    fine.cond[k][c] = 0.0;
+                    continue;
+                };
+                // nodes on the + face along k: those with bit k set
+                let mut free = 0;
+                for (a, &node) in nodes.iter().enumerate().take(Grid::<D>::NODES) {
+                    if a >> k & 1 == 1 && kind[node] == FREE {
+                        free += 1;
+                    }
+                }
+                let frac = free as f64 / (Grid::<D>::NODES / 2) as f64;
+                fine.cond[k][c] =
+                    frac * 2.0 / (rho[c] + rho[nb]) * grid.vol / (grid.h[k] * grid.h[k]);
+            }
+        }
+        fine.compute_diag();
+        for l in 1..self.levels.len() {
+            let (lo, hi) = self.levels.split_at_mut(l);
+            let f = &lo[l - 1];
+            let c = &mut hi[0];
+            for k in 0..D {
+                c.cond[k].fill(0.0);
+            }
+            for fc in 0..f.ncells {
+                let fijk = f.ijk(fc);
+                let cijk: [usize; D] = std::array::from_fn(|k| fijk[k] / f.ratio[k]);
+                let cc: usize = (0..D).map(|k| cijk[k] * c.stride[k]).sum();
+                for k in 0..D {
+                    // a fine face lies on a coarse face if it leaves the aggregate
+                    let last_in_aggregate =
+                        f.ratio[k] == 1 || fijk[k] % 2 == 1 || fijk[k] + 1 == f.n[k];
+                    if last_in_aggregate {
+                        c.cond[k][cc] += f.cond[k][fc] / f.ratio[k] as f64;
+                    }
+                }
+            }
+            c.compute_diag();
+        }
+    }
+
+    fn vcycle(&mut self, l: usize) {
+        let nl = self.levels.len();
+        if l + 1 == nl {
+            let lv = &mut self.levels[l];
+            for _ in 0..20 {
+                lv.smooth([0, 1]);
+                lv.smooth([1, 0]);
+            }
+            return;
+        }
+        for _ in 0..self.sweeps {
+            self.levels[l].smooth([0, 1]);
+        }
+        self.levels[l].residual();
+        {
+            let (lo, hi) = self.levels.split_at_mut(l + 1);
+            let f = &lo[l];
+            let c = &mut hi[0];
+            c.b.fill(0.0);
+            c.x.fill(0.0);
+            for fc in 0..f.ncells {
+                let fijk = f.ijk(fc);
+                let cc: usize = (0..D).map(|k| fijk[k] / f.ratio[k] * c.stride[k]).sum();
+                c.b[cc] += f.r[fc];
+            }
+        }
+        self.vcycle(l + 1);
+        {
+            let (lo, hi) = self.levels.split_at_mut(l + 1);
+            let f = &mut lo[l];
+            let c = &hi[0];
+            for fc in 0..f.ncells {
+                if f.diag[fc] == 0.0 {
+                    continue;
+                }
+                let fijk = f.ijk(fc);
+                let cc: usize = (0..D).map(|k| fijk[k] / f.ratio[k] * c.stride[k]).sum();
+                f.x[fc] += c.x[cc];
+            }
+        }
+        for _ in 0..self.sweeps {
+            self.levels[l].smooth([1, 0]);
+        }
+    }
+
+    /// z = M^-1 r by one V-cycle from zero.
+    fn precondition(&mut self) {
+        let fine = &mut self.levels[0];
+        fine.b.copy_from_slice(&self.r);
+        fine.x.fill(0.0);
+        self.vcycle(0);
+        self.z.copy_from_slice(&self.levels[0].x);
+    }
+
+    /// Solves A x = b (the system is singular with Neumann faces: b's mean over active cells
+    /// is removed and x is returned with zero mean there). `x` is overwritten.
+    pub fn solve(&mut self, b: &mut [f64], x: &mut [f64], tol: f64, max_iter: u32) -> SolveStats {
+        let fine_diag = self.levels[0].diag.clone();
+        let active: Vec<bool> = fine_diag.iter().map(|&d| d > 0.0).collect();
+        let nact = active.iter().filter(|&&a| a).count().max(1) as f64;
+        let remove_mean = |v: &mut [f64]| {
+            let m: f64 = v
+                .iter()
+                .zip(&active)
+                .filter(|(_, &a)| a)
+                .map(|(x, _)| *x)
+                .sum::<f64>()
+                / nact;
+            for (x, &a) in v.iter_mut().zip(&active) {
+                if a {
+                    *x -= m;
+                } else {
+                    *x = 0.0;
+                }
+            }
+        };
+        remove_mean(b);
+        x.fill(0.0);
+        let bnorm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if bnorm == 0.0 {
+            return SolveStats::default();
+        }
+        self.r.copy_from_slice(b);
+        self.precondition();
+        remove_mean(&mut self.z);
+        self.p.copy_from_slice(&self.z);
+        let mut rz: f64 = self.r.iter().zip(&self.z).map(|(a, b)| a * b).sum();
+        let mut stats = SolveStats {
+            iterations: 0,
+            relative_residual: 1.0,
+        };
+        for it in 1..=max_iter {
+            self.levels[0].apply(&self.p, &mut self.q);
+            let pq: f64 = self.p.iter().zip(&self.q).map(|(a, b)| a * b).sum();
+            if pq <= 0.0 {
+                break;
+            }
+            let alpha = rz / pq;
+            for i in 0..x.len() {
+                x[i] += alpha * self.p[i];
+                self.r[i] -= alpha * self.q[i];
+            }
+            let rn = self.r.iter().map(|v| v * v).sum::<f64>().sqrt();
+            stats = SolveStats {
+                iterations: it,
+                relative_residual: rn / bnorm,
+            };
+            if rn <= tol * bnorm {
+                break;
+            }
+            self.precondition();
+            remove_mean(&mut self.z);
+            let rz_new: f64 = self.r.iter().zip(&self.z).map(|(a, b)| a * b).sum();
+            let beta = rz_new / rz;
+            rz = rz_new;
+            for i in 0..x.len() {
+                self.p[i] = self.z[i] + beta * self.p[i];
+            }
+        }
+        remove_mean(x);
+        stats
+    }
+
+    /// Applies the fine operator (for tests and residual checks).
+    pub fn apply_fine(&self, x: &[f64], y: &mut [f64]) {
+        self.levels[0].apply(x, y);
+    }
+}
+
+/// Volume-integrated Q1 divergence of the nodal velocity in every cell, into `div`.
+pub fn divergence<const D: usize>(grid: &Grid<D>, v: &[Vec<f64>; D], div: &mut [f64]) {
+    for (c, d) in div.iter_mut().enumerate() {
+        let ijk = grid.cell_ijk(c);
+        let nodes = grid.cell_nodes(ijk);
+        let mut s = 0.0;
+        for a in 0..Grid::<D>::NODES {
+            for k in 0..D {
+                s += v[k][nodes[a]] * grid.dn_c[a][k];
+            }
+        }
+        *d = s * grid.vol;
+    }
+}
+
+/// Norms of the divergence: (max |div v|, L2 RMS of div v) in 1/s over cells with free nodes.
+pub fn divergence_norms<const D: usize>(
+    grid: &Grid<D>,
+    div: &[f64],
+    active: &[bool],
+) -> (f64, f64) {
+    let mut mx: f64 = 0.0;
+    let mut s2 = 0.0;
+    let mut n = 0usize;
+    for (d, &a) in div.iter().zip(active) {
+        if a {
+            let x = d / grid.vol;
+            mx = mx.max(x.abs());
+            s2 += x * x;
+            n += 1;
+        }
+    }
+    (mx, (s2 / n.max(1) as f64).sqrt())
+}
+
+/// One SMAC projection: solves for the pressure correction, corrects free nodes, adds the
+/// correction to `p`. Returns the solver statistics.
+#[allow(clippy::too_many_arguments)]
+pub fn project<const D: usize>(
+    grid: &Grid<D>,
+    poisson: &mut Poisson<D>,
+    work: &Work<D>,
+    v: &mut [Vec<f64>; D],
+    p: &mut [f64],
+    dp: &mut [f64],
+    rhs: &mut [f64],
+    dt: f64,
+    tol: f64,
+    max_iter: u32,
+) -> SolveStats {
+    divergence(grid, v, rhs);
+    for r in rhs.iter_mut() {
+        *r = -*r / dt;
+    }
+    let stats = poisson.solve(rhs, dp, tol, max_iter);
+    // v_a += dt / m_a * sum_c dp_c V grad N_a(centre)
+    for c in 0..grid.ncells {
+        let d = dp[c];
+        if d == 0.0 {
+            continue;
+        }
+        p[c] += d;
+        let ijk = grid.cell_ijk(c);
+        let nodes = grid.cell_nodes(ijk);
+        for a in 0..Grid::<D>::NODES {
+            let node = nodes[a];
+            if work.kind[node] != FREE {
+                continue;
+            }
+            let s = dt * d * grid.vol / work.mass[node];
+            for k in 0..D {
+                v[k][node] += s * grid.dn_c[a][k];
+            }
+        }
+    }
+    stats
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// MG-PCG on a variable-coefficient Neumann problem converges to the tolerance in few
+    /// iterations, independently of the resolution, and the solution satisfies A x = b.
+    #[test]
+    fn mgpcg_converges_with_contrast() {
+        let mut its = vec![];
+        for n in [32usize, 64] {
+            let h = 1.0 / n as f64;
+            let grid = Grid::<2>::new([n, n], [h, h], [0.0, 0.0], [false, false]);
+            let mut rho = vec![1.0; grid.ncells];
+            for c in 0..grid.ncells {
+                let x = grid.cell_centre(grid.cell_ijk(c));
+                if (x[0] - 0.5).powi(2) + (x[1] - 0.5).powi(2) < 0.09 {
+                    rho[c] = 1000.0;
+                }
+            }
+            let mut kind = vec![FREE; grid.nnodes];
+            for a in 0..grid.nnodes {
+                let ijk = grid.node_ijk(a);
+                if ijk[0] == 0 || ijk[1] == 0 || ijk[0] == n || ijk[1] == n {
+                    kind[a] = crate::fields::FIXED;
+                }
+            }
+            let mut ps = Poisson::new(&grid);
+            ps.set_coefficients(&grid, &rho, &kind);
+            let mut b: Vec<f64> = (0..grid.ncells)
+                .map(|c| {
+                    let x = grid.cell_centre(grid.cell_ijk(c));
+                    (3.0 * x[0]).sin() * (2.0 * x[1]).cos() + x[0]
+                })
+                .collect();
+            let mut x = vec![0.0; grid.ncells];
+            let st = ps.solve(&mut b, &mut x, 1e-10, 100);
+            assert!(st.relative_residual < 1e-10, "{st:?}");
+            let mut y = vec![0.0; grid.ncells];
+            ps.apply_fine(&x, &mut y);
+            let err: f64 = y
+                .iter()
+                .zip(&b)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            let bmax = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            assert!(err < 1e-8 * bmax);
+            its.push(st.iterations);
+        }
+        // mesh-independent convergence (within a few iterations)
+        assert!(its[1] <= its[0] + 6, "{its:?}");
+        assert!(its[1] < 40, "{its:?}");
+    }
+}

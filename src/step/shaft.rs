@@ -1,0 +1,235 @@
+//! The rigid shaft (a circular cylinder along z) and the rigid housing: exact volume
+//! fractions from the geometry, node kinds, imposed motion and the reaction force.
+
+use crate::fields::{FIXED, FREE, SHAFT};
+use crate::grid::Grid;
+use crate::scene::shapes::disc_rect_area;
+
+/// How the shaft moves: displacement along a unit direction as a function of time.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Motion {
+    /// x(t) = A e(t) sin(w t), e a C2 ramp from 0 to 1 over `ramp` seconds.
+    Sine {
+        /// Amplitude (m).
+        amplitude: f64,
+        /// Angular frequency (rad/s).
+        omega: f64,
+        /// Ramp duration (s); 0 for none.
+        ramp: f64,
+    },
+    /// Externally driven (an FMU input): position and velocity are set by the caller.
+    External,
+}
+
+/// Position, velocity and acceleration of the shaft along its direction at time t.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Kinematics {
+    /// Displacement (m).
+    pub x: f64,
+    /// Velocity (m/s).
+    pub v: f64,
+    /// Acceleration (m/s^2).
+    pub a: f64,
+}
+
+impl Motion {
+    /// Kinematics at time t.
+    pub fn at(&self, t: f64) -> Kinematics {
+        match *self {
+            Motion::Sine {
+                amplitude,
+                omega,
+                ramp,
+            } => {
+                let (e, de, dde) = if ramp > 0.0 && t < ramp {
+                    let s = (t / ramp).max(0.0);
+                    (
+                        s * s * s * (10.0 - 15.0 * s + 6.0 * s * s),
+                        30.0 * s * s * (1.0 - s) * (1.0 - s) / ramp,
+                        60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / (ramp * ramp),
+                    )
+                } else {
+                    (1.0, 0.0, 0.0)
+                };
+                let (sn, cs) = (omega * t).sin_cos();
+                Kinematics {
+                    x: amplitude * e * sn,
+                    v: amplitude * (de * sn + e * omega * cs),
+                    a: amplitude * (dde * sn + 2.0 * de * omega * cs - e * omega * omega * sn),
+                }
+            }
+            Motion::External => Kinematics::default(),
+        }
+    }
+
+    /// An upper bound of the speed.
+    pub fn max_speed(&self) -> f64 {
+        match *self {
+            // the ramped envelope overshoots the plain sine's peak speed by at most ~2x
+            Motion::Sine {
+                amplitude,
+                omega,
+                ramp,
+            } => {
+                let ramp_term = if ramp > 0.0 { 1.875 / ramp } else { 0.0 };
+                amplitude * (omega + ramp_term)
+            }
+            Motion::External => 0.0,
+        }
+    }
+}
+
+/// The shaft's geometry and drive.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Shaft {
+    /// Radius (m).
+    pub radius: f64,
+    /// Rest position of the centre (m).
+    pub rest: [f64; 2],
+    /// Unit drive direction.
+    pub dir: [f64; 2],
+    /// Motion law.
+    pub motion: Motion,
+    /// Density of the shaft material.
+    pub density: f64,
+}
+
+impl Shaft {
+    /// Centre at displacement `x` along the drive direction.
+    pub fn centre(&self, x: f64) -> [f64; 2] {
+        [
+            self.rest[0] + x * self.dir[0],
+            self.rest[1] + x * self.dir[1],
+        ]
+    }
+}
+
+/// Index range of cells along axis k that can intersect [lo, hi].
+fn cell_range<const D: usize>(grid: &Grid<D>, k: usize, lo: f64, hi: f64) -> (usize, usize) {
+    let a = ((lo - grid.min[k]) / grid.h[k]).floor().max(0.0) as usize;
+    let b = (((hi - grid.min[k]) / grid.h[k]).ceil().max(0.0) as usize).min(grid.n[k]);
+    (a.min(grid.n[k]), b)
+}
+
+/// Exact area fraction of a disc (centre, radius) in every cell, into `phi`, touching
+/// only cells within `reach` of the centre (others are set to zero if they were not).
+pub fn disc_fraction<const D: usize>(
+    grid: &Grid<D>,
+    centre: [f64; 2],
+    radius: f64,
+    reach: f64,
+    phi: &mut [f64],
+) {
+    let (i0, i1) = cell_range(grid, 0, centre[0] - reach, centre[0] + reach);
+    let (j0, j1) = cell_range(grid, 1, centre[1] - reach, centre[1] + reach);
+    let area = grid.h[0] * grid.h[1];
+    let nz = if D == 3 { grid.n[2] } else { 1 };
+    for j in j0..j1 {
+        for i in i0..i1 {
+            let x0 = grid.min[0] + i as f64 * grid.h[0] - centre[0];
+            let y0 = grid.min[1] + j as f64 * grid.h[1] - centre[1];
+            let f = disc_rect_area(radius, x0, x0 + grid.h[0], y0, y0 + grid.h[1]) / area;
+            for kz in 0..nz {
+                let c = i + grid.n[0] * (j + grid.n[1] * kz);
+                phi[c] = f;
+            }
+        }
+    }
+}
+
+/// Marks nodes inside the disc as [`SHAFT`] (within `reach` of the centre), clearing the
+/// previous shaft marks there back to the static kinds.
+pub fn mark_shaft_nodes<const D: usize>(
+    grid: &Grid<D>,
+    centre: [f64; 2],
+    radius: f64,
+    reach: f64,
+    base: &[u8],
+    kind: &mut [u8],
+) {
+    let i0 = ((centre[0] - reach - grid.min[0]) / grid.h[0])
+        .floor()
+        .max(0.0) as usize;
+    let i1 = (((centre[0] + reach - grid.min[0]) / grid.h[0]).ceil() as usize + 1).min(grid.nn[0]);
+    let j0 = ((centre[1] - reach - grid.min[1]) / grid.h[1])
+        .floor()
+        .max(0.0) as usize;
+    let j1 = (((centre[1] + reach - grid.min[1]) / grid.h[1]).ceil() as usize + 1).min(grid.nn[1]);
+    let nz = if D == 3 { grid.nn[2] } else { 1 };
+    let r2 = radius * radius;
+    for j in j0..j1 {
+        for i in i0..i1 {
+            let x = grid.min[0] + i as f64 * grid.h[0] - centre[0];
+            let y = grid.min[1] + j as f64 * grid.h[1] - centre[1];
+            let inside = x * x + y * y < r2;
+            for kz in 0..nz {
+                let a = i + grid.nn[0] * (j + grid.nn[1] * kz);
+                kind[a] = if base[a] == FREE && inside {
+                    SHAFT
+                } else {
+                    base[a]
+                };
+            }
+        }
+    }
+}
+
+/// Housing fraction (1 - disc fraction) and fixed nodes outside the bore.
+pub fn housing<const D: usize>(
+    grid: &Grid<D>,
+    centre: [f64; 2],
+    radius: f64,
+    phi: &mut [f64],
+    base: &mut [u8],
+) {
+    let mut disc = vec![0.0; grid.ncells];
+    disc_fraction(
+        grid,
+        centre,
+        radius,
+        radius + grid.h[0] + grid.h[1],
+        &mut disc,
+    );
+    for (p, d) in phi.iter_mut().zip(&disc) {
+        *p = 1.0 - d;
+    }
+    for a in 0..grid.nnodes {
+        let x = grid.node_pos(grid.node_ijk(a));
+        let r2 = (x[0] - centre[0]).powi(2) + (x[1] - centre[1]).powi(2);
+        if r2 >= radius * radius {
+            base[a] = FIXED;
+        }
+    }
+}
+
+/// Pressure force on the shaft's nodes: sum over cells of p_c V grad N_a(centre) for the
+/// nodes a marked [`SHAFT`], over cells within `reach` of the centre.
+pub fn pressure_force<const D: usize>(
+    grid: &Grid<D>,
+    centre: [f64; 2],
+    reach: f64,
+    p: &[f64],
+    kind: &[u8],
+) -> [f64; D] {
+    let (i0, i1) = cell_range(grid, 0, centre[0] - reach, centre[0] + reach);
+    let (j0, j1) = cell_range(grid, 1, centre[1] - reach, centre[1] + reach);
+    let nz = if D == 3 { grid.n[2] } else { 1 };
+    let mut f = [0.0; D];
+    for kz in 0..nz {
+        for j in j0..j1 {
+            for i in i0..i1 {
+                let ijk: [usize; D] = std::array::from_fn(|k| [i, j, kz][k]);
+                let c = grid.cell_index(ijk);
+                let nodes = grid.cell_nodes(ijk);
+                for a in 0..Grid::<D>::NODES {
+                    if kind[nodes[a]] == SHAFT {
+                        for k in 0..D {
+                            f[k] += p[c] * grid.vol * grid.dn_c[a][k];
+                        }
+                    }
+                }
+            }
+        }
+    }
+    f
+}
