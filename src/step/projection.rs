@@ -12,14 +12,23 @@
 use crate::fields::{Work, FREE};
 use crate::grid::Grid;
 
-/// One multigrid level (the finest is the Poisson problem itself).
+/// One multigrid level (the finest is the Poisson problem itself). Neighbour indices,
+/// colours and parents are tabulated once; conductances change every step.
 #[derive(Debug, Clone)]
 struct Level<const D: usize> {
     n: [usize; D],
-    periodic: [bool; D],
     stride: [usize; D],
     /// Conductance between cell c and its + neighbour along k (0 at a wall).
     cond: [Vec<f64>; D],
+    /// Conductance of the - face along k (a copy of the neighbour's `cond`).
+    condm: [Vec<f64>; D],
+    /// + and - neighbours along k (the cell itself at a wall, where the conductance is 0).
+    ip: [Vec<u32>; D],
+    im: [Vec<u32>; D],
+    /// Cells of each colour of the red-black ordering.
+    colour: [Vec<u32>; 2],
+    /// Coarse cell containing each cell (empty on the coarsest level).
+    parent: Vec<u32>,
     diag: Vec<f64>,
     x: Vec<f64>,
     b: Vec<f64>,
@@ -36,11 +45,39 @@ impl<const D: usize> Level<D> {
         for k in 1..D {
             stride[k] = stride[k - 1] * n[k - 1];
         }
+        let mut ip: [Vec<u32>; D] = std::array::from_fn(|_| vec![0; ncells]);
+        let mut im: [Vec<u32>; D] = std::array::from_fn(|_| vec![0; ncells]);
+        let mut colour = [vec![], vec![]];
+        for c in 0..ncells {
+            let ijk: [usize; D] = std::array::from_fn(|k| (c / stride[k]) % n[k]);
+            for k in 0..D {
+                let i = ijk[k];
+                ip[k][c] = if i + 1 < n[k] {
+                    c + stride[k]
+                } else if periodic[k] && n[k] > 1 {
+                    c + stride[k] - n[k] * stride[k]
+                } else {
+                    c
+                } as u32;
+                im[k][c] = if i > 0 {
+                    c - stride[k]
+                } else if periodic[k] && n[k] > 1 {
+                    c + (n[k] - 1) * stride[k]
+                } else {
+                    c
+                } as u32;
+            }
+            colour[ijk.iter().sum::<usize>() % 2].push(c as u32);
+        }
         Level {
             n,
-            periodic,
             stride,
             cond: std::array::from_fn(|_| vec![0.0; ncells]),
+            condm: std::array::from_fn(|_| vec![0.0; ncells]),
+            ip,
+            im,
+            colour,
+            parent: vec![],
             diag: vec![0.0; ncells],
             x: vec![0.0; ncells],
             b: vec![0.0; ncells],
@@ -55,88 +92,66 @@ impl<const D: usize> Level<D> {
         std::array::from_fn(|k| (c / self.stride[k]) % self.n[k])
     }
 
-    /// Index of the + neighbour along k (wrapping), or None at a wall.
-    #[inline]
-    fn plus(&self, c: usize, i: usize, k: usize) -> Option<usize> {
-        if i + 1 < self.n[k] {
-            Some(c + self.stride[k])
-        } else if self.periodic[k] && self.n[k] > 1 {
-            Some(c + self.stride[k] - self.n[k] * self.stride[k])
-        } else {
-            None
-        }
-    }
-
-    #[inline]
-    fn minus(&self, c: usize, i: usize, k: usize) -> Option<usize> {
-        if i > 0 {
-            Some(c - self.stride[k])
-        } else if self.periodic[k] && self.n[k] > 1 {
-            Some(c + (self.n[k] - 1) * self.stride[k])
-        } else {
-            None
-        }
-    }
-
-    fn compute_diag(&mut self) {
-        self.diag.fill(0.0);
-        for c in 0..self.ncells {
-            let ijk = self.ijk(c);
-            for k in 0..D {
-                let cf = self.cond[k][c];
-                if cf != 0.0 {
-                    if let Some(p) = self.plus(c, ijk[k], k) {
-                        self.diag[c] += cf;
-                        self.diag[p] += cf;
-                    }
+    /// Fills `condm` and `diag` from `cond` (zeroing conductances of wall faces).
+    fn finish(&mut self) {
+        for k in 0..D {
+            for c in 0..self.ncells {
+                if self.ip[k][c] as usize == c {
+                    self.cond[k][c] = 0.0;
                 }
             }
+            for c in 0..self.ncells {
+                let m = self.im[k][c] as usize;
+                self.condm[k][c] = if m == c { 0.0 } else { self.cond[k][m] };
+            }
+        }
+        for c in 0..self.ncells {
+            let mut d = 0.0;
+            for k in 0..D {
+                d += self.cond[k][c] + self.condm[k][c];
+            }
+            self.diag[c] = d;
         }
     }
 
     /// Off-diagonal sum: sum_n c_cn x_n.
-    #[inline]
-    fn offdiag(&self, x: &[f64], c: usize, ijk: &[usize; D]) -> f64 {
+    #[inline(always)]
+    fn offdiag(&self, x: &[f64], c: usize) -> f64 {
         let mut s = 0.0;
         for k in 0..D {
-            if let Some(p) = self.plus(c, ijk[k], k) {
-                s += self.cond[k][c] * x[p];
-            }
-            if let Some(m) = self.minus(c, ijk[k], k) {
-                s += self.cond[k][m] * x[m];
-            }
+            s += self.cond[k][c] * x[self.ip[k][c] as usize]
+                + self.condm[k][c] * x[self.im[k][c] as usize];
         }
         s
     }
 
     fn apply(&self, x: &[f64], y: &mut [f64]) {
         for c in 0..self.ncells {
-            let ijk = self.ijk(c);
-            y[c] = self.diag[c] * x[c] - self.offdiag(x, c, &ijk);
+            y[c] = self.diag[c] * x[c] - self.offdiag(x, c);
         }
     }
 
     /// One red-black Gauss-Seidel sweep, colours in the given order.
     fn smooth(&mut self, order: [usize; 2]) {
-        for colour in order {
-            for c in 0..self.ncells {
-                let ijk = self.ijk(c);
-                if ijk.iter().sum::<usize>() % 2 != colour || self.diag[c] == 0.0 {
+        for col in order {
+            for i in 0..self.colour[col].len() {
+                let c = self.colour[col][i] as usize;
+                let d = self.diag[c];
+                if d == 0.0 {
                     continue;
                 }
-                let s = self.offdiag(&self.x, c, &ijk);
-                self.x[c] = (self.b[c] + s) / self.diag[c];
+                let s = self.offdiag(&self.x, c);
+                self.x[c] = (self.b[c] + s) / d;
             }
         }
     }
 
     fn residual(&mut self) {
         for c in 0..self.ncells {
-            let ijk = self.ijk(c);
             self.r[c] = if self.diag[c] == 0.0 {
                 0.0
             } else {
-                self.b[c] - self.diag[c] * self.x[c] + self.offdiag(&self.x, c, &ijk)
+                self.b[c] - self.diag[c] * self.x[c] + self.offdiag(&self.x, c)
             };
         }
     }
@@ -150,6 +165,8 @@ pub struct Poisson<const D: usize> {
     z: Vec<f64>,
     p: Vec<f64>,
     q: Vec<f64>,
+    /// Fine-level diagonal (> 0 on active cells), for the null-space projection.
+    mask: Vec<f64>,
     /// Multigrid pre- and post-smoothing sweeps.
     pub sweeps: usize,
 }
@@ -174,7 +191,7 @@ impl<const D: usize> Poisson<D> {
             let mut nc = last.n;
             for k in 0..D {
                 let n = last.n[k];
-                if n >= 4 && (!last.periodic[k] || n % 2 == 0) {
+                if n >= 4 && (!grid.periodic[k] || n % 2 == 0) {
                     ratio[k] = 2;
                     nc[k] = n.div_ceil(2);
                 }
@@ -182,9 +199,17 @@ impl<const D: usize> Poisson<D> {
             if ratio.iter().all(|&r| r == 1) {
                 break;
             }
-            let periodic = last.periodic;
-            levels.last_mut().unwrap().ratio = ratio;
-            levels.push(Level::new(nc, periodic));
+            let periodic = grid.periodic;
+            let coarse = Level::new(nc, periodic);
+            let fine = levels.last_mut().unwrap();
+            fine.ratio = ratio;
+            fine.parent = (0..fine.ncells)
+                .map(|c| {
+                    let ijk = fine.ijk(c);
+                    (0..D).map(|k| ijk[k] / ratio[k] * coarse.stride[k]).sum::<usize>() as u32
+                })
+                .collect();
+            levels.push(coarse);
         }
         let n = grid.ncells;
         Poisson {
@@ -193,6 +218,7 @@ impl<const D: usize> Poisson<D> {
             z: vec![0.0; n],
             p: vec![0.0; n],
             q: vec![0.0; n],
+            mask: vec![0.0; n],
             sweeps: 2,
         }
     }
@@ -233,7 +259,8 @@ impl<const D: usize> Poisson<D> {
                     frac * 2.0 / (rho[c] + rho[nb]) * grid.vol / (grid.h[k] * grid.h[k]);
             }
         }
-        fine.compute_diag();
+        fine.finish();
+        self.mask.copy_from_slice(&fine.diag);
         for l in 1..self.levels.len() {
             let (lo, hi) = self.levels.split_at_mut(l);
             let f = &lo[l - 1];
@@ -243,8 +270,7 @@ impl<const D: usize> Poisson<D> {
             }
             for fc in 0..f.ncells {
                 let fijk = f.ijk(fc);
-                let cijk: [usize; D] = std::array::from_fn(|k| fijk[k] / f.ratio[k]);
-                let cc: usize = (0..D).map(|k| cijk[k] * c.stride[k]).sum();
+                let cc = f.parent[fc] as usize;
                 for k in 0..D {
                     // a fine face lies on a coarse face if it leaves the aggregate
                     let last_in_aggregate =
@@ -254,7 +280,7 @@ impl<const D: usize> Poisson<D> {
                     }
                 }
             }
-            c.compute_diag();
+            c.finish();
         }
     }
 
@@ -279,9 +305,7 @@ impl<const D: usize> Poisson<D> {
             c.b.fill(0.0);
             c.x.fill(0.0);
             for fc in 0..f.ncells {
-                let fijk = f.ijk(fc);
-                let cc: usize = (0..D).map(|k| fijk[k] / f.ratio[k] * c.stride[k]).sum();
-                c.b[cc] += f.r[fc];
+                c.b[f.parent[fc] as usize] += f.r[fc];
             }
         }
         self.vcycle(l + 1);
@@ -290,12 +314,9 @@ impl<const D: usize> Poisson<D> {
             let f = &mut lo[l];
             let c = &hi[0];
             for fc in 0..f.ncells {
-                if f.diag[fc] == 0.0 {
-                    continue;
+                if f.diag[fc] != 0.0 {
+                    f.x[fc] += c.x[f.parent[fc] as usize];
                 }
-                let fijk = f.ijk(fc);
-                let cc: usize = (0..D).map(|k| fijk[k] / f.ratio[k] * c.stride[k]).sum();
-                f.x[fc] += c.x[cc];
             }
         }
         for _ in 0..self.sweeps {
@@ -315,19 +336,19 @@ impl<const D: usize> Poisson<D> {
     /// Solves A x = b (the system is singular with Neumann faces: b's mean over active cells
     /// is removed and x is returned with zero mean there). `x` is overwritten.
     pub fn solve(&mut self, b: &mut [f64], x: &mut [f64], tol: f64, max_iter: u32) -> SolveStats {
-        let fine_diag = self.levels[0].diag.clone();
-        let active: Vec<bool> = fine_diag.iter().map(|&d| d > 0.0).collect();
-        let nact = active.iter().filter(|&&a| a).count().max(1) as f64;
+        let mask = std::mem::take(&mut self.mask);
+        let active = &mask;
+        let nact = active.iter().filter(|&&a| a > 0.0).count().max(1) as f64;
         let remove_mean = |v: &mut [f64]| {
             let m: f64 = v
                 .iter()
-                .zip(&active)
-                .filter(|(_, &a)| a)
+                .zip(active)
+                .filter(|(_, &a)| a > 0.0)
                 .map(|(x, _)| *x)
                 .sum::<f64>()
                 / nact;
-            for (x, &a) in v.iter_mut().zip(&active) {
-                if a {
+            for (x, &a) in v.iter_mut().zip(active) {
+                if a > 0.0 {
                     *x -= m;
                 } else {
                     *x = 0.0;
@@ -338,6 +359,7 @@ impl<const D: usize> Poisson<D> {
         x.fill(0.0);
         let bnorm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
         if bnorm == 0.0 {
+            self.mask = mask;
             return SolveStats::default();
         }
         self.r.copy_from_slice(b);
@@ -378,6 +400,7 @@ impl<const D: usize> Poisson<D> {
             }
         }
         remove_mean(x);
+        self.mask = mask;
         stats
     }
 
