@@ -215,7 +215,8 @@ impl<const D: usize> Sim<D> {
             }
         }
         if let (Some(ho), Some(ph)) = (&scene.housing, fields.phi_housing.as_mut()) {
-            shaft::housing(&grid, ho.centre, ho.radius, ph, &mut work.base_kind);
+            let snap = scene.solver.node_snap * grid.h[0].min(grid.h[1]);
+            shaft::housing(&grid, ho.centre, ho.radius, snap, ph, &mut work.base_kind);
         }
         work.kind.copy_from_slice(&work.base_kind);
 
@@ -297,6 +298,7 @@ impl<const D: usize> Sim<D> {
             &self.grid,
             centre,
             s.radius,
+            self.scene.solver.node_snap * self.grid.h[0].min(self.grid.h[1]),
             reach,
             &self.work.base_kind,
             &mut self.work.kind,
@@ -541,6 +543,17 @@ impl<const D: usize> Sim<D> {
             self.raw_force[0] * self.force_scale,
             self.raw_force[1] * self.force_scale,
         ]
+    }
+
+    /// Assembles the nodal internal forces of the current state (deviatoric and pressure)
+    /// without stepping; returns them per axis (diagnostics and tests).
+    pub fn internal_forces(&mut self) -> [Vec<f64>; D] {
+        let rule = momentum::CutCellRule {
+            concentrate: self.scene.solver.cut_cell == crate::scene::schema::CutCell::Concentrated,
+            floor: self.scene.solver.cut_cell_min_fraction,
+        };
+        momentum::assemble(&self.grid, &self.mats, self.rigid, rule, &self.fields, &mut self.work);
+        self.work.f.clone()
     }
 
     /// Volume (area x thickness) of each deformable material (m^3 per metre in 2D).

@@ -356,6 +356,10 @@ fn default_cut_min() -> f64 {
     0.25
 }
 
+fn default_snap() -> f64 {
+    0.01
+}
+
 /// Numerical settings.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -366,6 +370,10 @@ pub struct SolverSpec {
     /// Floor of the deformable fraction in the concentrated rule (0 < f <= 1).
     #[serde(default = "default_cut_min")]
     pub cut_cell_min_fraction: f64,
+    /// A node within this many cells outside a rigid surface counts as on it and moves with
+    /// the rigid body (so that nodes on the surface belong to it, for shaft and housing alike).
+    #[serde(default = "default_snap")]
+    pub node_snap: f64,
     /// Advection scheme for velocity and B.
     #[serde(default)]
     pub scheme: Scheme,
@@ -385,6 +393,7 @@ impl Default for SolverSpec {
         SolverSpec {
             cut_cell: CutCell::Concentrated,
             cut_cell_min_fraction: default_cut_min(),
+            node_snap: default_snap(),
             scheme: Scheme::Upwind,
             poisson_tolerance: default_tol(),
             poisson_max_iterations: default_max_iter(),

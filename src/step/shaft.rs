@@ -137,12 +137,14 @@ pub fn disc_fraction<const D: usize>(
     }
 }
 
-/// Marks nodes inside the disc as [`SHAFT`] (within `reach` of the centre), clearing the
-/// previous shaft marks there back to the static kinds.
+/// Marks nodes inside the disc, or outside it by less than `snap`, as [`SHAFT`] (within
+/// `reach` of the centre), clearing the previous shaft marks there back to the static kinds.
+#[allow(clippy::too_many_arguments)]
 pub fn mark_shaft_nodes<const D: usize>(
     grid: &Grid<D>,
     centre: [f64; 2],
     radius: f64,
+    snap: f64,
     reach: f64,
     base: &[u8],
     kind: &mut [u8],
@@ -156,7 +158,7 @@ pub fn mark_shaft_nodes<const D: usize>(
         .max(0.0) as usize;
     let j1 = (((centre[1] + reach - grid.min[1]) / grid.h[1]).ceil() as usize + 1).min(grid.nn[1]);
     let nz = if D == 3 { grid.nn[2] } else { 1 };
-    let r2 = radius * radius;
+    let r2 = (radius + snap).powi(2);
     for j in j0..j1 {
         for i in i0..i1 {
             let x = grid.min[0] + i as f64 * grid.h[0] - centre[0];
@@ -174,11 +176,13 @@ pub fn mark_shaft_nodes<const D: usize>(
     }
 }
 
-/// Housing fraction (1 - disc fraction) and fixed nodes outside the bore.
+/// Housing fraction (1 - disc fraction) and fixed nodes outside the bore, or inside it by
+/// less than `snap`.
 pub fn housing<const D: usize>(
     grid: &Grid<D>,
     centre: [f64; 2],
     radius: f64,
+    snap: f64,
     phi: &mut [f64],
     base: &mut [u8],
 ) {
@@ -196,7 +200,7 @@ pub fn housing<const D: usize>(
     for a in 0..grid.nnodes {
         let x = grid.node_pos(grid.node_ijk(a));
         let r2 = (x[0] - centre[0]).powi(2) + (x[1] - centre[1]).powi(2);
-        if r2 >= radius * radius {
+        if r2 >= (radius - snap).powi(2) {
             base[a] = FIXED;
         }
     }

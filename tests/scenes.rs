@@ -1,0 +1,174 @@
+//! Scene loading, overrides and refusal of bad input, through the library and through the
+//! command line (exit code 2, message naming the file or key).
+
+use eulerbush::{Scene, Sim};
+use std::process::Command;
+
+fn cli(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_eulerbush"))
+        .args(args)
+        .output()
+        .expect("run eulerbush");
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn refused(args: &[&str], needles: &[&str]) {
+    let (code, _, err) = cli(args);
+    assert_eq!(code, 2, "{args:?}: expected exit 2, stderr: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{args:?}: stderr lacks `{n}`: {err}");
+    }
+}
+
+#[test]
+fn presets_load_and_round_trip_through_show() {
+    for p in eulerbush::scene::PRESETS {
+        let sc = Scene::load(p.name, &[]).unwrap();
+        assert_eq!(sc.name, p.name);
+        assert_eq!(sc.drive.as_ref().map_or(3.0, |d| d.periods), 3.0);
+        // what `show` prints loads back to the same scene
+        let (code, text, _) = cli(&["show", p.name]);
+        assert_eq!(code, 0);
+        let back = Scene::from_toml("shown", &text, &[]).unwrap();
+        assert_eq!(back, sc);
+        // and so does the serialised scene
+        let again = Scene::from_toml("ser", &sc.to_toml(), &[]).unwrap();
+        assert_eq!(again, sc);
+    }
+    let (code, text, _) = cli(&["presets"]);
+    assert_eq!(code, 0);
+    for name in ["annulus-elastic", "annulus-fluid", "couette-sandwich"] {
+        assert!(text.contains(name));
+    }
+}
+
+#[test]
+fn overrides_by_dotted_path() {
+    let sc = Scene::load(
+        "annulus-elastic",
+        &[
+            "grid.cells=40".into(),
+            "drive.frequency=300".into(), // integer where a float is expected
+            "materials.rubber.shear_modulus=2e7".into(),
+            "dimension=3".into(),
+        ],
+    )
+    .unwrap();
+    assert_eq!(sc.grid.cells, eulerbush::scene::Cells::Longest(40));
+    assert_eq!(sc.drive.as_ref().unwrap().frequency, 300.0);
+    assert_eq!(sc.materials["rubber"].shear_modulus, Some(2e7));
+    assert_eq!(sc.dimension, 3);
+}
+
+#[test]
+fn bad_input_is_refused_with_the_key() {
+    refused(&["run", "annulus-elastic", "--set", "grid.celss=3"], &["annulus-elastic", "grid", "celss"]);
+    refused(&["run", "annulus-elastic", "--set", "materials.rubber.density=\"heavy\""], &["materials.rubber.density"]);
+    refused(&["run", "annulus-elastic", "--set", "materials.rubber.density=nan"], &["materials.rubber.density", "finite"]);
+    refused(&["run", "annulus-elastic", "--set", "drive.amplitude=inf"], &["drive.amplitude", "finite"]);
+    refused(&["run", "annulus-elastic", "--set", "materials.rubber.density=-1000"], &["materials.rubber.density", "positive"]);
+    refused(&["run", "annulus-elastic", "--set", "materials.rubber.shear_modulus=0"], &["shear_modulus"]);
+    refused(&["run", "annulus-elastic", "--set", "shaft.radius=0.031"], &["shaft.radius", "overlaps the housing"]);
+    refused(&["run", "annulus-elastic", "--set", "grid.cells=8"], &["grid.cells", "too coarse"]);
+    refused(&["run", "annulus-elastic", "--set", "dimension=4"], &["dimension"]);
+    refused(&["run", "annulus-elastic", "--set", "grid.cells=96.5"], &["grid.cells"]);
+    refused(&["run", "no-such-preset"], &["no-such-preset"]);
+    refused(&["run", "annulus-elastic", "--set", "novalue"], &["KEY=VALUE"]);
+    // a scene file with an error names the file
+    let dir = std::env::temp_dir().join(format!("eulerbush-scene-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join("bad.toml");
+    let text = eulerbush::scene::preset_text("annulus-fluid")
+        .unwrap()
+        .replace("viscosity = 100.0", "viscosity = -1.0");
+    std::fs::write(&f, text).unwrap();
+    refused(&["run", f.to_str().unwrap()], &["bad.toml", "materials.fluid.viscosity"]);
+    std::fs::write(&f, "dimension = 2\n[grid\n").unwrap();
+    refused(&["run", f.to_str().unwrap()], &["bad.toml", "TOML"]);
+}
+
+/// A scene builds only what it needs: no B without rubber, no share with one deformable
+/// material, and a 2D scene carries fewer bytes per cell than its 3D slab.
+#[test]
+fn fields_follow_the_scene() {
+    let names = |scene: &str, sets: &[&str]| {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let sc = Scene::load(scene, &sets).unwrap();
+        let sim = Sim::<2>::new(&sc).unwrap();
+        (
+            sim.fields.inventory(&sim.mats).into_iter().map(|(n, _)| n).collect::<Vec<_>>(),
+            sim.bytes_per_cell().0,
+        )
+    };
+    let (fluid, fluid_b) = names("annulus-fluid", &[]);
+    assert!(fluid.iter().all(|n| !n.starts_with("B_") && !n.starts_with("share")), "{fluid:?}");
+    let (rubber, rubber_b) = names("annulus-elastic", &[]);
+    assert!(rubber.iter().any(|n| n.starts_with("B_rubber")));
+    assert!(rubber.iter().all(|n| !n.starts_with("share")), "{rubber:?}");
+    assert!(fluid_b < rubber_b);
+    let (sandwich, _) = names("couette-sandwich", &[]);
+    assert!(sandwich.iter().any(|n| n.starts_with("share")));
+    assert!(sandwich.iter().all(|n| !n.starts_with("phi_")), "{sandwich:?}");
+    let sc3 = Scene::load("annulus-elastic", &["dimension=3".into()]).unwrap();
+    let s3 = Sim::<3>::new(&sc3).unwrap();
+    assert!(s3.bytes_per_cell().0 > rubber_b);
+    assert!(s3.bytes_per_cell().1 > Sim::<2>::new(&Scene::load("annulus-elastic", &[]).unwrap()).unwrap().bytes_per_cell().1);
+}
+
+/// `run` writes the contract files; every column of a history row is at the same instant.
+#[test]
+fn run_writes_history_and_summary() {
+    let dir = std::env::temp_dir().join(format!("eulerbush-run-{}", std::process::id()));
+    let (code, _, err) = cli(&[
+        "run",
+        "annulus-elastic",
+        "--set",
+        "grid.cells=16",
+        "--set",
+        "drive.periods=2",
+        "--set",
+        "drive.ramp_periods=0",
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let hist = std::fs::read_to_string(dir.join("history.csv")).unwrap();
+    let mut lines = hist.lines();
+    assert!(lines
+        .next()
+        .unwrap()
+        .starts_with("time_s,shaft_x_m,shaft_y_m,shaft_vx_m_s,shaft_vy_m_s,force_x_N,force_y_N"));
+    let (amp, w) = (1e-4, 2.0 * std::f64::consts::PI * 200.0);
+    let mut n = 0;
+    for l in lines {
+        let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+        assert!((v[1] - amp * (w * v[0]).sin()).abs() < 1e-12);
+        assert!((v[3] - amp * w * (w * v[0]).cos()).abs() < 1e-9);
+        n += 1;
+    }
+    assert!(n >= 2 * 256 - 2, "{n} rows");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "K_N_per_m",
+        "C_Ns_per_m",
+        "r2",
+        "cells",
+        "steps",
+        "dt_s",
+        "wall_s",
+        "ns_per_cell_step",
+        "bytes_per_cell",
+        "fields",
+    ] {
+        assert!(s.get(key).is_some(), "summary lacks {key}");
+    }
+    assert_eq!(s["cells"].as_u64(), Some(16));
+    assert!(s["K_N_per_m"].as_f64().unwrap() > 0.0);
+    std::fs::remove_dir_all(&dir).ok();
+}
