@@ -435,7 +435,8 @@ impl<const D: usize> Sim<D> {
         let (div_max, div_rms) = projection::divergence_norms(&self.grid, &self.rhs, &active);
         let t_c = Instant::now();
 
-        // reaction force at t0: deviatoric + pressure on shaft nodes, less bush inertia
+        // reaction force at t0: deviatoric + pressure on shaft nodes, less the inertia of
+        // bush material lumped on shaft nodes, plus that of shaft material lumped on free nodes
         if let Some(sh) = &self.shaft {
             let centre = sh.centre(k0.x);
             let pf = shaft::pressure_force(
@@ -447,7 +448,8 @@ impl<const D: usize> Sim<D> {
             );
             for k in 0..D {
                 let dir = if k < 2 { sh.dir[k] } else { 0.0 };
-                self.raw_force[k] = sums.force[k] + pf[k] - sums.bush_mass * k0.a * dir;
+                self.raw_force[k] = sums.force[k] + pf[k]
+                    - (sums.bush_mass - sums.shaft_mass_on_free) * k0.a * dir;
             }
         }
         let t_d = Instant::now();

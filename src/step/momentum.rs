@@ -77,6 +77,9 @@ pub struct ShaftSums<const D: usize> {
     pub force: [f64; D],
     /// Mass of rubber and fluid lumped onto shaft nodes.
     pub bush_mass: f64,
+    /// Mass of shaft material lumped onto free nodes (cells the shaft cuts); it moves
+    /// (nearly) with the shaft, and its inertia is the shaft's, not the bush's.
+    pub shaft_mass_on_free: f64,
 }
 
 /// Assembles the lumped mass, the mixture density and the nodal forces
@@ -101,6 +104,7 @@ pub fn assemble<const D: usize>(
     let mut sums = ShaftSums {
         force: [0.0; D],
         bush_mass: 0.0,
+        shaft_mass_on_free: 0.0,
     };
     let w = grid.vol / ng as f64;
     let lumped = grid.vol / nn as f64;
@@ -131,6 +135,8 @@ pub fn assemble<const D: usize>(
             work.mass[node] += rho * lumped;
             if work.kind[node] == SHAFT {
                 sums.bush_mass += nonshaft_mass;
+            } else if work.kind[node] == FREE {
+                sums.shaft_mass_on_free += fr.shaft * rigid.shaft * lumped;
             }
         }
         if fr.def[0] + fr.def[1] <= 0.0 {
