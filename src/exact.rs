@@ -42,7 +42,10 @@ pub fn bessel01(z: C64) -> (C64, C64, C64, C64) {
         // psi(m+1) + psi(m+2) = -2 gamma + 2 H_m + 1/(m+1)
         let psi = -2.0 * EULER_GAMMA + 2.0 * hm + 1.0 / (mf + 1.0);
         y1s += t1 * psi;
-        if m > 5 && t0.norm() < 1e-18 * j0.norm().max(1e-300) && t1.norm() < 1e-18 * j1.norm().max(1e-300) {
+        if m > 5
+            && t0.norm() < 1e-18 * j0.norm().max(1e-300)
+            && t1.norm() < 1e-18 * j1.norm().max(1e-300)
+        {
             break;
         }
     }
@@ -95,7 +98,12 @@ pub fn annulus_dynamic(g: f64, mu: f64, rho: f64, freq: f64, a: f64, b: f64) -> 
         let dj1 = j0 - j1 / z;
         let dy1 = y0 - y1 / z;
         let f = [C64::new(r, 0.0), C64::new(1.0 / r, 0.0), j1, y1];
-        let df = [C64::new(1.0, 0.0), C64::new(-1.0 / (r * r), 0.0), k * dj1, k * dy1];
+        let df = [
+            C64::new(1.0, 0.0),
+            C64::new(-1.0 / (r * r), 0.0),
+            k * dj1,
+            k * dy1,
+        ];
         let ddj1 = -dj1 / z - (C64::new(1.0, 0.0) - C64::new(1.0, 0.0) / (z * z)) * j1;
         let ddy1 = -dy1 / z - (C64::new(1.0, 0.0) - C64::new(1.0, 0.0) / (z * z)) * y1;
         let ddf = [
@@ -221,7 +229,10 @@ mod tests {
             let (j0, j1, y0, y1) = bessel01(z);
             let w = j1 * y0 - j0 * y1;
             let want = C64::new(2.0 / PI, 0.0) / z;
-            assert!((w - want).norm() < 1e-10 * want.norm(), "{z}: {w} vs {want}");
+            assert!(
+                (w - want).norm() < 1e-10 * want.norm(),
+                "{z}: {w} vs {want}"
+            );
         }
     }
 
@@ -245,8 +256,13 @@ mod tests {
         let s = Sandwich::reference();
         let (u, _) = s.amplitude(0.5);
         assert!((u.norm() - 0.6795).abs() < 5e-4);
-        let ref_t2 = [0.0, 0.0923, 0.1827, 0.2695, 0.3511, 0.4257, 0.2947, 0.1836, 0.0956, 0.0335, 0.0];
-        let ref_t28 = [0.0, -0.0072, -0.0142, -0.0209, -0.0273, -0.0331, 0.1355, 0.2825, 0.4074, 0.5095, 0.5878];
+        let ref_t2 = [
+            0.0, 0.0923, 0.1827, 0.2695, 0.3511, 0.4257, 0.2947, 0.1836, 0.0956, 0.0335, 0.0,
+        ];
+        let ref_t28 = [
+            0.0, -0.0072, -0.0142, -0.0209, -0.0273, -0.0331, 0.1355, 0.2825, 0.4074, 0.5095,
+            0.5878,
+        ];
         for i in 0..=10 {
             let y = i as f64 * 0.1;
             assert!((s.velocity(y, 2.0) - ref_t2[i]).abs() < 6e-4, "y={y}");

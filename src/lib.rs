@@ -8,6 +8,10 @@
 //! The public face: [`Scene`] (what to simulate), [`Simulation`] (2D or 3D, chosen by the
 //! scene) and [`Outputs`] (force history, K and C, run statistics).
 
+// Kernels index small fixed-size tensors (i, j, k over dimensions, a over nodes) the way
+// the formulas are written; iterator chains would hide that.
+#![allow(clippy::needless_range_loop)]
+
 pub mod error;
 pub mod exact;
 pub mod fields;

@@ -368,7 +368,7 @@ impl<const D: usize> Sim<D> {
 
     /// Advances by `dt` (the caller chooses it; see [`Sim::stable_dt`]).
     pub fn step_dt(&mut self, dt: f64) -> Result<()> {
-        if !(dt >= self.scene.time.dt_floor) {
+        if dt.is_nan() || dt < self.scene.time.dt_floor {
             return Err(Error::Solver {
                 time: self.time,
                 message: format!(
@@ -448,8 +448,8 @@ impl<const D: usize> Sim<D> {
             );
             for k in 0..D {
                 let dir = if k < 2 { sh.dir[k] } else { 0.0 };
-                self.raw_force[k] = sums.force[k] + pf[k]
-                    - (sums.bush_mass - sums.shaft_mass_on_free) * k0.a * dir;
+                self.raw_force[k] =
+                    sums.force[k] + pf[k] - (sums.bush_mass - sums.shaft_mass_on_free) * k0.a * dir;
             }
         }
         let t_d = Instant::now();
@@ -529,7 +529,7 @@ impl<const D: usize> Sim<D> {
         ph.advection += (t_f - t_e).as_secs_f64();
         ph.interface += (t_g - t_f).as_secs_f64();
 
-        if s.steps % 64 == 0 && !self.fields.all_finite() {
+        if s.steps.is_multiple_of(64) && !self.fields.all_finite() {
             return Err(Error::Solver {
                 time: self.time,
                 message: "non-finite velocity, pressure or B".into(),
@@ -554,7 +554,14 @@ impl<const D: usize> Sim<D> {
             concentrate: self.scene.solver.cut_cell == crate::scene::schema::CutCell::Concentrated,
             floor: self.scene.solver.cut_cell_min_fraction,
         };
-        momentum::assemble(&self.grid, &self.mats, self.rigid, rule, &self.fields, &mut self.work);
+        momentum::assemble(
+            &self.grid,
+            &self.mats,
+            self.rigid,
+            rule,
+            &self.fields,
+            &mut self.work,
+        );
         self.work.f.clone()
     }
 

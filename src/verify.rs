@@ -64,7 +64,9 @@ pub fn annulus_elastic(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
     s.extend_from_slice(sets);
     let sc = Scene::load("annulus-elastic", &s)?;
     let o = run_scene(&sc)?;
-    let fit = o.fit.ok_or_else(|| Error::Invalid("annulus-elastic: no fit".into()))?;
+    let fit = o
+        .fit
+        .ok_or_else(|| Error::Invalid("annulus-elastic: no fit".into()))?;
     let d = sc.drive.as_ref().unwrap();
     let g = sc.materials["rubber"].shear_modulus.unwrap();
     let rho = sc.materials["rubber"].density;
@@ -83,7 +85,10 @@ pub fn annulus_elastic(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
         error_name: "K_rel".into(),
         error: (fit.k / ke - 1.0).abs(),
         observed_order: None,
-        detail: format!("K = {:.5e}, exact {:.5e}, C = {:.4e}, r2 = {:.6}", fit.k, ke, fit.c, fit.r2),
+        detail: format!(
+            "K = {:.5e}, exact {:.5e}, C = {:.4e}, r2 = {:.6}",
+            fit.k, ke, fit.c, fit.r2
+        ),
     };
     let loss = Row {
         error_name: "loss_factor".into(),
@@ -100,7 +105,9 @@ pub fn annulus_fluid(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
     s.extend_from_slice(sets);
     let sc = Scene::load("annulus-fluid", &s)?;
     let o = run_scene(&sc)?;
-    let fit = o.fit.ok_or_else(|| Error::Invalid("annulus-fluid: no fit".into()))?;
+    let fit = o
+        .fit
+        .ok_or_else(|| Error::Invalid("annulus-fluid: no fit".into()))?;
     let d = sc.drive.as_ref().unwrap();
     let m = &sc.materials["fluid"];
     let a = sc.shaft.as_ref().unwrap().radius;
@@ -143,12 +150,15 @@ pub fn kv_annulus(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
     s.extend_from_slice(sets);
     let sc = Scene::load("annulus-elastic", &s)?;
     let o = run_scene(&sc)?;
-    let fit = o.fit.ok_or_else(|| Error::Invalid("kv-annulus: no fit".into()))?;
+    let fit = o
+        .fit
+        .ok_or_else(|| Error::Invalid("kv-annulus: no fit".into()))?;
     let a = sc.shaft.as_ref().unwrap().radius;
     let b = sc.housing.as_ref().unwrap().radius;
     let (ke, ce) = exact::annulus_dynamic(g, mu, rho, f, a, b);
     let w = 2.0 * PI * f;
-    let err = ((fit.k - ke).powi(2) + (w * (fit.c - ce)).powi(2)).sqrt() / (ke * ke + (w * ce).powi(2)).sqrt();
+    let err = ((fit.k - ke).powi(2) + (w * (fit.c - ce)).powi(2)).sqrt()
+        / (ke * ke + (w * ce).powi(2)).sqrt();
     Ok(vec![Row {
         case: "kv-annulus".into(),
         scheme: scheme_of(&sc),
@@ -310,11 +320,16 @@ pub fn galilean(cells: usize) -> Result<Vec<Row>> {
     let wall = t0.elapsed().as_secs_f64();
     let mut eb: f64 = 0.0;
     for blk in sim.fields.b[0].chunks(3) {
-        eb = eb.max((blk[0] - 1.0).abs()).max((blk[1] - 1.0).abs()).max(blk[2].abs());
+        eb = eb
+            .max((blk[0] - 1.0).abs())
+            .max((blk[1] - 1.0).abs())
+            .max(blk[2].abs());
     }
     let mut ev: f64 = 0.0;
     for a in 0..sim.grid.nnodes {
-        ev = ev.max((sim.fields.v[0][a] - u[0]).abs()).max((sim.fields.v[1][a] - u[1]).abs());
+        ev = ev
+            .max((sim.fields.v[0][a] - u[0]).abs())
+            .max((sim.fields.v[1][a] - u[1]).abs());
     }
     let ep = sim.fields.p.iter().fold(0.0f64, |m, p| m.max(p.abs()));
     let un = (u[0] * u[0] + u[1] * u[1]).sqrt();
@@ -328,7 +343,10 @@ pub fn galilean(cells: usize) -> Result<Vec<Row>> {
         error_name: "invariance".into(),
         error: eb + ev / un + ep,
         observed_order: None,
-        detail: format!("max|B-I| = {eb:.2e}, max|v-U|/|U| = {:.2e}, max|p| = {ep:.2e}", ev / un),
+        detail: format!(
+            "max|B-I| = {eb:.2e}, max|v-U|/|U| = {:.2e}, max|p| = {ep:.2e}",
+            ev / un
+        ),
     }])
 }
 
@@ -389,7 +407,8 @@ pub fn fill_orders(rows: &mut [Row]) {
 
 /// verification.csv text.
 pub fn csv(rows: &[Row]) -> String {
-    let mut s = String::from("case,scheme,cells,steps,dt_s,wall_s,error_name,error,observed_order\n");
+    let mut s =
+        String::from("case,scheme,cells,steps,dt_s,wall_s,error_name,error,observed_order\n");
     for r in rows {
         s.push_str(&format!(
             "{},{},{},{},{:.6e},{:.4},{},{:.6e},{}\n",
@@ -401,7 +420,8 @@ pub fn csv(rows: &[Row]) -> String {
             r.wall_s,
             r.error_name,
             r.error,
-            r.observed_order.map_or(String::new(), |p| format!("{p:.3}"))
+            r.observed_order
+                .map_or(String::new(), |p| format!("{p:.3}"))
         ));
     }
     s
@@ -482,7 +502,11 @@ pub fn run_cli(quick: bool, out: &Path, cases: &[String]) -> Result<()> {
     }
     series.retain(|s| s.points.len() > 1);
     if !series.is_empty() {
-        plot::error_vs_runtime(&out.join("error_vs_runtime.png"), "EulerBush: error against run time", &series)?;
+        plot::error_vs_runtime(
+            &out.join("error_vs_runtime.png"),
+            "EulerBush: error against run time",
+            &series,
+        )?;
     }
     println!("wrote {}", out.join("verification.csv").display());
     Ok(())

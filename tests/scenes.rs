@@ -66,18 +66,71 @@ fn overrides_by_dotted_path() {
 
 #[test]
 fn bad_input_is_refused_with_the_key() {
-    refused(&["run", "annulus-elastic", "--set", "grid.celss=3"], &["annulus-elastic", "grid", "celss"]);
-    refused(&["run", "annulus-elastic", "--set", "materials.rubber.density=\"heavy\""], &["materials.rubber.density"]);
-    refused(&["run", "annulus-elastic", "--set", "materials.rubber.density=nan"], &["materials.rubber.density", "finite"]);
-    refused(&["run", "annulus-elastic", "--set", "drive.amplitude=inf"], &["drive.amplitude", "finite"]);
-    refused(&["run", "annulus-elastic", "--set", "materials.rubber.density=-1000"], &["materials.rubber.density", "positive"]);
-    refused(&["run", "annulus-elastic", "--set", "materials.rubber.shear_modulus=0"], &["shear_modulus"]);
-    refused(&["run", "annulus-elastic", "--set", "shaft.radius=0.031"], &["shaft.radius", "overlaps the housing"]);
-    refused(&["run", "annulus-elastic", "--set", "grid.cells=8"], &["grid.cells", "too coarse"]);
-    refused(&["run", "annulus-elastic", "--set", "dimension=4"], &["dimension"]);
-    refused(&["run", "annulus-elastic", "--set", "grid.cells=96.5"], &["grid.cells"]);
+    refused(
+        &["run", "annulus-elastic", "--set", "grid.celss=3"],
+        &["annulus-elastic", "grid", "celss"],
+    );
+    refused(
+        &[
+            "run",
+            "annulus-elastic",
+            "--set",
+            "materials.rubber.density=\"heavy\"",
+        ],
+        &["materials.rubber.density"],
+    );
+    refused(
+        &[
+            "run",
+            "annulus-elastic",
+            "--set",
+            "materials.rubber.density=nan",
+        ],
+        &["materials.rubber.density", "finite"],
+    );
+    refused(
+        &["run", "annulus-elastic", "--set", "drive.amplitude=inf"],
+        &["drive.amplitude", "finite"],
+    );
+    refused(
+        &[
+            "run",
+            "annulus-elastic",
+            "--set",
+            "materials.rubber.density=-1000",
+        ],
+        &["materials.rubber.density", "positive"],
+    );
+    refused(
+        &[
+            "run",
+            "annulus-elastic",
+            "--set",
+            "materials.rubber.shear_modulus=0",
+        ],
+        &["shear_modulus"],
+    );
+    refused(
+        &["run", "annulus-elastic", "--set", "shaft.radius=0.031"],
+        &["shaft.radius", "overlaps the housing"],
+    );
+    refused(
+        &["run", "annulus-elastic", "--set", "grid.cells=8"],
+        &["grid.cells", "too coarse"],
+    );
+    refused(
+        &["run", "annulus-elastic", "--set", "dimension=4"],
+        &["dimension"],
+    );
+    refused(
+        &["run", "annulus-elastic", "--set", "grid.cells=96.5"],
+        &["grid.cells"],
+    );
     refused(&["run", "no-such-preset"], &["no-such-preset"]);
-    refused(&["run", "annulus-elastic", "--set", "novalue"], &["KEY=VALUE"]);
+    refused(
+        &["run", "annulus-elastic", "--set", "novalue"],
+        &["KEY=VALUE"],
+    );
     // a scene file with an error names the file
     let dir = std::env::temp_dir().join(format!("eulerbush-scene-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -86,7 +139,10 @@ fn bad_input_is_refused_with_the_key() {
         .unwrap()
         .replace("viscosity = 100.0", "viscosity = -1.0");
     std::fs::write(&f, text).unwrap();
-    refused(&["run", f.to_str().unwrap()], &["bad.toml", "materials.fluid.viscosity"]);
+    refused(
+        &["run", f.to_str().unwrap()],
+        &["bad.toml", "materials.fluid.viscosity"],
+    );
     std::fs::write(&f, "dimension = 2\n[grid\n").unwrap();
     refused(&["run", f.to_str().unwrap()], &["bad.toml", "TOML"]);
 }
@@ -100,23 +156,41 @@ fn fields_follow_the_scene() {
         let sc = Scene::load(scene, &sets).unwrap();
         let sim = Sim::<2>::new(&sc).unwrap();
         (
-            sim.fields.inventory(&sim.mats).into_iter().map(|(n, _)| n).collect::<Vec<_>>(),
+            sim.fields
+                .inventory(&sim.mats)
+                .into_iter()
+                .map(|(n, _)| n)
+                .collect::<Vec<_>>(),
             sim.bytes_per_cell().0,
         )
     };
     let (fluid, fluid_b) = names("annulus-fluid", &[]);
-    assert!(fluid.iter().all(|n| !n.starts_with("B_") && !n.starts_with("share")), "{fluid:?}");
+    assert!(
+        fluid
+            .iter()
+            .all(|n| !n.starts_with("B_") && !n.starts_with("share")),
+        "{fluid:?}"
+    );
     let (rubber, rubber_b) = names("annulus-elastic", &[]);
     assert!(rubber.iter().any(|n| n.starts_with("B_rubber")));
     assert!(rubber.iter().all(|n| !n.starts_with("share")), "{rubber:?}");
     assert!(fluid_b < rubber_b);
     let (sandwich, _) = names("couette-sandwich", &[]);
     assert!(sandwich.iter().any(|n| n.starts_with("share")));
-    assert!(sandwich.iter().all(|n| !n.starts_with("phi_")), "{sandwich:?}");
+    assert!(
+        sandwich.iter().all(|n| !n.starts_with("phi_")),
+        "{sandwich:?}"
+    );
     let sc3 = Scene::load("annulus-elastic", &["dimension=3".into()]).unwrap();
     let s3 = Sim::<3>::new(&sc3).unwrap();
     assert!(s3.bytes_per_cell().0 > rubber_b);
-    assert!(s3.bytes_per_cell().1 > Sim::<2>::new(&Scene::load("annulus-elastic", &[]).unwrap()).unwrap().bytes_per_cell().1);
+    assert!(
+        s3.bytes_per_cell().1
+            > Sim::<2>::new(&Scene::load("annulus-elastic", &[]).unwrap())
+                .unwrap()
+                .bytes_per_cell()
+                .1
+    );
 }
 
 /// `run` writes the contract files; every column of a history row is at the same instant.

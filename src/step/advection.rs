@@ -53,7 +53,6 @@ pub fn advect_velocity<const D: usize>(
 /// Face velocities of a cell: `(minus, plus)` normal velocity per axis.
 #[inline]
 pub fn face_velocities<const D: usize>(
-    grid: &Grid<D>,
     v: &[Vec<f64>; D],
     nodes: &[usize; crate::grid::MAX_NODES],
 ) -> ([f64; D], [f64; D]) {
@@ -93,7 +92,7 @@ pub fn advect_cells<const D: usize>(
     for c in 0..grid.ncells {
         let ijk = grid.cell_ijk(c);
         let nodes = grid.cell_nodes(ijk);
-        let (lo, hi) = face_velocities(grid, v, &nodes);
+        let (lo, hi) = face_velocities(v, &nodes);
         for k in 0..D {
             let cin = lo[k].max(0.0) * dt / grid.h[k];
             if cin > 0.0 {

@@ -206,7 +206,9 @@ impl<const D: usize> Poisson<D> {
             fine.parent = (0..fine.ncells)
                 .map(|c| {
                     let ijk = fine.ijk(c);
-                    (0..D).map(|k| ijk[k] / ratio[k] * coarse.stride[k]).sum::<usize>() as u32
+                    (0..D)
+                        .map(|k| ijk[k] / ratio[k] * coarse.stride[k])
+                        .sum::<usize>() as u32
                 })
                 .collect();
             levels.push(coarse);
