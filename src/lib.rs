@@ -15,6 +15,7 @@
 pub mod error;
 pub mod exact;
 pub mod fields;
+pub mod fmi2;
 pub mod grid;
 pub mod identify;
 pub mod material;
@@ -27,6 +28,15 @@ pub mod verify;
 pub use error::{Error, Result};
 pub use scene::Scene;
 pub use simulation::{Outputs, Sample, Sim};
+
+macro_rules! dispatch {
+    ($self:expr, $s:ident => $e:expr) => {
+        match $self {
+            Simulation::D2($s) => $e,
+            Simulation::D3($s) => $e,
+        }
+    };
+}
 
 /// A simulation of either dimension, as the scene's `dimension` asks.
 #[derive(Debug, Clone)]
@@ -63,9 +73,61 @@ impl Simulation {
 
     /// Current time (s).
     pub fn time(&self) -> f64 {
-        match self {
-            Simulation::D2(s) => s.time,
-            Simulation::D3(s) => s.time,
-        }
+        dispatch!(self, s => s.time)
+    }
+
+    /// The force of the bush on the shaft (N, x and y) at the start of the last step.
+    pub fn force(&self) -> [f64; 2] {
+        dispatch!(self, s => s.force())
+    }
+
+    /// The stable time step now.
+    pub fn stable_dt(&self) -> f64 {
+        dispatch!(self, s => s.stable_dt())
+    }
+
+    /// Advances by `dt`.
+    pub fn step_dt(&mut self, dt: f64) -> Result<()> {
+        dispatch!(self, s => s.step_dt(dt))
+    }
+
+    /// Sets the shaft's motion law.
+    pub fn set_motion(&mut self, m: step::shaft::Motion) {
+        dispatch!(self, s => s.set_motion(m))
+    }
+
+    /// Shaft kinematics at the current time.
+    pub fn kinematics(&self) -> step::shaft::Kinematics {
+        dispatch!(self, s => s.kin)
+    }
+
+    /// Report of the last step.
+    pub fn last(&self) -> simulation::StepReport {
+        dispatch!(self, s => s.last)
+    }
+
+    /// Whether the scene has a shaft.
+    pub fn has_shaft(&self) -> bool {
+        dispatch!(self, s => s.shaft.is_some())
+    }
+
+    /// True if every state value is finite.
+    pub fn all_finite(&self) -> bool {
+        dispatch!(self, s => s.fields.all_finite())
+    }
+
+    /// The changing state as plain vectors.
+    pub fn snapshot(&self) -> simulation::Snapshot {
+        dispatch!(self, s => s.snapshot())
+    }
+
+    /// Restores a snapshot of the same scene.
+    pub fn restore(&mut self, snap: &simulation::Snapshot) -> Result<()> {
+        dispatch!(self, s => s.restore(snap))
+    }
+
+    /// The scene it runs.
+    pub fn scene(&self) -> &Scene {
+        dispatch!(self, s => &s.scene)
     }
 }

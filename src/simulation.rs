@@ -28,7 +28,7 @@ pub struct Sample {
 }
 
 /// Wall-clock time spent in each phase (s).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PhaseTimes {
     /// Force assembly and predictor.
     pub momentum: f64,
@@ -45,7 +45,7 @@ pub struct PhaseTimes {
 }
 
 /// What the last step did.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StepReport {
     /// Time step (s).
     pub dt: f64,
@@ -60,7 +60,7 @@ pub struct StepReport {
 }
 
 /// Statistics gathered over a run.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RunStats {
     /// Steps taken.
     pub steps: u64,
@@ -113,6 +113,9 @@ pub struct Sim<const D: usize> {
     /// Force of the bush on the shaft at the start of the last step (N per metre of
     /// thickness, unscaled).
     pub raw_force: [f64; D],
+    /// The previous step (0 before the first): the velocity kick of a step is the mean
+    /// of the previous and the current step, as central differences with a varying step need.
+    pub dt_prev: f64,
     dt_material: f64,
     reach: f64,
     force_scale: f64,
@@ -151,6 +154,7 @@ impl<const D: usize> Sim<D> {
                     amplitude: d.amplitude,
                     omega: 2.0 * std::f64::consts::PI * d.frequency,
                     ramp: d.ramp_periods / d.frequency,
+                    dir: [d.direction[0] / nrm, d.direction[1] / nrm],
                 },
                 density: scene.materials[&s.material].density,
             }
@@ -264,6 +268,7 @@ impl<const D: usize> Sim<D> {
                 ..Default::default()
             },
             raw_force: [0.0; D],
+            dt_prev: 0.0,
             dt_material,
             reach,
             force_scale,
@@ -283,7 +288,7 @@ impl<const D: usize> Sim<D> {
     }
 
     /// Recomputes the shaft fraction and shaft nodes for displacement x.
-    fn place_shaft(&mut self, x: f64, all: bool) {
+    fn place_shaft(&mut self, x: [f64; 2], all: bool) {
         let Some(s) = &self.shaft else { return };
         let centre = s.centre(x);
         let reach = if all { f64::INFINITY } else { self.reach };
@@ -305,16 +310,14 @@ impl<const D: usize> Sim<D> {
         );
     }
 
-    /// Imposes the velocity of constrained nodes: the shaft velocity `vs` along its
-    /// direction, walls at time `t`.
-    fn apply_constraints(&mut self, t: f64, vs: f64) {
-        let dir = self.shaft.as_ref().map_or([0.0; 2], |s| s.dir);
+    /// Imposes the velocity of constrained nodes: the shaft velocity `vs`, walls at time `t`.
+    fn apply_constraints(&mut self, t: f64, vs: [f64; 2]) {
         for a in 0..self.grid.nnodes {
             match self.work.kind[a] {
                 FREE => {}
                 SHAFT => {
                     for k in 0..D {
-                        self.fields.v[k][a] = if k < 2 { vs * dir[k] } else { 0.0 };
+                        self.fields.v[k][a] = if k < 2 { vs[k] } else { 0.0 };
                     }
                 }
                 FIXED => {
@@ -398,7 +401,9 @@ impl<const D: usize> Sim<D> {
             &self.fields,
             &mut self.work,
         );
-        momentum::predict(&self.work, &mut self.fields.v, dt);
+        // velocities live at half steps: the kick spans the two half intervals around t0
+        let kick = 0.5 * (self.dt_prev + dt);
+        momentum::predict(&self.work, &mut self.fields.v, kick);
         self.apply_constraints(tm, km.v);
         let t_b = Instant::now();
 
@@ -416,7 +421,7 @@ impl<const D: usize> Sim<D> {
                 &mut self.fields.p,
                 &mut self.dp,
                 &mut self.rhs,
-                dt,
+                kick,
                 solver.poisson_tolerance,
                 solver.poisson_max_iterations,
             );
@@ -447,9 +452,9 @@ impl<const D: usize> Sim<D> {
                 &self.work.kind,
             );
             for k in 0..D {
-                let dir = if k < 2 { sh.dir[k] } else { 0.0 };
+                let acc = if k < 2 { k0.a[k] } else { 0.0 };
                 self.raw_force[k] =
-                    sums.force[k] + pf[k] - (sums.bush_mass - sums.shaft_mass_on_free) * k0.a * dir;
+                    sums.force[k] + pf[k] - (sums.bush_mass - sums.shaft_mass_on_free) * acc;
             }
         }
         let t_d = Instant::now();
@@ -506,6 +511,7 @@ impl<const D: usize> Sim<D> {
         self.apply_constraints(tm, km.v);
         let t_h = Instant::now();
 
+        self.dt_prev = dt;
         self.last = StepReport {
             dt,
             poisson_iterations: its,
@@ -643,25 +649,22 @@ impl<const D: usize> Sim<D> {
         let eps = 1e-12 * t_end.max(1e-30);
         let mut last_progress = Instant::now();
         while self.time < t_end - eps {
-            let mut dt = self.stable_dt();
-            if self.time + dt > t_end {
-                dt = t_end - self.time;
-            } else if self.time + 1.5 * dt > t_end {
-                dt = 0.5 * (t_end - self.time);
-            }
+            let dt = substep(self.stable_dt(), t_end - self.time);
             let k0 = self.kin;
             let t0 = self.time;
             self.step_dt(dt)?;
             let f = self.force();
             let fd = f[0] * dir[0] + f[1] * dir[1];
             if t0 >= fit_start - eps {
-                fit.add(k0.x, k0.v, fd, dt);
+                let xd = k0.x[0] * dir[0] + k0.x[1] * dir[1];
+                let vd = k0.v[0] * dir[0] + k0.v[1] * dir[1];
+                fit.add(xd, vd, fd, dt);
             }
             if t0 >= next_sample - eps {
                 history.push(Sample {
                     t: t0,
-                    x: [k0.x * dir[0], k0.x * dir[1]],
-                    v: [k0.v * dir[0], k0.v * dir[1]],
+                    x: k0.x,
+                    v: k0.v,
                     f,
                 });
                 next_sample += sample_dt;
@@ -706,6 +709,140 @@ impl<const D: usize> Sim<D> {
             multigrid_levels: self.poisson.depth(),
         })
     }
+}
+
+/// The state of a [`Sim`] in plain vectors (for FMU state serialization): everything
+/// that changes as it runs. Static data (mesh, housing, materials) comes from the scene.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Snapshot {
+    /// Dimension.
+    pub dim: u32,
+    /// Cells and nodes, to check against the target.
+    pub ncells: u64,
+    /// Nodes.
+    pub nnodes: u64,
+    /// Time.
+    pub time: f64,
+    /// Shaft kinematics at `time`.
+    pub kin: Kinematics,
+    /// Shaft motion law.
+    pub motion: Option<Motion>,
+    /// Last raw force.
+    pub raw_force: Vec<f64>,
+    /// Previous time step.
+    pub dt_prev: f64,
+    /// Last step report.
+    pub last: StepReport,
+    /// Run statistics.
+    pub stats: RunStats,
+    /// Nodal velocity per axis.
+    pub v: Vec<Vec<f64>>,
+    /// Pressure.
+    pub p: Vec<f64>,
+    /// B per elastic material.
+    pub b: Vec<Vec<f64>>,
+    /// Material share.
+    pub share: Option<Vec<f64>>,
+    /// Shaft fraction.
+    pub phi_shaft: Option<Vec<f64>>,
+    /// Node kinds.
+    pub kind: Vec<u8>,
+}
+
+impl<const D: usize> Sim<D> {
+    /// Copies the changing state out.
+    pub fn snapshot(&self) -> Snapshot {
+        Snapshot {
+            dim: D as u32,
+            ncells: self.grid.ncells as u64,
+            nnodes: self.grid.nnodes as u64,
+            time: self.time,
+            kin: self.kin,
+            motion: self.shaft.as_ref().map(|s| s.motion.clone()),
+            raw_force: self.raw_force.to_vec(),
+            dt_prev: self.dt_prev,
+            last: self.last,
+            stats: self.stats,
+            v: self.fields.v.to_vec(),
+            p: self.fields.p.clone(),
+            b: self.fields.b.clone(),
+            share: self.fields.share.clone(),
+            phi_shaft: self.fields.phi_shaft.clone(),
+            kind: self.work.kind.clone(),
+        }
+    }
+
+    /// Restores a snapshot taken from a simulation of the same scene; refuses one whose
+    /// sizes do not match.
+    pub fn restore(&mut self, s: &Snapshot) -> Result<()> {
+        let same = |a: usize, b: usize| a == b;
+        let ok = s.dim as usize == D
+            && same(s.ncells as usize, self.grid.ncells)
+            && same(s.nnodes as usize, self.grid.nnodes)
+            && s.v.len() == D
+            && s.v.iter().all(|v| v.len() == self.grid.nnodes)
+            && s.p.len() == self.grid.ncells
+            && s.b.len() == self.fields.b.len()
+            && s.b
+                .iter()
+                .zip(&self.fields.b)
+                .all(|(a, b)| a.len() == b.len())
+            && s.share.as_ref().map(|v| v.len()) == self.fields.share.as_ref().map(|v| v.len())
+            && s.phi_shaft.as_ref().map(|v| v.len())
+                == self.fields.phi_shaft.as_ref().map(|v| v.len())
+            && s.kind.len() == self.grid.nnodes
+            && s.raw_force.len() == D
+            && s.motion.is_some() == self.shaft.is_some();
+        if !ok {
+            return Err(Error::Invalid(
+                "FMU state does not match this instance's scene (sizes or fields differ)".into(),
+            ));
+        }
+        self.time = s.time;
+        self.kin = s.kin;
+        if let (Some(sh), Some(m)) = (self.shaft.as_mut(), &s.motion) {
+            sh.motion = m.clone();
+        }
+        self.raw_force.copy_from_slice(&s.raw_force);
+        self.dt_prev = s.dt_prev;
+        self.last = s.last;
+        self.stats = s.stats;
+        for k in 0..D {
+            self.fields.v[k].copy_from_slice(&s.v[k]);
+        }
+        self.fields.p.copy_from_slice(&s.p);
+        for (dst, src) in self.fields.b.iter_mut().zip(&s.b) {
+            dst.copy_from_slice(src);
+        }
+        if let (Some(d), Some(src)) = (self.fields.share.as_mut(), &s.share) {
+            d.copy_from_slice(src);
+        }
+        if let (Some(d), Some(src)) = (self.fields.phi_shaft.as_mut(), &s.phi_shaft) {
+            d.copy_from_slice(src);
+        }
+        self.work.kind.copy_from_slice(&s.kind);
+        Ok(())
+    }
+
+    /// Replaces the shaft's motion law (an FMU drives it step by step); the kinematics at
+    /// the current time are re-evaluated.
+    pub fn set_motion(&mut self, m: Motion) {
+        if let Some(sh) = self.shaft.as_mut() {
+            sh.motion = m;
+        }
+        self.kin = self.kinematics(self.time);
+    }
+}
+
+/// The step that reaches a target `rest` ahead in equal steps no larger than `stable`.
+/// Equal sub-steps matter: a periodic pattern of unequal steps (say three long and two
+/// short per communication interval) pumps energy into the explicit scheme's fast modes.
+pub fn substep(stable: f64, rest: f64) -> f64 {
+    if rest <= stable {
+        return rest;
+    }
+    let n = (rest / stable * (1.0 - 1e-12)).ceil().max(1.0);
+    rest / n
 }
 
 /// Everything a run produces.

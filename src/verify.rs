@@ -215,11 +215,8 @@ pub fn sandwich(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
             }
             next += 1;
         }
-        let mut dt = sim.stable_dt();
         let target = next as f64 * period / nsamp as f64;
-        if sim.time + dt > target && target > sim.time {
-            dt = target - sim.time;
-        }
+        let dt = crate::simulation::substep(sim.stable_dt(), target - sim.time);
         sim.step_dt(dt)?;
     }
     let wall = wall0.elapsed().as_secs_f64();
@@ -314,7 +311,7 @@ pub fn galilean(cells: usize) -> Result<Vec<Row>> {
     sim.set_velocity(|_| u);
     let t0 = Instant::now();
     while sim.time < sc.end_time() - 1e-12 {
-        let dt = sim.stable_dt().min(sc.end_time() - sim.time);
+        let dt = crate::simulation::substep(sim.stable_dt(), sc.end_time() - sim.time);
         sim.step_dt(dt)?;
     }
     let wall = t0.elapsed().as_secs_f64();

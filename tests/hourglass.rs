@@ -71,7 +71,8 @@ fn elastic_hourglass_mode_is_stiff() {
 
 /// Viscous: the checkerboard is an eigenvector of the full-rule viscous operator with
 /// M^-1 K eigenvalue 4 mu / (rho h^2) (u^T K u = 4 mu c^2 per element, nodal mass rho h^2),
-/// so explicit stepping shrinks it by (1 - 4 mu dt / (rho h^2)) per step: it does not persist.
+/// so explicit stepping shrinks it by (1 - 4 mu dt / (rho h^2)) per step (by half that on the
+/// first step, whose velocity kick spans half a step): it does not persist.
 #[test]
 fn viscous_checkerboard_decays_at_the_discrete_rate() {
     let sc = periodic_scene("fluid");
@@ -86,7 +87,7 @@ fn viscous_checkerboard_decays_at_the_discrete_rate() {
         sim.step_dt(dt).unwrap();
     }
     let a = sim.fields.v[0][0].abs();
-    let want = amp * (1.0 - lam * dt).powi(n);
+    let want = amp * (1.0 - 0.5 * lam * dt) * (1.0 - lam * dt).powi(n - 1);
     assert!(a < 1e-6 * amp, "checkerboard persists: {a}");
     assert!((a / want - 1.0).abs() < 1e-3, "{a} vs {want}");
     // and the y velocity stays zero (the mode does not couple)

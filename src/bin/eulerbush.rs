@@ -61,11 +61,20 @@ enum Cmd {
         #[arg(long, value_delimiter = ',')]
         cases: Vec<String>,
     },
-    /// Pack the FMU (not yet available: see the README).
+    /// Pack the FMI 2.0 Co-Simulation FMU (DIR/EulerBush.fmu).
     Fmu {
         /// Output directory.
         #[arg(long, default_value = "out")]
         out: PathBuf,
+        /// Pack a standalone FMU for one designed bush: this scene becomes the default.
+        #[arg(long)]
+        scene: Option<PathBuf>,
+        /// The cdylib to pack (default: libeulerbush.so next to this executable).
+        #[arg(long)]
+        lib: Option<PathBuf>,
+        /// Also write the modelDescription.xml of this FMU to this path.
+        #[arg(long)]
+        model_description: Option<PathBuf>,
     },
     /// List the embedded presets.
     Presets,
@@ -181,10 +190,35 @@ fn real_main() -> Result<(), Error> {
         Cmd::Verify { quick, out, cases } => {
             eulerbush::verify::run_cli(quick, &out, &cases)?;
         }
-        Cmd::Fmu { .. } => {
-            return Err(Error::Invalid(
-                "eulerbush fmu: the FMI 2.0 adapter is not built yet (issue 3)".into(),
-            ))
+        Cmd::Fmu {
+            out,
+            scene,
+            lib,
+            model_description,
+        } => {
+            let lib = match lib {
+                Some(l) => l,
+                None => eulerbush::fmi2::package::default_library().ok_or_else(|| {
+                    Error::Invalid(
+                        "eulerbush fmu: libeulerbush.so not found next to the executable; build it with `cargo build --release` or pass --lib PATH".into(),
+                    )
+                })?,
+            };
+            let path = eulerbush::fmi2::package::pack(&out, scene.as_deref(), &lib)?;
+            if let Some(md) = model_description {
+                let xml = match &scene {
+                    Some(p) => {
+                        let sc = Scene::load(&p.display().to_string(), &[])?;
+                        eulerbush::fmi2::model_description::xml(
+                            &sc,
+                            eulerbush::fmi2::instance::DEFAULT_SCENE_FILE,
+                        )
+                    }
+                    None => eulerbush::fmi2::model_description::default_xml(),
+                };
+                std::fs::write(&md, xml).map_err(|e| Error::io(&md, e))?;
+            }
+            println!("wrote {}", path.display());
         }
         Cmd::Presets => {
             for p in PRESETS {

@@ -5,10 +5,10 @@ use crate::fields::{FIXED, FREE, SHAFT};
 use crate::grid::Grid;
 use crate::scene::shapes::disc_rect_area;
 
-/// How the shaft moves: displacement along a unit direction as a function of time.
-#[derive(Debug, Clone, PartialEq)]
+/// How the shaft moves.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Motion {
-    /// x(t) = A e(t) sin(w t), e a C2 ramp from 0 to 1 over `ramp` seconds.
+    /// Displacement A e(t) sin(w t) along `dir`, e a C2 ramp from 0 to 1 over `ramp` seconds.
     Sine {
         /// Amplitude (m).
         amplitude: f64,
@@ -16,20 +16,30 @@ pub enum Motion {
         omega: f64,
         /// Ramp duration (s); 0 for none.
         ramp: f64,
+        /// Unit direction.
+        dir: [f64; 2],
     },
-    /// Externally driven (an FMU input): position and velocity are set by the caller.
-    External,
+    /// Driven from outside (an FMU input): a cubic per axis in tau = t - t0, valid over
+    /// the current communication step, x_k(t) = sum_i c[k][i] tau^i.
+    Polynomial {
+        /// Start of the interval (s).
+        t0: f64,
+        /// Length of the interval (s), for speed bounds.
+        len: f64,
+        /// Coefficients per axis.
+        c: [[f64; 4]; 2],
+    },
 }
 
-/// Position, velocity and acceleration of the shaft along its direction at time t.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+/// Displacement, velocity and acceleration of the shaft at a time (x and y).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Kinematics {
     /// Displacement (m).
-    pub x: f64,
+    pub x: [f64; 2],
     /// Velocity (m/s).
-    pub v: f64,
+    pub v: [f64; 2],
     /// Acceleration (m/s^2).
-    pub a: f64,
+    pub a: [f64; 2],
 }
 
 impl Motion {
@@ -40,6 +50,7 @@ impl Motion {
                 amplitude,
                 omega,
                 ramp,
+                dir,
             } => {
                 let (e, de, dde) = if ramp > 0.0 && t < ramp {
                     let s = (t / ramp).max(0.0);
@@ -52,29 +63,50 @@ impl Motion {
                     (1.0, 0.0, 0.0)
                 };
                 let (sn, cs) = (omega * t).sin_cos();
+                let x = amplitude * e * sn;
+                let v = amplitude * (de * sn + e * omega * cs);
+                let a = amplitude * (dde * sn + 2.0 * de * omega * cs - e * omega * omega * sn);
                 Kinematics {
-                    x: amplitude * e * sn,
-                    v: amplitude * (de * sn + e * omega * cs),
-                    a: amplitude * (dde * sn + 2.0 * de * omega * cs - e * omega * omega * sn),
+                    x: [x * dir[0], x * dir[1]],
+                    v: [v * dir[0], v * dir[1]],
+                    a: [a * dir[0], a * dir[1]],
                 }
             }
-            Motion::External => Kinematics::default(),
+            Motion::Polynomial { t0, c, .. } => {
+                let tau = t - t0;
+                let mut k = Kinematics::default();
+                for ax in 0..2 {
+                    let q = c[ax];
+                    k.x[ax] = q[0] + tau * (q[1] + tau * (q[2] + tau * q[3]));
+                    k.v[ax] = q[1] + tau * (2.0 * q[2] + 3.0 * tau * q[3]);
+                    k.a[ax] = 2.0 * q[2] + 6.0 * tau * q[3];
+                }
+                k
+            }
         }
     }
 
-    /// An upper bound of the speed.
+    /// An upper bound of the speed over the motion (or over the current interval).
     pub fn max_speed(&self) -> f64 {
         match *self {
-            // the ramped envelope overshoots the plain sine's peak speed by at most ~2x
+            // the quintic ramp adds at most 1.875 A / ramp to the plain sine's A w
             Motion::Sine {
                 amplitude,
                 omega,
                 ramp,
+                ..
             } => {
                 let ramp_term = if ramp > 0.0 { 1.875 / ramp } else { 0.0 };
                 amplitude * (omega + ramp_term)
             }
-            Motion::External => 0.0,
+            Motion::Polynomial { len, c, .. } => {
+                let mut s2 = 0.0;
+                for q in c {
+                    let b = q[1].abs() + 2.0 * q[2].abs() * len + 3.0 * q[3].abs() * len * len;
+                    s2 += b * b;
+                }
+                f64::sqrt(s2)
+            }
         }
     }
 }
@@ -86,7 +118,7 @@ pub struct Shaft {
     pub radius: f64,
     /// Rest position of the centre (m).
     pub rest: [f64; 2],
-    /// Unit drive direction.
+    /// Unit drive direction (for the K, C fit of a sine drive).
     pub dir: [f64; 2],
     /// Motion law.
     pub motion: Motion,
@@ -95,12 +127,9 @@ pub struct Shaft {
 }
 
 impl Shaft {
-    /// Centre at displacement `x` along the drive direction.
-    pub fn centre(&self, x: f64) -> [f64; 2] {
-        [
-            self.rest[0] + x * self.dir[0],
-            self.rest[1] + x * self.dir[1],
-        ]
+    /// Centre at displacement `x`.
+    pub fn centre(&self, x: [f64; 2]) -> [f64; 2] {
+        [self.rest[0] + x[0], self.rest[1] + x[1]]
     }
 }
 

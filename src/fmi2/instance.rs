@@ -1,0 +1,710 @@
+//! One FMU instance in plain Rust: the FMI 2.0 Co-Simulation state machine, parameters,
+//! inputs and outputs, and `do_step`. The C ABI in `super` only converts arguments and
+//! forwards the log messages queued here.
+
+use super::variables::{self, Binding, Causality, Ty, Var};
+use crate::error::Error;
+use crate::step::shaft::Motion;
+use crate::{Scene, Simulation};
+use std::path::PathBuf;
+
+/// Status codes, as fmi2Status.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Status {
+    /// fmi2OK.
+    Ok,
+    /// fmi2Warning.
+    Warning,
+    /// fmi2Discard.
+    Discard,
+    /// fmi2Error.
+    Error,
+    /// fmi2Fatal.
+    Fatal,
+}
+
+/// States of the calling sequence (FMI 2.0 section 4.2.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum Phase {
+    /// After fmi2Instantiate or fmi2Reset.
+    Instantiated,
+    /// Between fmi2EnterInitializationMode and fmi2ExitInitializationMode.
+    Initialization,
+    /// Ready for fmi2DoStep.
+    StepComplete,
+    /// fmi2DoStep returned fmi2Discard.
+    StepFailed,
+    /// After fmi2Terminate.
+    Terminated,
+    /// A call returned fmi2Error.
+    Error,
+}
+
+/// Log categories the FMU declares.
+pub const CATEGORIES: &[(&str, &str)] = &[
+    ("logEvents", "initialization, scene and step information"),
+    ("logStatusWarning", "calls that returned fmi2Warning"),
+    ("logStatusDiscard", "steps that returned fmi2Discard"),
+    ("logStatusError", "calls that returned fmi2Error"),
+    ("logStatusFatal", "calls that returned fmi2Fatal"),
+];
+
+/// A queued log message.
+#[derive(Debug, Clone)]
+pub struct Message {
+    /// Status it accompanies.
+    pub status: Status,
+    /// Category.
+    pub category: &'static str,
+    /// Text.
+    pub text: String,
+}
+
+/// The part of an instance that an FMU state captures.
+#[derive(Debug, Clone)]
+pub struct Dynamic {
+    /// Calling-sequence state.
+    pub phase: Phase,
+    /// Current time.
+    pub time: f64,
+    /// Shaft displacement inputs.
+    pub inputs: [f64; 2],
+    /// First and second input derivatives per axis, for the next step.
+    pub derivs: [[f64; 2]; 2],
+    /// Whether derivatives were set for the next step.
+    pub have_derivs: bool,
+    /// Force outputs.
+    pub force: [f64; 2],
+    /// Last core time step.
+    pub dt: f64,
+    /// Last max divergence.
+    pub div_max: f64,
+    /// Core steps in the last DoStep.
+    pub substeps: i32,
+    /// Time reached by the last successful DoStep.
+    pub last_successful_time: f64,
+    /// Whether the slave asks to terminate.
+    pub terminated: bool,
+    /// The simulation (after initialization).
+    pub sim: Option<Simulation>,
+}
+
+impl Dynamic {
+    fn new() -> Self {
+        Dynamic {
+            phase: Phase::Instantiated,
+            time: 0.0,
+            inputs: [0.0; 2],
+            derivs: [[0.0; 2]; 2],
+            have_derivs: false,
+            force: [0.0; 2],
+            dt: 0.0,
+            div_max: 0.0,
+            substeps: 0,
+            last_successful_time: 0.0,
+            terminated: false,
+            sim: None,
+        }
+    }
+}
+
+/// One FMU instance.
+#[derive(Debug)]
+pub struct Instance {
+    /// Instance name given at instantiation.
+    pub name: String,
+    /// The FMU's resources folder, if the master gave one.
+    pub resources: Option<PathBuf>,
+    /// The default scene (a preset, or the resources' default_scene.toml).
+    pub default_scene: Scene,
+    /// Value of the `scene` parameter.
+    pub scene_name: String,
+    /// Real parameters set by the master: (value reference, value).
+    pub real_params: Vec<(u32, f64)>,
+    /// `grid.cells` if set.
+    pub cells: Option<i32>,
+    /// Start time from fmi2SetupExperiment.
+    pub start_time: f64,
+    /// Debug logging on.
+    pub logging_on: bool,
+    /// Enabled categories (all when none were named).
+    pub categories: Vec<&'static str>,
+    /// Everything a state snapshot captures.
+    pub dy: Dynamic,
+    /// Messages for the logger.
+    pub log: Vec<Message>,
+}
+
+/// File name of the default scene inside a standalone FMU's resources.
+pub const DEFAULT_SCENE_FILE: &str = "default_scene.toml";
+
+/// The default scene of an FMU with these resources: resources/default_scene.toml if
+/// present, else the annulus-elastic preset.
+pub fn default_scene(resources: Option<&std::path::Path>) -> Result<(String, Scene), Error> {
+    if let Some(r) = resources {
+        let p = r.join(DEFAULT_SCENE_FILE);
+        if p.is_file() {
+            let s = Scene::load(&p.display().to_string(), &[])?;
+            return Ok((DEFAULT_SCENE_FILE.to_string(), s));
+        }
+    }
+    Ok((
+        crate::scene::DEFAULT_SCENE.to_string(),
+        Scene::load(crate::scene::DEFAULT_SCENE, &[])?,
+    ))
+}
+
+impl Instance {
+    /// A new instance in the Instantiated state.
+    pub fn new(name: &str, resources: Option<PathBuf>, logging_on: bool) -> Result<Self, Error> {
+        let (scene_name, default_scene) = default_scene(resources.as_deref())?;
+        Ok(Instance {
+            name: name.to_string(),
+            resources,
+            default_scene,
+            scene_name,
+            real_params: vec![],
+            cells: None,
+            start_time: 0.0,
+            logging_on,
+            categories: vec![],
+            dy: Dynamic::new(),
+            log: vec![],
+        })
+    }
+
+    /// Queues a message; debug messages only when logging is on and the category enabled.
+    pub fn say(&mut self, status: Status, category: &'static str, text: impl Into<String>) {
+        let always = status >= Status::Discard;
+        let enabled =
+            self.logging_on && (self.categories.is_empty() || self.categories.contains(&category));
+        if always || enabled {
+            self.log.push(Message {
+                status,
+                category,
+                text: text.into(),
+            });
+        }
+    }
+
+    /// Reports an error: queues the message and returns `Status::Error`.
+    pub fn error(&mut self, text: impl Into<String>) -> Status {
+        self.say(Status::Error, "logStatusError", text);
+        Status::Error
+    }
+
+    fn bad_state(&mut self, call: &str) -> Status {
+        let ph = self.dy.phase;
+        self.error(format!("{call}: not allowed in state {ph:?}"))
+    }
+
+    /// fmi2SetDebugLogging.
+    pub fn set_debug_logging(&mut self, on: bool, cats: &[String]) -> Status {
+        let mut enabled = vec![];
+        for c in cats {
+            match CATEGORIES.iter().find(|(n, _)| n == c) {
+                Some((n, _)) => enabled.push(*n),
+                None => {
+                    return self.error(format!(
+                        "fmi2SetDebugLogging: unknown log category `{c}`; declared: {}",
+                        CATEGORIES
+                            .iter()
+                            .map(|(n, _)| *n)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ))
+                }
+            }
+        }
+        self.logging_on = on;
+        self.categories = enabled;
+        Status::Ok
+    }
+
+    /// fmi2SetupExperiment.
+    pub fn setup_experiment(&mut self, start: f64, stop: Option<f64>) -> Status {
+        if self.dy.phase != Phase::Instantiated {
+            return self.bad_state("fmi2SetupExperiment");
+        }
+        if !start.is_finite() {
+            return self.error(format!(
+                "fmi2SetupExperiment: startTime {start} is not finite"
+            ));
+        }
+        if let Some(s) = stop {
+            if !(s.is_finite() && s >= start) {
+                return self.error(format!(
+                    "fmi2SetupExperiment: stopTime {s} must be finite and >= startTime {start}"
+                ));
+            }
+        }
+        self.start_time = start;
+        self.dy.time = start;
+        Status::Ok
+    }
+
+    /// Resolves a `scene` value: a preset, a file in the resources, or an absolute path.
+    pub fn resolve_scene(&self, value: &str) -> Option<String> {
+        if crate::scene::preset_text(value).is_some() {
+            return Some(value.to_string());
+        }
+        if let Some(r) = &self.resources {
+            let p = r.join(value);
+            if !value.is_empty() && p.is_file() {
+                return Some(p.display().to_string());
+            }
+        }
+        let p = std::path::Path::new(value);
+        if p.is_absolute() && p.is_file() {
+            return Some(value.to_string());
+        }
+        None
+    }
+
+    /// The scene as parameterised now.
+    pub fn build_scene(&self) -> Result<Scene, Error> {
+        let src = self.resolve_scene(&self.scene_name).ok_or_else(|| {
+            Error::UnknownScene(format!(
+                "{} (parameter `scene`: not a preset, not a file in the FMU's resources, not an absolute path)",
+                self.scene_name
+            ))
+        })?;
+        let base = Scene::load(&src, &[])?;
+        let mut sets = vec![];
+        for &(vr, v) in &self.real_params {
+            let var = variables::lookup(Ty::Real, vr).expect("set only for known parameters");
+            let Binding::SceneKey(key) = var.binding else {
+                continue;
+            };
+            if !variables::scene_has(&base, key) {
+                // the declared start value for a material the scene lacks is no request
+                if v == variables::real_start(&self.default_scene, key) {
+                    continue;
+                }
+                return Err(Error::scene(
+                    &self.scene_name,
+                    key,
+                    format!("parameter set to {v}, but the scene has no such material property"),
+                ));
+            }
+            sets.push(format!("{key}={v:?}"));
+        }
+        if let Some(c) = self.cells {
+            sets.push(format!("grid.cells={c}"));
+        }
+        let scene = Scene::load(&src, &sets)?;
+        if scene.shaft.is_none() {
+            return Err(Error::scene(
+                &self.scene_name,
+                "shaft",
+                "the FMU drives a shaft, and this scene has none",
+            ));
+        }
+        Ok(scene)
+    }
+
+    fn settable(&mut self, var: &Var, call: &str) -> Result<(), Status> {
+        let ph = self.dy.phase;
+        let ok = match var.causality {
+            Causality::Parameter => matches!(ph, Phase::Instantiated | Phase::Initialization),
+            Causality::Input => matches!(
+                ph,
+                Phase::Instantiated | Phase::Initialization | Phase::StepComplete
+            ),
+            Causality::Output => false,
+        };
+        if ok {
+            Ok(())
+        } else if var.causality == Causality::Output {
+            Err(self.error(format!(
+                "{call}: `{}` is an output and cannot be set",
+                var.name
+            )))
+        } else {
+            Err(self.error(format!(
+                "{call}: `{}` ({:?}) cannot be set in state {ph:?}",
+                var.name, var.causality
+            )))
+        }
+    }
+
+    fn var(&mut self, ty: Ty, vr: u32, call: &str) -> Result<&'static Var, Status> {
+        variables::lookup(ty, vr).ok_or_else(|| {
+            self.error(format!(
+                "{call}: no {ty:?} variable with value reference {vr}"
+            ))
+        })
+    }
+
+    fn gettable(&mut self, call: &str) -> Result<(), Status> {
+        match self.dy.phase {
+            Phase::Instantiated => Err(self.bad_state(call)),
+            _ => Ok(()),
+        }
+    }
+
+    /// fmi2SetReal.
+    pub fn set_real(&mut self, vrs: &[u32], vals: &[f64]) -> Status {
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            let var = match self.var(Ty::Real, vr, "fmi2SetReal") {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if let Err(s) = self.settable(var, "fmi2SetReal") {
+                return s;
+            }
+            if !v.is_finite() {
+                return self.error(format!("fmi2SetReal: `{}` = {v} is not finite", var.name));
+            }
+            match var.binding {
+                Binding::ShaftInput(k) => self.dy.inputs[k] = v,
+                Binding::SceneKey(_) => {
+                    self.real_params.retain(|(r, _)| *r != vr);
+                    self.real_params.push((vr, v));
+                }
+                _ => unreachable!("only inputs and parameters are settable"),
+            }
+        }
+        Status::Ok
+    }
+
+    /// fmi2GetReal.
+    pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Status {
+        if let Err(s) = self.gettable("fmi2GetReal") {
+            return s;
+        }
+        for (i, &vr) in vrs.iter().enumerate() {
+            let var = match self.var(Ty::Real, vr, "fmi2GetReal") {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            out[i] = match var.binding {
+                Binding::ShaftInput(k) => self.dy.inputs[k],
+                Binding::Force(k) => self.dy.force[k],
+                Binding::TimeStep => self.dy.dt,
+                Binding::DivMax => self.dy.div_max,
+                Binding::SceneKey(key) => match self.real_params.iter().find(|(r, _)| *r == vr) {
+                    Some((_, v)) => *v,
+                    None => {
+                        let sc = self.dy.sim.as_ref().map(|s| s.scene().clone());
+                        match sc {
+                            Some(sc) => variables::real_start(&sc, key),
+                            None => variables::real_start(&self.default_scene, key),
+                        }
+                    }
+                },
+                _ => 0.0,
+            };
+        }
+        Status::Ok
+    }
+
+    /// fmi2SetInteger.
+    pub fn set_integer(&mut self, vrs: &[u32], vals: &[i32]) -> Status {
+        for (&vr, &v) in vrs.iter().zip(vals) {
+            let var = match self.var(Ty::Integer, vr, "fmi2SetInteger") {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if let Err(s) = self.settable(var, "fmi2SetInteger") {
+                return s;
+            }
+            if v < 1 {
+                return self.error(format!(
+                    "fmi2SetInteger: `{}` = {v}: expected at least 1",
+                    var.name
+                ));
+            }
+            self.cells = Some(v);
+        }
+        Status::Ok
+    }
+
+    /// fmi2GetInteger.
+    pub fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> Status {
+        if let Err(s) = self.gettable("fmi2GetInteger") {
+            return s;
+        }
+        for (i, &vr) in vrs.iter().enumerate() {
+            let var = match self.var(Ty::Integer, vr, "fmi2GetInteger") {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            out[i] = match var.binding {
+                Binding::Substeps => self.dy.substeps,
+                _ => self
+                    .cells
+                    .unwrap_or_else(|| variables::cells_start(&self.default_scene)),
+            };
+        }
+        Status::Ok
+    }
+
+    /// fmi2SetString.
+    pub fn set_string(&mut self, vrs: &[u32], vals: &[String]) -> Status {
+        for (&vr, v) in vrs.iter().zip(vals) {
+            let var = match self.var(Ty::String, vr, "fmi2SetString") {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if let Err(s) = self.settable(var, "fmi2SetString") {
+                return s;
+            }
+            if self.resolve_scene(v).is_none() {
+                return self.error(format!(
+                    "fmi2SetString: scene `{v}` is not a preset ({}), not a file in the FMU's resources and not an absolute path to a file",
+                    crate::scene::PRESETS.iter().map(|p| p.name).collect::<Vec<_>>().join(", ")
+                ));
+            }
+            self.scene_name = v.clone();
+        }
+        Status::Ok
+    }
+
+    /// fmi2GetString.
+    pub fn get_string(&mut self, vrs: &[u32]) -> Result<Vec<String>, Status> {
+        self.gettable("fmi2GetString")?;
+        let mut out = vec![];
+        for &vr in vrs {
+            self.var(Ty::String, vr, "fmi2GetString")?;
+            out.push(self.scene_name.clone());
+        }
+        Ok(out)
+    }
+
+    /// fmi2EnterInitializationMode: checks that the scene loads.
+    pub fn enter_initialization(&mut self) -> Status {
+        if self.dy.phase != Phase::Instantiated {
+            return self.bad_state("fmi2EnterInitializationMode");
+        }
+        if let Err(e) = self.build_scene() {
+            self.dy.phase = Phase::Error;
+            return self.error(format!("fmi2EnterInitializationMode: {e}"));
+        }
+        self.dy.phase = Phase::Initialization;
+        Status::Ok
+    }
+
+    /// fmi2ExitInitializationMode: builds the simulation with the shaft at rest.
+    pub fn exit_initialization(&mut self) -> Status {
+        if self.dy.phase != Phase::Initialization {
+            return self.bad_state("fmi2ExitInitializationMode");
+        }
+        let built = self.build_scene().and_then(|sc| {
+            let mut sim = Simulation::new(&sc)?;
+            sim.set_motion(Motion::Polynomial {
+                t0: 0.0,
+                len: 0.0,
+                c: [[0.0; 4]; 2],
+            });
+            Ok((sc, sim))
+        });
+        match built {
+            Ok((sc, sim)) => {
+                self.say(
+                    Status::Ok,
+                    "logEvents",
+                    format!(
+                        "scene `{}`: dimension {}, {} cells along the longest side",
+                        sc.name,
+                        sc.dimension,
+                        variables::cells_start(&sc)
+                    ),
+                );
+                self.dy.sim = Some(sim);
+                self.dy.force = [0.0; 2];
+                self.dy.last_successful_time = self.dy.time;
+                self.dy.phase = Phase::StepComplete;
+                Status::Ok
+            }
+            Err(e) => {
+                self.dy.phase = Phase::Error;
+                self.error(format!("fmi2ExitInitializationMode: {e}"))
+            }
+        }
+    }
+
+    /// fmi2SetRealInputDerivatives (orders 1 and 2).
+    pub fn set_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], vals: &[f64]) -> Status {
+        if !matches!(
+            self.dy.phase,
+            Phase::Instantiated | Phase::Initialization | Phase::StepComplete
+        ) {
+            return self.bad_state("fmi2SetRealInputDerivatives");
+        }
+        for i in 0..vrs.len() {
+            let (vr, order, v) = (vrs[i], orders[i], vals[i]);
+            let Some(var) = variables::lookup(Ty::Real, vr) else {
+                return self.error(format!(
+                    "fmi2SetRealInputDerivatives: no Real variable with value reference {vr}"
+                ));
+            };
+            let Binding::ShaftInput(k) = var.binding else {
+                return self.error(format!(
+                    "fmi2SetRealInputDerivatives: `{}` is not an input",
+                    var.name
+                ));
+            };
+            if !(1..=2).contains(&order) {
+                return self.error(format!(
+                    "fmi2SetRealInputDerivatives: order {order} for `{}`: orders 1 and 2 are supported",
+                    var.name
+                ));
+            }
+            if !v.is_finite() {
+                return self.error(format!(
+                    "fmi2SetRealInputDerivatives: `{}` derivative {v} is not finite",
+                    var.name
+                ));
+            }
+            self.dy.derivs[order as usize - 1][k] = v;
+            self.dy.have_derivs = true;
+        }
+        Status::Ok
+    }
+
+    /// The shaft's motion over [t, t + h]: continuous in position (and in velocity when input
+    /// derivatives are given), reaching the master's input reconstruction by the end.
+    ///
+    /// With derivatives d1, d2: x_in(tau) = x + d1 tau + d2 tau^2 / 2, plus a cubic Hermite
+    /// correction that starts at the shaft's actual position and velocity and vanishes with
+    /// its slope at tau = h. Without: linear from the actual position to the input value
+    /// over the step (the shaft follows the input with a delay of one communication step;
+    /// a jump in the input becomes a finite velocity over one step).
+    pub fn motion_for_step(&self, h: f64) -> Motion {
+        let kin = self
+            .dy
+            .sim
+            .as_ref()
+            .map(|s| s.kinematics())
+            .unwrap_or_default();
+        let mut c = [[0.0; 4]; 2];
+        for k in 0..2 {
+            let (xs, vs, x) = (kin.x[k], kin.v[k], self.dy.inputs[k]);
+            if self.dy.have_derivs {
+                let (d1, d2) = (self.dy.derivs[0][k], self.dy.derivs[1][k]);
+                let e0 = xs - x;
+                let e1 = vs - d1;
+                c[k] = [
+                    xs,
+                    vs,
+                    0.5 * d2 - 3.0 * e0 / (h * h) - 2.0 * e1 / h,
+                    2.0 * e0 / (h * h * h) + e1 / (h * h),
+                ];
+            } else {
+                c[k] = [xs, (x - xs) / h, 0.0, 0.0];
+            }
+        }
+        Motion::Polynomial {
+            t0: self.dy.time,
+            len: h,
+            c,
+        }
+    }
+
+    /// fmi2DoStep.
+    pub fn do_step(&mut self, t: f64, h: f64) -> Status {
+        if self.dy.phase != Phase::StepComplete {
+            return self.bad_state("fmi2DoStep");
+        }
+        let tol = 1e-9 * (1.0 + self.dy.time.abs());
+        if !t.is_finite() || (t - self.dy.time).abs() > tol {
+            return self.error(format!(
+                "fmi2DoStep: currentCommunicationPoint {t} differs from the FMU's time {}",
+                self.dy.time
+            ));
+        }
+        if !(h.is_finite() && h > 0.0) {
+            return self.error(format!(
+                "fmi2DoStep: communicationStepSize {h} must be finite and > 0"
+            ));
+        }
+        let motion = self.motion_for_step(h);
+        let Some(sim) = self.dy.sim.as_mut() else {
+            return self.error("fmi2DoStep: no simulation (initialization did not complete)");
+        };
+        let backup = sim.clone();
+        sim.set_motion(motion);
+        let t0 = self.dy.time;
+        let t_end = t0 + h;
+        let mut n = 0;
+        let mut prev: Option<(f64, [f64; 2])> = None;
+        let mut last: Option<(f64, [f64; 2])> = None;
+        let eps = 1e-12 * h;
+        let mut failure = None;
+        while sim.time() < t_end - eps {
+            let dt = crate::simulation::substep(sim.stable_dt(), t_end - sim.time());
+            let ts = sim.time();
+            if let Err(e) = sim.step_dt(dt) {
+                failure = Some(e.to_string());
+                break;
+            }
+            n += 1;
+            prev = last;
+            last = Some((ts, sim.force()));
+        }
+        if failure.is_none() && !sim.all_finite() {
+            failure = Some(format!("non-finite state at t = {t_end}"));
+        }
+        if let Some(msg) = failure {
+            *sim = backup;
+            self.dy.phase = Phase::StepFailed;
+            self.dy.terminated = true;
+            self.dy.last_successful_time = t0;
+            self.say(
+                Status::Discard,
+                "logStatusDiscard",
+                format!("fmi2DoStep from t = {t0} with h = {h}: {msg}; the step was rolled back"),
+            );
+            return Status::Discard;
+        }
+        // force at t_end, extrapolated linearly from the last two core steps
+        self.dy.force = match (prev, last) {
+            (Some((t1, f1)), Some((t2, f2))) if t2 > t1 => {
+                let s = (t_end - t2) / (t2 - t1);
+                [f2[0] + s * (f2[0] - f1[0]), f2[1] + s * (f2[1] - f1[1])]
+            }
+            (_, Some((_, f))) => f,
+            _ => self.dy.force,
+        };
+        let rep = sim.last();
+        self.dy.dt = rep.dt;
+        self.dy.div_max = rep.div_max;
+        self.dy.substeps = n;
+        self.dy.time = t_end;
+        self.dy.last_successful_time = t_end;
+        self.dy.have_derivs = false;
+        self.dy.derivs = [[0.0; 2]; 2];
+        Status::Ok
+    }
+
+    /// fmi2Terminate.
+    pub fn terminate(&mut self) -> Status {
+        match self.dy.phase {
+            Phase::StepComplete | Phase::StepFailed | Phase::Initialization => {
+                self.dy.phase = Phase::Terminated;
+                Status::Ok
+            }
+            _ => self.bad_state("fmi2Terminate"),
+        }
+    }
+
+    /// fmi2Reset: back to the state right after instantiation.
+    pub fn reset(&mut self) -> Status {
+        let (scene_name, _) = match default_scene(self.resources.as_deref()) {
+            Ok(x) => x,
+            Err(e) => return self.error(format!("fmi2Reset: {e}")),
+        };
+        self.scene_name = scene_name;
+        self.real_params.clear();
+        self.cells = None;
+        self.start_time = 0.0;
+        self.dy = Dynamic::new();
+        Status::Ok
+    }
+
+    /// Whether state snapshots may be taken or applied now.
+    pub fn state_ops_allowed(&self) -> bool {
+        !matches!(self.dy.phase, Phase::Error)
+    }
+}
