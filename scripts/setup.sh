@@ -3,7 +3,7 @@
 # a C toolchain and pkg-config, fontconfig/freetype headers and a font (plots), libclang
 # (bindgen, for the FMI headers). Idempotent: installs only what is missing.
 set -euo pipefail
-pkgs=(build-essential pkg-config libfontconfig1-dev libfreetype-dev fonts-dejavu-core libclang-dev)
+pkgs=(build-essential pkg-config libfontconfig1-dev libfreetype-dev fonts-dejavu-core libclang-dev python3-venv)
 missing=()
 for p in "${pkgs[@]}"; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

@@ -85,6 +85,8 @@ pub struct Dynamic {
     pub last_successful_time: f64,
     /// Whether the slave asks to terminate.
     pub terminated: bool,
+    /// Size of the last successful communication step (0 before the first).
+    pub h_prev: f64,
     /// The simulation (after initialization).
     pub sim: Option<Simulation>,
 }
@@ -103,6 +105,7 @@ impl Dynamic {
             substeps: 0,
             last_successful_time: 0.0,
             terminated: false,
+            h_prev: 0.0,
             sim: None,
         }
     }
@@ -133,6 +136,35 @@ pub struct Instance {
     pub dy: Dynamic,
     /// Messages for the logger.
     pub log: Vec<Message>,
+}
+
+/// How far the shaft may be displaced: the radial clearance to the housing less two cells
+/// (or to the domain's walls without a housing).
+fn travel_limit(sim: &Simulation) -> f64 {
+    let sc = sim.scene();
+    let Some(sh) = &sc.shaft else { return 0.0 };
+    let g = crate::scene::validate::resolve_grid(&sc.name, sc.dimension as usize, &sc.grid)
+        .expect("the scene was validated");
+    let h = g.h[0].max(g.h[1]);
+    match &sc.housing {
+        Some(ho) => {
+            let off = ((sh.centre[0] - ho.centre[0]).powi(2)
+                + (sh.centre[1] - ho.centre[1]).powi(2))
+            .sqrt();
+            ho.radius - sh.radius - off - 2.0 * h
+        }
+        None => {
+            let mut m = f64::INFINITY;
+            for k in 0..2 {
+                let lo = g.min[k];
+                let hi = g.min[k] + g.n[k] as f64 * g.h[k];
+                m = m
+                    .min(sh.centre[k] - sh.radius - lo)
+                    .min(hi - sh.centre[k] - sh.radius);
+            }
+            m - 2.0 * h
+        }
+    }
 }
 
 /// File name of the default scene inside a standalone FMU's resources.
@@ -568,9 +600,11 @@ impl Instance {
     ///
     /// With derivatives d1, d2: x_in(tau) = x + d1 tau + d2 tau^2 / 2, plus a cubic Hermite
     /// correction that starts at the shaft's actual position and velocity and vanishes with
-    /// its slope at tau = h. Without: linear from the actual position to the input value
-    /// over the step (the shaft follows the input with a delay of one communication step;
-    /// a jump in the input becomes a finite velocity over one step).
+    /// its slope at tau = h. Without: towards the input value at the rate that reaches it
+    /// over max(h, previous h), i.e. the shaft follows the input with a delay of about one
+    /// communication step; a jump in the input becomes a finite velocity over one step, and
+    /// a short step (say the last one before a stop time) does not turn the delay it
+    /// catches up into a velocity spike.
     pub fn motion_for_step(&self, h: f64) -> Motion {
         let kin = self
             .dy
@@ -592,7 +626,7 @@ impl Instance {
                     2.0 * e0 / (h * h * h) + e1 / (h * h),
                 ];
             } else {
-                c[k] = [xs, (x - xs) / h, 0.0, 0.0];
+                c[k] = [xs, (x - xs) / h.max(self.dy.h_prev), 0.0, 0.0];
             }
         }
         Motion::Polynomial {
@@ -617,6 +651,15 @@ impl Instance {
         if !(h.is_finite() && h > 0.0) {
             return self.error(format!(
                 "fmi2DoStep: communicationStepSize {h} must be finite and > 0"
+            ));
+        }
+        let Some(limit) = self.dy.sim.as_ref().map(travel_limit) else {
+            return self.error("fmi2DoStep: no simulation (initialization did not complete)");
+        };
+        let [x, y] = self.dy.inputs;
+        if (x * x + y * y).sqrt() >= limit {
+            return self.error(format!(
+                "fmi2DoStep: shaft displacement ({x}, {y}) m reaches the clearance: it must stay below {limit:.4e} m (housing bore less shaft radius less two cells)"
             ));
         }
         let motion = self.motion_for_step(h);
@@ -673,6 +716,7 @@ impl Instance {
         self.dy.substeps = n;
         self.dy.time = t_end;
         self.dy.last_successful_time = t_end;
+        self.dy.h_prev = h;
         self.dy.have_derivs = false;
         self.dy.derivs = [[0.0; 2]; 2];
         Status::Ok

@@ -15,7 +15,7 @@ pub mod variables;
 use fmi_sys::fmi2::*;
 use instance::{Instance, Status};
 use state::StateCopy;
-use std::ffi::{c_char, c_void, CStr, CString};
+use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
@@ -820,12 +820,11 @@ const _: fmi2GetIntegerStatusTYPE = Some(fmi2GetIntegerStatus);
 const _: fmi2GetBooleanStatusTYPE = Some(fmi2GetBooleanStatus);
 const _: fmi2GetStringStatusTYPE = Some(fmi2GetStringStatus);
 
-#[allow(dead_code)]
-fn _assert_send() {
-    fn is_send<T: Send>() {}
+// An instance may be created on one thread and stepped on another.
+const _: () = {
+    const fn is_send<T: Send>() {}
     is_send::<Instance>();
-    let _ = std::mem::size_of::<*mut c_void>();
-}
+};
 
 #[cfg(test)]
 mod tests {

@@ -61,8 +61,9 @@ has; a parameter left at its start value for a material the scene lacks is ignor
 <li>Inputs <code>shaft.x</code>, <code>shaft.y</code> are displacements from the rest position (m).
 With input derivatives (<code>fmi2SetRealInputDerivatives</code>, orders 1 and 2) the shaft
 follows x + x' tau + x'' tau^2/2 over the step, joined C1 to its actual motion. Without them it
-moves linearly from its actual position to the new input over the step: continuous, with a
-delay of one communication step; a jump in the input becomes a finite velocity.</li>
+moves from its actual position towards the new input at the rate that would reach it over
+max(h, previous h): continuous, with a delay of about one communication step (which appears as
+a damping of -K h in a fit); a jump in the input becomes a finite velocity.</li>
 <li>Outputs are at the communication point (the last two core steps are extrapolated to it).</li>
 <li>A solver failure rolls the step back and returns fmi2Discard; then
 <code>fmi2GetBooleanStatus(fmi2Terminated)</code> is true and
@@ -87,12 +88,9 @@ delay of one communication step; a jump in the input becomes a finite velocity.<
 pub fn default_library() -> Option<PathBuf> {
     let exe = std::env::current_exe().ok()?;
     let dir = exe.parent()?;
-    for cand in [dir.join("libeulerbush.so"), dir.join("../libeulerbush.so")] {
-        if cand.is_file() {
-            return Some(cand);
-        }
-    }
-    None
+    [dir.join("libeulerbush.so"), dir.join("../libeulerbush.so")]
+        .into_iter()
+        .find(|c| c.is_file())
 }
 
 /// Packs DIR/EulerBush.fmu. With `scene_file`, that scene becomes the default (its values
