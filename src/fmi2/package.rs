@@ -41,47 +41,11 @@ pub fn documentation(scene: &Scene, scene_name: &str, scene_text: &str) -> Strin
             esc(v.description)
         ));
     }
-    format!(
-        r#"<!DOCTYPE html>
-<html><head><meta charset="utf-8"><title>EulerBush FMU</title></head><body>
-<h1>EulerBush: FMI 2.0 Co-Simulation FMU</h1>
-<p>A rubber or hydro bush simulated by the full-Eulerian fixed-mesh method (rigid shaft,
-incompressible neo-Hookean rubber, Newtonian fluid on one Q1 mesh). The shaft displacement is
-the input, the force of the bush on the shaft (without the shaft's inertia) the output;
-<code>fmi2DoStep</code> sub-steps the Eulerian core with its own stable time step to reach the
-communication point exactly.</p>
-<h2>Driving it</h2>
-<ul>
-<li>Set the parameters (<code>scene</code>, <code>grid.cells</code>, material properties) before
-<code>fmi2ExitInitializationMode</code>. <code>scene</code> is a preset name
-(annulus-elastic, annulus-fluid, couette-sandwich has no shaft and is refused), a TOML file in this
-FMU's resources folder, or an absolute path. A scene that fails to load makes initialization
-return fmi2Error with the reason in the log. Material parameters apply to materials the scene
-has; a parameter left at its start value for a material the scene lacks is ignored.</li>
-<li>Inputs <code>shaft.x</code>, <code>shaft.y</code> are displacements from the rest position (m).
-With input derivatives (<code>fmi2SetRealInputDerivatives</code>, orders 1 and 2) the shaft
-follows x + x' tau + x'' tau^2/2 over the step, joined C1 to its actual motion. Without them it
-moves from its actual position towards the new input at the rate that would reach it over
-max(h, previous h): continuous, with a delay of about one communication step (which appears as
-a damping of -K h in a fit); a jump in the input becomes a finite velocity.</li>
-<li>Outputs are at the communication point (the last two core steps are extrapolated to it).</li>
-<li>A solver failure rolls the step back and returns fmi2Discard; then
-<code>fmi2GetBooleanStatus(fmi2Terminated)</code> is true and
-<code>fmi2GetRealStatus(fmi2LastSuccessfulTime)</code> gives the step's start.</li>
-<li>States can be got, set and serialized (a versioned, size-checked binary format).</li>
-</ul>
-<h2>Variables</h2>
-<table border="1" cellpadding="3">
-<tr><th>name</th><th>value reference</th><th>type</th><th>causality</th><th>unit</th><th>description</th></tr>
-{rows}</table>
-<h2>Default scene: {name} (<code>scene = "{scene_name}"</code>)</h2>
-<pre>{text}</pre>
-</body></html>
-"#,
-        name = esc(&scene.name),
-        scene_name = esc(scene_name),
-        text = esc(scene_text),
-    )
+    include_str!("../../fmu/documentation/index.html.in")
+        .replace("@ROWS@", &rows)
+        .replace("@NAME@", &esc(&scene.name))
+        .replace("@SCENE_NAME@", &esc(scene_name))
+        .replace("@SCENE_TEXT@", &esc(scene_text))
 }
 
 /// Where the cdylib built next to the running executable is.
