@@ -58,7 +58,10 @@ fn stats(v: &[f64]) -> (f64, f64) {
 }
 
 fn main() {
-    let reps: usize = std::env::args().nth(1).and_then(|a| a.parse().ok()).unwrap_or(5);
+    let reps: usize = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(5);
     let mut c = vec![];
     let mut f10 = vec![];
     let mut f25 = vec![];
@@ -84,7 +87,10 @@ fn main() {
         100.0 * spc,
         bc * 1e9 / (sc as f64 * cells)
     );
-    for (name, b, sp, n) in [("DoStep h = 10 us ", b10, sp10, s10), ("DoStep h = 2.5 us", b25, sp25, s25)] {
+    for (name, b, sp, n) in [
+        ("DoStep h = 10 us ", b10, sp10, s10),
+        ("DoStep h = 2.5 us", b25, sp25, s25),
+    ] {
         println!(
             "{name}  {b:.3} s  spread {:.0}%  {n} steps  {:.0} ns/cell/step  overhead per core step {:+.1}%",
             100.0 * sp,

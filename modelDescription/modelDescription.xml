@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="EulerBush" guid="{7f3b2c9e-4a1d-4e58-9b6f-eb2f0a1c5d01}" description="Rubber/hydro bush, full-Eulerian fixed-mesh FSI: shaft displacement in, bush reaction force out. Default scene: annulus-elastic" generationTool="EulerBush 0.1.0" version="0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="EulerBush" guid="{7f3b2c9e-4a1d-4e58-9b6f-eb2f0a1c5d02}" description="Rubber/hydro bush, full-Eulerian fixed-mesh FSI: shaft displacement in, bush reaction force out. Default scene: annulus-elastic" generationTool="EulerBush 0.1.0" version="0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="EulerBush" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="true" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="m">
@@ -75,6 +75,9 @@
     <ScalarVariable name="grid.cells" valueReference="0" description="cells along the longest side of the mesh" causality="parameter" variability="fixed" initial="exact">
       <Integer start="64"/>
     </ScalarVariable>
+    <ScalarVariable name="solver.threads" valueReference="2" description="threads of this instance&apos;s own pool (results do not depend on it)" causality="parameter" variability="fixed" initial="exact">
+      <Integer start="1"/>
+    </ScalarVariable>
     <ScalarVariable name="solver.substeps" valueReference="1" description="core time steps taken in the last fmi2DoStep" causality="output" variability="discrete" initial="calculated">
       <Integer/>
     </ScalarVariable>
@@ -88,14 +91,14 @@
       <Unknown index="4"/>
       <Unknown index="5"/>
       <Unknown index="6"/>
-      <Unknown index="15"/>
+      <Unknown index="16"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="3"/>
       <Unknown index="4"/>
       <Unknown index="5"/>
       <Unknown index="6"/>
-      <Unknown index="15"/>
+      <Unknown index="16"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

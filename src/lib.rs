@@ -20,6 +20,7 @@ pub mod grid;
 pub mod identify;
 pub mod material;
 pub mod output;
+pub mod par;
 pub mod scene;
 pub mod simulation;
 pub mod step;

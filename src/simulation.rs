@@ -338,14 +338,13 @@ impl<const D: usize> Sim<D> {
 
     /// The stable time step now: material limit and advective limit, times the safety factor.
     pub fn stable_dt(&self) -> f64 {
-        let mut adv: f64 = 0.0;
-        for a in 0..self.grid.nnodes {
-            let mut s = 0.0;
-            for k in 0..D {
-                s += self.fields.v[k][a].abs() / self.grid.h[k];
-            }
-            adv = adv.max(s);
-        }
+        use rayon::prelude::*;
+        let (v, h) = (&self.fields.v, &self.grid.h);
+        let mut adv: f64 = (0..self.grid.nnodes)
+            .into_par_iter()
+            .with_min_len(crate::par::CHUNK)
+            .map(|a| (0..D).map(|k| v[k][a].abs() / h[k]).sum::<f64>())
+            .reduce(|| 0.0, f64::max);
         if let Some(sh) = &self.shaft {
             let vmax = sh.motion.max_speed();
             adv = adv

@@ -15,6 +15,10 @@ use std::process::ExitCode;
     about = "Full-Eulerian simulator of rubber and hydro bushes"
 )]
 struct Cli {
+    /// Threads for the kernels (default: all cores, or RAYON_NUM_THREADS); results do not
+    /// depend on it.
+    #[arg(long, global = true)]
+    threads: Option<usize>,
     #[command(subcommand)]
     cmd: Cmd,
 }
@@ -116,6 +120,15 @@ fn run_one(scene: &Scene, out: &std::path::Path, quiet: bool) -> Result<eulerbus
 
 fn real_main() -> Result<(), Error> {
     let cli = Cli::parse();
+    if let Some(n) = cli.threads {
+        if n == 0 {
+            return Err(Error::Invalid("--threads: expected at least 1".into()));
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| Error::Invalid(format!("--threads {n}: {e}")))?;
+    }
     match cli.cmd {
         Cmd::Run {
             scene,

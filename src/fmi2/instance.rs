@@ -126,6 +126,10 @@ pub struct Instance {
     pub real_params: Vec<(u32, f64)>,
     /// `grid.cells` if set.
     pub cells: Option<i32>,
+    /// `solver.threads`.
+    pub threads: i32,
+    /// This instance's thread pool (built at initialization, dropped with the instance).
+    pub pool: Option<std::sync::Arc<rayon::ThreadPool>>,
     /// Start time from fmi2SetupExperiment.
     pub start_time: f64,
     /// Debug logging on.
@@ -197,6 +201,8 @@ impl Instance {
             scene_name,
             real_params: vec![],
             cells: None,
+            threads: 1,
+            pool: None,
             start_time: 0.0,
             logging_on,
             categories: vec![],
@@ -447,7 +453,16 @@ impl Instance {
                     var.name
                 ));
             }
-            self.cells = Some(v);
+            match var.binding {
+                Binding::Threads if v > 256 => {
+                    return self.error(format!(
+                        "fmi2SetInteger: `{}` = {v}: expected at most 256",
+                        var.name
+                    ))
+                }
+                Binding::Threads => self.threads = v,
+                _ => self.cells = Some(v),
+            }
         }
         Status::Ok
     }
@@ -464,6 +479,7 @@ impl Instance {
             };
             out[i] = match var.binding {
                 Binding::Substeps => self.dy.substeps,
+                Binding::Threads => self.threads,
                 _ => self
                     .cells
                     .unwrap_or_else(|| variables::cells_start(&self.default_scene)),
@@ -521,6 +537,22 @@ impl Instance {
     pub fn exit_initialization(&mut self) -> Status {
         if self.dy.phase != Phase::Initialization {
             return self.bad_state("fmi2ExitInitializationMode");
+        }
+        if self.pool.is_none() {
+            match rayon::ThreadPoolBuilder::new()
+                .num_threads(self.threads as usize)
+                .thread_name(|i| format!("eulerbush-{i}"))
+                .build()
+            {
+                Ok(p) => self.pool = Some(std::sync::Arc::new(p)),
+                Err(e) => {
+                    self.dy.phase = Phase::Error;
+                    return self.error(format!(
+                        "fmi2ExitInitializationMode: cannot start {} threads: {e}",
+                        self.threads
+                    ));
+                }
+            }
         }
         let built = self.build_scene().and_then(|sc| {
             let mut sim = Simulation::new(&sc)?;
@@ -675,19 +707,26 @@ impl Instance {
         let mut last: Option<(f64, [f64; 2])> = None;
         let eps = 1e-12 * h;
         let mut failure = None;
-        while sim.time() < t_end - eps {
-            let dt = crate::simulation::substep(sim.stable_dt(), t_end - sim.time());
-            let ts = sim.time();
-            if let Err(e) = sim.step_dt(dt) {
-                failure = Some(e.to_string());
-                break;
+        let mut steps = || {
+            while sim.time() < t_end - eps {
+                let dt = crate::simulation::substep(sim.stable_dt(), t_end - sim.time());
+                let ts = sim.time();
+                if let Err(e) = sim.step_dt(dt) {
+                    failure = Some(e.to_string());
+                    break;
+                }
+                n += 1;
+                prev = last;
+                last = Some((ts, sim.force()));
             }
-            n += 1;
-            prev = last;
-            last = Some((ts, sim.force()));
-        }
-        if failure.is_none() && !sim.all_finite() {
-            failure = Some(format!("non-finite state at t = {t_end}"));
+            if failure.is_none() && !sim.all_finite() {
+                failure = Some(format!("non-finite state at t = {t_end}"));
+            }
+        };
+        // the kernels run on this instance's own pool, never on a global one
+        match &self.pool {
+            Some(pool) => pool.install(steps),
+            None => steps(),
         }
         if let Some(msg) = failure {
             *sim = backup;
@@ -742,6 +781,8 @@ impl Instance {
         self.scene_name = scene_name;
         self.real_params.clear();
         self.cells = None;
+        self.threads = 1;
+        self.pool = None;
         self.start_time = 0.0;
         self.dy = Dynamic::new();
         Status::Ok

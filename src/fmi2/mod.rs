@@ -20,7 +20,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
 /// The GUID in modelDescription.xml; change it whenever the variable table changes.
-pub const GUID: &str = "{7f3b2c9e-4a1d-4e58-9b6f-eb2f0a1c5d01}";
+pub const GUID: &str = "{7f3b2c9e-4a1d-4e58-9b6f-eb2f0a1c5d02}";
 /// modelIdentifier (and the binary's name).
 pub const MODEL_IDENTIFIER: &str = "EulerBush";
 

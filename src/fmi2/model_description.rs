@@ -18,6 +18,7 @@ fn start_value(scene: &Scene, scene_name: &str, v: &variables::Var) -> Option<St
             Some(format!("{:?}", variables::real_start(scene, key)))
         }
         (Causality::Parameter, Binding::SceneName) => Some(scene_name.to_string()),
+        (Causality::Parameter, Binding::Threads) => Some("1".into()),
         _ => None,
     }
 }

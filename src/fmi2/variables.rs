@@ -40,6 +40,8 @@ pub enum Binding {
     Substeps,
     /// The scene (preset name, resource file or absolute path).
     SceneName,
+    /// Threads of the instance's pool.
+    Threads,
     /// A scene key set by its dotted path.
     SceneKey(&'static str),
 }
@@ -196,6 +198,15 @@ pub const VARIABLES: &[Var] = &[
         unit: None,
         description: "cells along the longest side of the mesh",
         binding: Binding::SceneKey("grid.cells"),
+    },
+    Var {
+        vr: 2,
+        name: "solver.threads",
+        ty: Ty::Integer,
+        causality: Causality::Parameter,
+        unit: None,
+        description: "threads of this instance's own pool (results do not depend on it)",
+        binding: Binding::Threads,
     },
     Var {
         vr: 1,

@@ -8,6 +8,7 @@
 use crate::fields::{Fields, Work, FREE, SHAFT};
 use crate::grid::Grid;
 use crate::material::{neo_hookean_dev, normalise_det, Law, Material};
+use rayon::prelude::*;
 
 /// Volume fractions of one cell.
 #[derive(Debug, Clone, Copy)]
@@ -250,57 +251,60 @@ pub fn update_b<const D: usize>(
         }
         let bi = nb;
         nb += 1;
-        for c in 0..grid.ncells {
-            let frac = fractions(fields, ndef, c).def[m];
-            let ijk = grid.cell_ijk(c);
-            let nodes = grid.cell_nodes(ijk);
-            let mut vel = [[0.0; D]; 8];
-            for a in 0..nn {
-                for k in 0..D {
-                    vel[a][k] = fields.v[k][nodes[a]];
-                }
-            }
-            let b_all = &mut fields.b[bi];
-            for g in 0..ng {
-                let off = (c * ng + g) * nsym;
-                let b = &mut b_all[off..off + nsym];
-                if frac <= 0.0 {
-                    b.fill(0.0);
-                    b[..D].fill(1.0);
-                    continue;
-                }
-                let mut f = [[0.0; D]; D];
-                for i in 0..D {
-                    f[i][i] = 1.0;
-                }
+        let mut b_all = std::mem::take(&mut fields.b[bi]);
+        let fr: &Fields<D> = fields;
+        b_all
+            .par_chunks_mut(ng * nsym)
+            .enumerate()
+            .for_each(|(c, bc)| {
+                let frac = fractions(fr, ndef, c).def[m];
+                let nodes = grid.cell_nodes(grid.cell_ijk(c));
+                let mut vel = [[0.0; D]; 8];
                 for a in 0..nn {
+                    for k in 0..D {
+                        vel[a][k] = fr.v[k][nodes[a]];
+                    }
+                }
+                for g in 0..ng {
+                    let b = &mut bc[g * nsym..(g + 1) * nsym];
+                    if frac <= 0.0 {
+                        b.fill(0.0);
+                        b[..D].fill(1.0);
+                        continue;
+                    }
+                    let mut f = [[0.0; D]; D];
+                    for i in 0..D {
+                        f[i][i] = 1.0;
+                    }
+                    for a in 0..nn {
+                        for i in 0..D {
+                            for j in 0..D {
+                                f[i][j] += dt * vel[a][i] * grid.dn_gp[g][a][j];
+                            }
+                        }
+                    }
+                    let bf = crate::material::sym_to_full::<D>(b);
+                    // F B F^T
+                    let mut fb = [[0.0; D]; D];
                     for i in 0..D {
                         for j in 0..D {
-                            f[i][j] += dt * vel[a][i] * grid.dn_gp[g][a][j];
+                            for k in 0..D {
+                                fb[i][j] += f[i][k] * bf[k][j];
+                            }
                         }
                     }
-                }
-                let bf = crate::material::sym_to_full::<D>(b);
-                // F B F^T
-                let mut fb = [[0.0; D]; D];
-                for i in 0..D {
-                    for j in 0..D {
-                        for k in 0..D {
-                            fb[i][j] += f[i][k] * bf[k][j];
+                    for i in 0..D {
+                        for j in i..D {
+                            let mut s = 0.0;
+                            for k in 0..D {
+                                s += fb[i][k] * f[j][k];
+                            }
+                            b[crate::material::sym_index::<D>(i, j)] = s;
                         }
                     }
+                    normalise_det::<D>(b);
                 }
-                for i in 0..D {
-                    for j in i..D {
-                        let mut s = 0.0;
-                        for k in 0..D {
-                            s += fb[i][k] * f[j][k];
-                        }
-                        b[crate::material::sym_index::<D>(i, j)] = s;
-                    }
-                }
-                normalise_det::<D>(b);
-            }
-        }
+            });
+        fields.b[bi] = b_all;
     }
 }

@@ -11,6 +11,8 @@
 
 use crate::fields::{Work, FREE};
 use crate::grid::Grid;
+use crate::par::{self, SharedMut, CHUNK};
+use rayon::prelude::*;
 
 /// One multigrid level (the finest is the Poisson problem itself). Neighbour indices,
 /// colours and parents are tabulated once; conductances change every step.
@@ -27,6 +29,9 @@ struct Level<const D: usize> {
     im: [Vec<u32>; D],
     /// Cells of each colour of the red-black ordering.
     colour: [Vec<u32>; 2],
+    /// Whether no cell has a neighbour of its own colour (false along an odd periodic axis),
+    /// so that each colour may be updated in parallel.
+    rb_valid: bool,
     /// Coarse cell containing each cell (empty on the coarsest level).
     parent: Vec<u32>,
     diag: Vec<f64>,
@@ -69,9 +74,11 @@ impl<const D: usize> Level<D> {
             }
             colour[ijk.iter().sum::<usize>() % 2].push(c as u32);
         }
+        let rb_valid = (0..D).all(|k| !periodic[k] || n[k].is_multiple_of(2) || n[k] == 1);
         Level {
             n,
             stride,
+            rb_valid,
             cond: std::array::from_fn(|_| vec![0.0; ncells]),
             condm: std::array::from_fn(|_| vec![0.0; ncells]),
             ip,
@@ -125,35 +132,70 @@ impl<const D: usize> Level<D> {
         s
     }
 
-    fn apply(&self, x: &[f64], y: &mut [f64]) {
-        for c in 0..self.ncells {
-            y[c] = self.diag[c] * x[c] - self.offdiag(x, c);
+    /// The same through a shared pointer (the red-black smoother).
+    ///
+    /// # Safety
+    /// No other thread may write the neighbours of c meanwhile.
+    #[inline(always)]
+    unsafe fn offdiag_ptr(&self, x: SharedMut, c: usize) -> f64 {
+        let mut s = 0.0;
+        for k in 0..D {
+            s += self.cond[k][c] * x.read(self.ip[k][c] as usize)
+                + self.condm[k][c] * x.read(self.im[k][c] as usize);
         }
+        s
     }
 
-    /// One red-black Gauss-Seidel sweep, colours in the given order.
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        y.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, ys)| {
+            for (j, yv) in ys.iter_mut().enumerate() {
+                let c = ci * CHUNK + j;
+                *yv = self.diag[c] * x[c] - self.offdiag(x, c);
+            }
+        });
+    }
+
+    /// One red-black Gauss-Seidel sweep, colours in the given order; each colour in
+    /// parallel when the colouring is valid.
     fn smooth(&mut self, order: [usize; 2]) {
+        let xp = SharedMut(self.x.as_mut_ptr());
+        let this = &*self;
         for col in order {
-            for i in 0..self.colour[col].len() {
-                let c = self.colour[col][i] as usize;
-                let d = self.diag[c];
-                if d == 0.0 {
-                    continue;
+            let update = |c: usize| {
+                let d = this.diag[c];
+                if d != 0.0 {
+                    // SAFETY: within one colour no cell is another's neighbour (rb_valid),
+                    // so every read is of the other colour and every write is distinct
+                    unsafe {
+                        let s = this.offdiag_ptr(xp, c);
+                        xp.write(c, (this.b[c] + s) / d);
+                    }
                 }
-                let s = self.offdiag(&self.x, c);
-                self.x[c] = (self.b[c] + s) / d;
+            };
+            if this.rb_valid {
+                this.colour[col]
+                    .par_chunks(CHUNK)
+                    .for_each(|cells| cells.iter().for_each(|&c| update(c as usize)));
+            } else {
+                this.colour[col].iter().for_each(|&c| update(c as usize));
             }
         }
     }
 
     fn residual(&mut self) {
-        for c in 0..self.ncells {
-            self.r[c] = if self.diag[c] == 0.0 {
-                0.0
-            } else {
-                self.b[c] - self.diag[c] * self.x[c] + self.offdiag(&self.x, c)
-            };
-        }
+        let mut r = std::mem::take(&mut self.r);
+        let this = &*self;
+        r.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, rs)| {
+            for (j, rv) in rs.iter_mut().enumerate() {
+                let c = ci * CHUNK + j;
+                *rv = if this.diag[c] == 0.0 {
+                    0.0
+                } else {
+                    this.b[c] - this.diag[c] * this.x[c] + this.offdiag(&this.x, c)
+                };
+            }
+        });
+        self.r = r;
     }
 }
 
@@ -315,11 +357,15 @@ impl<const D: usize> Poisson<D> {
             let (lo, hi) = self.levels.split_at_mut(l + 1);
             let f = &mut lo[l];
             let c = &hi[0];
-            for fc in 0..f.ncells {
-                if f.diag[fc] != 0.0 {
-                    f.x[fc] += c.x[f.parent[fc] as usize];
+            let (fx, fdiag, fparent) = (&mut f.x, &f.diag, &f.parent);
+            fx.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, xs)| {
+                for (j, xv) in xs.iter_mut().enumerate() {
+                    let fc = ci * CHUNK + j;
+                    if fdiag[fc] != 0.0 {
+                        *xv += c.x[fparent[fc] as usize];
+                    }
                 }
-            }
+            });
         }
         for _ in 0..self.sweeps {
             self.levels[l].smooth([1, 0]);
@@ -340,26 +386,24 @@ impl<const D: usize> Poisson<D> {
     pub fn solve(&mut self, b: &mut [f64], x: &mut [f64], tol: f64, max_iter: u32) -> SolveStats {
         let mask = std::mem::take(&mut self.mask);
         let active = &mask;
-        let nact = active.iter().filter(|&&a| a > 0.0).count().max(1) as f64;
         let remove_mean = |v: &mut [f64]| {
-            let m: f64 = v
-                .iter()
-                .zip(active)
-                .filter(|(_, &a)| a > 0.0)
-                .map(|(x, _)| *x)
-                .sum::<f64>()
-                / nact;
-            for (x, &a) in v.iter_mut().zip(active) {
-                if a > 0.0 {
-                    *x -= m;
-                } else {
-                    *x = 0.0;
-                }
-            }
+            let (s, n) = par::masked_sum(v, active);
+            let m = s / n.max(1) as f64;
+            v.par_chunks_mut(CHUNK)
+                .zip(active.par_chunks(CHUNK))
+                .for_each(|(xs, am)| {
+                    for (x, &a) in xs.iter_mut().zip(am) {
+                        if a > 0.0 {
+                            *x -= m;
+                        } else {
+                            *x = 0.0;
+                        }
+                    }
+                });
         };
         remove_mean(b);
         x.fill(0.0);
-        let bnorm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let bnorm = par::dot(b, b).sqrt();
         if bnorm == 0.0 {
             self.mask = mask;
             return SolveStats::default();
@@ -368,23 +412,28 @@ impl<const D: usize> Poisson<D> {
         self.precondition();
         remove_mean(&mut self.z);
         self.p.copy_from_slice(&self.z);
-        let mut rz: f64 = self.r.iter().zip(&self.z).map(|(a, b)| a * b).sum();
+        let mut rz: f64 = par::dot(&self.r, &self.z);
         let mut stats = SolveStats {
             iterations: 0,
             relative_residual: 1.0,
         };
         for it in 1..=max_iter {
             self.levels[0].apply(&self.p, &mut self.q);
-            let pq: f64 = self.p.iter().zip(&self.q).map(|(a, b)| a * b).sum();
+            let pq: f64 = par::dot(&self.p, &self.q);
             if pq <= 0.0 {
                 break;
             }
             let alpha = rz / pq;
-            for i in 0..x.len() {
-                x[i] += alpha * self.p[i];
-                self.r[i] -= alpha * self.q[i];
-            }
-            let rn = self.r.iter().map(|v| v * v).sum::<f64>().sqrt();
+            x.par_chunks_mut(CHUNK)
+                .zip(self.r.par_chunks_mut(CHUNK))
+                .zip(self.p.par_chunks(CHUNK).zip(self.q.par_chunks(CHUNK)))
+                .for_each(|((xs, rs), (ps, qs))| {
+                    for i in 0..xs.len() {
+                        xs[i] += alpha * ps[i];
+                        rs[i] -= alpha * qs[i];
+                    }
+                });
+            let rn = par::dot(&self.r, &self.r).sqrt();
             stats = SolveStats {
                 iterations: it,
                 relative_residual: rn / bnorm,
@@ -394,12 +443,17 @@ impl<const D: usize> Poisson<D> {
             }
             self.precondition();
             remove_mean(&mut self.z);
-            let rz_new: f64 = self.r.iter().zip(&self.z).map(|(a, b)| a * b).sum();
+            let rz_new: f64 = par::dot(&self.r, &self.z);
             let beta = rz_new / rz;
             rz = rz_new;
-            for i in 0..x.len() {
-                self.p[i] = self.z[i] + beta * self.p[i];
-            }
+            self.p
+                .par_chunks_mut(CHUNK)
+                .zip(self.z.par_chunks(CHUNK))
+                .for_each(|(ps, zs)| {
+                    for i in 0..ps.len() {
+                        ps[i] = zs[i] + beta * ps[i];
+                    }
+                });
         }
         remove_mean(x);
         self.mask = mask;
@@ -414,17 +468,19 @@ impl<const D: usize> Poisson<D> {
 
 /// Volume-integrated Q1 divergence of the nodal velocity in every cell, into `div`.
 pub fn divergence<const D: usize>(grid: &Grid<D>, v: &[Vec<f64>; D], div: &mut [f64]) {
-    for (c, d) in div.iter_mut().enumerate() {
-        let ijk = grid.cell_ijk(c);
-        let nodes = grid.cell_nodes(ijk);
-        let mut s = 0.0;
-        for a in 0..Grid::<D>::NODES {
-            for k in 0..D {
-                s += v[k][nodes[a]] * grid.dn_c[a][k];
+    div.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, ds)| {
+        for (j, d) in ds.iter_mut().enumerate() {
+            let c = ci * CHUNK + j;
+            let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            let mut s = 0.0;
+            for a in 0..Grid::<D>::NODES {
+                for k in 0..D {
+                    s += v[k][nodes[a]] * grid.dn_c[a][k];
+                }
             }
+            *d = s * grid.vol;
         }
-        *d = s * grid.vol;
-    }
+    });
 }
 
 /// Norms of the divergence: (max |div v|, L2 RMS of div v) in 1/s over cells with free nodes.

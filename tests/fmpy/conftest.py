@@ -11,7 +11,8 @@ ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 FMU = os.environ.get("EULERBUSH_FMU", os.path.join(ROOT, "target", "fmu", "EulerBush.fmu"))
 
 VR = {"shaft.x": 0, "shaft.y": 1, "force.x": 2, "force.y": 3, "solver.time_step": 4,
-      "solver.div_max": 5, "axial_length": 6, "grid.cells": 0, "solver.substeps": 1, "scene": 0}
+      "solver.div_max": 5, "axial_length": 6, "grid.cells": 0, "solver.substeps": 1, "solver.threads": 2,
+      "scene": 0}
 
 
 @pytest.fixture(scope="session")

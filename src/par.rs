@@ -1,0 +1,65 @@
+//! Deterministic data parallelism: work is split into fixed-size chunks, so results do not
+//! depend on the number of threads (reductions add the chunk partials in order), and
+//! kernels run on whichever rayon pool is current (an FMU instance installs its own).
+
+use rayon::prelude::*;
+
+/// Elements per parallel chunk.
+pub const CHUNK: usize = 4096;
+
+/// Dot product, the same bits for any thread count.
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let parts: Vec<f64> = a
+        .par_chunks(CHUNK)
+        .zip(b.par_chunks(CHUNK))
+        .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>())
+        .collect();
+    parts.iter().sum()
+}
+
+/// Sum of `a` where `mask` > 0, and the count of such entries.
+pub fn masked_sum(a: &[f64], mask: &[f64]) -> (f64, usize) {
+    let parts: Vec<(f64, usize)> = a
+        .par_chunks(CHUNK)
+        .zip(mask.par_chunks(CHUNK))
+        .map(|(x, m)| {
+            let mut s = 0.0;
+            let mut n = 0;
+            for (v, w) in x.iter().zip(m) {
+                if *w > 0.0 {
+                    s += v;
+                    n += 1;
+                }
+            }
+            (s, n)
+        })
+        .collect();
+    parts.iter().fold((0.0, 0), |(s, n), (a, b)| (s + a, n + b))
+}
+
+/// A raw pointer that may be shared between threads that write disjoint elements.
+#[derive(Clone, Copy)]
+pub struct SharedMut(pub *mut f64);
+// SAFETY: users write only indices no other thread touches in the same parallel region.
+unsafe impl Send for SharedMut {}
+unsafe impl Sync for SharedMut {}
+
+impl SharedMut {
+    /// Writes element i.
+    ///
+    /// # Safety
+    /// No other thread may read or write element i in the same parallel region.
+    #[inline(always)]
+    pub unsafe fn write(self, i: usize, v: f64) {
+        *self.0.add(i) = v;
+    }
+
+    /// Reads element i.
+    ///
+    /// # Safety
+    /// No other thread may write element i in the same parallel region.
+    #[inline(always)]
+    pub unsafe fn read(self, i: usize) -> f64 {
+        *self.0.add(i)
+    }
+}
