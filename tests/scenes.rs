@@ -246,3 +246,40 @@ fn run_writes_history_and_summary() {
     assert!(s["K_N_per_m"].as_f64().unwrap() > 0.0);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `sweep` runs the scene at each frequency and writes kc.csv with one row per frequency.
+#[test]
+fn sweep_writes_kc_csv() {
+    let dir = std::env::temp_dir().join(format!("eulerbush-sweep-{}", std::process::id()));
+    let (code, _, err) = cli(&[
+        "sweep",
+        "annulus-elastic",
+        "--freq",
+        "100,200",
+        "--set",
+        "grid.cells=16",
+        "--set",
+        "drive.periods=2",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let kc = std::fs::read_to_string(dir.join("kc.csv")).unwrap();
+    let mut lines = kc.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(rows[0][0], 100.0);
+    assert_eq!(rows[1][0], 200.0);
+    // a stiff elastic annulus far below resonance: K barely depends on frequency
+    assert!(rows.iter().all(|r| r[1] > 3e9 && r[3] > 0.999), "{rows:?}");
+    assert!((rows[0][1] / rows[1][1] - 1.0).abs() < 0.02, "{rows:?}");
+    let (code, _, err) = cli(&["sweep", "annulus-elastic", "--freq", "-5"]);
+    assert_eq!(code, 2, "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
