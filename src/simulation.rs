@@ -388,10 +388,7 @@ impl<const D: usize> Sim<D> {
 
         // 1. momentum without advection
         let t_a = Instant::now();
-        let rule = momentum::CutCellRule {
-            concentrate: solver.cut_cell == crate::scene::schema::CutCell::Concentrated,
-            floor: solver.cut_cell_min_fraction,
-        };
+        let rule = momentum::CutCellRule::from_spec(&solver);
         let sums = momentum::assemble(
             &self.grid,
             &self.mats,
@@ -428,15 +425,8 @@ impl<const D: usize> Sim<D> {
             res = st.relative_residual;
         }
         projection::divergence(&self.grid, &self.fields.v, &mut self.rhs);
-        let active: Vec<bool> = (0..self.grid.ncells)
-            .map(|c| {
-                let nodes = self.grid.cell_nodes(self.grid.cell_ijk(c));
-                nodes[..Grid::<D>::NODES]
-                    .iter()
-                    .any(|&a| self.work.kind[a] == FREE)
-            })
-            .collect();
-        let (div_max, div_rms) = projection::divergence_norms(&self.grid, &self.rhs, &active);
+        let (div_max, div_rms) =
+            projection::divergence_norms(&self.grid, &self.rhs, self.poisson.active());
         let t_c = Instant::now();
 
         // reaction force at t0: deviatoric + pressure on shaft nodes, less the inertia of
@@ -555,10 +545,7 @@ impl<const D: usize> Sim<D> {
     /// Assembles the nodal internal forces of the current state (deviatoric and pressure)
     /// without stepping; returns them per axis (diagnostics and tests).
     pub fn internal_forces(&mut self) -> [Vec<f64>; D] {
-        let rule = momentum::CutCellRule {
-            concentrate: self.scene.solver.cut_cell == crate::scene::schema::CutCell::Concentrated,
-            floor: self.scene.solver.cut_cell_min_fraction,
-        };
+        let rule = momentum::CutCellRule::from_spec(&self.scene.solver);
         momentum::assemble(
             &self.grid,
             &self.mats,

@@ -71,6 +71,16 @@ pub struct CutCellRule {
     pub floor: f64,
 }
 
+impl CutCellRule {
+    /// The rule a scene's solver settings select.
+    pub fn from_spec(s: &crate::scene::schema::SolverSpec) -> Self {
+        CutCellRule {
+            concentrate: s.cut_cell == crate::scene::schema::CutCell::Concentrated,
+            floor: s.cut_cell_min_fraction,
+        }
+    }
+}
+
 /// Sums over the shaft's nodes gathered while assembling forces.
 #[derive(Debug, Clone, Copy)]
 pub struct ShaftSums<const D: usize> {

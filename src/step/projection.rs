@@ -267,6 +267,12 @@ impl<const D: usize> Poisson<D> {
         }
     }
 
+    /// Positive on the cells that take part in the pressure equation (set with the
+    /// coefficients).
+    pub fn active(&self) -> &[f64] {
+        &self.mask
+    }
+
     /// Number of multigrid levels.
     pub fn depth(&self) -> usize {
         self.levels.len()
@@ -483,17 +489,18 @@ pub fn divergence<const D: usize>(grid: &Grid<D>, v: &[Vec<f64>; D], div: &mut [
     });
 }
 
-/// Norms of the divergence: (max |div v|, L2 RMS of div v) in 1/s over cells with free nodes.
+/// Norms of the divergence: (max |div v|, L2 RMS of div v) in 1/s over the cells where
+/// `active` > 0 (those in the pressure equation, i.e. with free nodes).
 pub fn divergence_norms<const D: usize>(
     grid: &Grid<D>,
     div: &[f64],
-    active: &[bool],
+    active: &[f64],
 ) -> (f64, f64) {
     let mut mx: f64 = 0.0;
     let mut s2 = 0.0;
     let mut n = 0usize;
     for (d, &a) in div.iter().zip(active) {
-        if a {
+        if a > 0.0 {
             let x = d / grid.vol;
             mx = mx.max(x.abs());
             s2 += x * x;
