@@ -491,11 +491,7 @@ pub fn divergence<const D: usize>(grid: &Grid<D>, v: &[Vec<f64>; D], div: &mut [
 
 /// Norms of the divergence: (max |div v|, L2 RMS of div v) in 1/s over the cells where
 /// `active` > 0 (those in the pressure equation, i.e. with free nodes).
-pub fn divergence_norms<const D: usize>(
-    grid: &Grid<D>,
-    div: &[f64],
-    active: &[f64],
-) -> (f64, f64) {
+pub fn divergence_norms<const D: usize>(grid: &Grid<D>, div: &[f64], active: &[f64]) -> (f64, f64) {
     let mut mx: f64 = 0.0;
     let mut s2 = 0.0;
     let mut n = 0usize;
