@@ -93,7 +93,7 @@ def test_results_do_not_depend_on_the_instance_threads():
     check(DRIVE + """
 def with_threads(n):
     s = slave("t%d" % n); s.instantiate(); s.setupExperiment(startTime=0.0)
-    s.setInteger([0, 2], [40, n]); s.enterInitializationMode(); s.exitInitializationMode()
+    s.setInteger([0, 2], [96, n]); s.enterInitializationMode(); s.exitInitializationMode()
     return drive(s, 0.0, 10)[1]
 assert with_threads(1) == with_threads(2) == with_threads(3)
 print("OK")
