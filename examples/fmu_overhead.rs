@@ -67,7 +67,10 @@ fn main() {
     let mut f25 = vec![];
     let (mut sc, mut s10, mut s25) = (0, 0, 0);
     // the FMU instance runs on its own 1-thread pool: run the core alone on one too
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     for _ in 0..reps {
         let (w, n) = pool.install(core);
         c.push(w);

@@ -7,13 +7,36 @@ use rayon::prelude::*;
 /// Elements per parallel chunk.
 pub const CHUNK: usize = 4096;
 
-/// Dot product, the same bits for any thread count.
+/// Below this many elements a kernel runs on the calling thread: a parallel region costs
+/// microseconds, more than a small (coarse multigrid) level's work.
+pub const PAR_MIN: usize = 4 * CHUNK;
+
+/// Runs `f(chunk_index, chunk)` over `out` in chunks of [`CHUNK`], in parallel when `out`
+/// is large enough.
+pub fn for_each_chunk<F>(out: &mut [f64], f: F)
+where
+    F: Fn(usize, &mut [f64]) + Sync + Send,
+{
+    if out.len() < PAR_MIN {
+        out.chunks_mut(CHUNK).enumerate().for_each(|(i, c)| f(i, c));
+    } else {
+        out.par_chunks_mut(CHUNK)
+            .enumerate()
+            .for_each(|(i, c)| f(i, c));
+    }
+}
+
+/// Dot product, the same bits for any thread count (chunk sums added in order).
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let parts: Vec<f64> = a
-        .par_chunks(CHUNK)
-        .zip(b.par_chunks(CHUNK))
-        .map(|(x, y)| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>())
-        .collect();
+    let part = |(x, y): (&[f64], &[f64])| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();
+    let parts: Vec<f64> = if a.len() < PAR_MIN {
+        a.chunks(CHUNK).zip(b.chunks(CHUNK)).map(part).collect()
+    } else {
+        a.par_chunks(CHUNK)
+            .zip(b.par_chunks(CHUNK))
+            .map(part)
+            .collect()
+    };
     parts.iter().sum()
 }
 

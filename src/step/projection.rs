@@ -147,7 +147,7 @@ impl<const D: usize> Level<D> {
     }
 
     fn apply(&self, x: &[f64], y: &mut [f64]) {
-        y.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, ys)| {
+        par::for_each_chunk(y, |ci, ys| {
             for (j, yv) in ys.iter_mut().enumerate() {
                 let c = ci * CHUNK + j;
                 *yv = self.diag[c] * x[c] - self.offdiag(x, c);
@@ -172,7 +172,7 @@ impl<const D: usize> Level<D> {
                     }
                 }
             };
-            if this.rb_valid {
+            if this.rb_valid && this.ncells >= par::PAR_MIN {
                 this.colour[col]
                     .par_chunks(CHUNK)
                     .for_each(|cells| cells.iter().for_each(|&c| update(c as usize)));
@@ -185,7 +185,7 @@ impl<const D: usize> Level<D> {
     fn residual(&mut self) {
         let mut r = std::mem::take(&mut self.r);
         let this = &*self;
-        r.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, rs)| {
+        par::for_each_chunk(&mut r, |ci, rs| {
             for (j, rv) in rs.iter_mut().enumerate() {
                 let c = ci * CHUNK + j;
                 *rv = if this.diag[c] == 0.0 {
@@ -364,7 +364,7 @@ impl<const D: usize> Poisson<D> {
             let f = &mut lo[l];
             let c = &hi[0];
             let (fx, fdiag, fparent) = (&mut f.x, &f.diag, &f.parent);
-            fx.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, xs)| {
+            par::for_each_chunk(fx, |ci, xs| {
                 for (j, xv) in xs.iter_mut().enumerate() {
                     let fc = ci * CHUNK + j;
                     if fdiag[fc] != 0.0 {
