@@ -22,12 +22,15 @@ fn run(scene: &str, cells: usize, threads: usize) -> (Vec<f64>, Vec<f64>, Vec<f6
     })
 }
 
+// 160^2 cells: above the size below which kernels stay on the calling thread, several chunks
+const CELLS: usize = 160;
+const _: () = assert!(CELLS * CELLS > eulerbush::par::PAR_MIN + 2 * eulerbush::par::CHUNK);
+
 #[test]
 fn one_and_three_threads_give_the_same_bits() {
-    assert!(96 * 96 > 2 * eulerbush::par::CHUNK);
     for scene in ["annulus-elastic", "annulus-fluid"] {
-        let a = run(scene, 96, 1);
-        let b = run(scene, 96, 3);
+        let a = run(scene, CELLS, 1);
+        let b = run(scene, CELLS, 3);
         assert!(
             a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3,
             "{scene}"

@@ -93,8 +93,9 @@ def test_results_do_not_depend_on_the_instance_threads():
     check(DRIVE + """
 def with_threads(n):
     s = slave("t%d" % n); s.instantiate(); s.setupExperiment(startTime=0.0)
-    s.setInteger([0, 2], [96, n]); s.enterInitializationMode(); s.exitInitializationMode()
-    return drive(s, 0.0, 10)[1]
+    # 160 cells: large enough for the kernels to split into parallel chunks
+    s.setInteger([0, 2], [160, n]); s.enterInitializationMode(); s.exitInitializationMode()
+    return drive(s, 0.0, 4, h=5e-6)[1]
 assert with_threads(1) == with_threads(2) == with_threads(3)
 print("OK")
 """)
