@@ -129,7 +129,7 @@ pub struct Instance {
     /// `solver.threads`.
     pub threads: i32,
     /// This instance's thread pool (built at initialization, dropped with the instance).
-    pub pool: Option<std::sync::Arc<rayon::ThreadPool>>,
+    pub pool: Option<InstancePool>,
     /// Start time from fmi2SetupExperiment.
     pub start_time: f64,
     /// Debug logging on.
@@ -140,6 +140,56 @@ pub struct Instance {
     pub dy: Dynamic,
     /// Messages for the logger.
     pub log: Vec<Message>,
+}
+
+/// A thread pool whose drop waits until its worker threads have left the pool's code, so
+/// that a master may unload the library right after fmi2FreeInstance.
+#[derive(Debug)]
+pub struct InstancePool {
+    pool: Option<rayon::ThreadPool>,
+    live: std::sync::Arc<(std::sync::Mutex<usize>, std::sync::Condvar)>,
+}
+
+impl InstancePool {
+    /// Starts `n` worker threads.
+    pub fn new(n: usize) -> Result<Self, rayon::ThreadPoolBuildError> {
+        let live = std::sync::Arc::new((std::sync::Mutex::new(n), std::sync::Condvar::new()));
+        let on_exit = live.clone();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .thread_name(|i| format!("eulerbush-{i}"))
+            .exit_handler(move |_| {
+                let (count, cv) = &*on_exit;
+                if let Ok(mut c) = count.lock() {
+                    *c = c.saturating_sub(1);
+                    cv.notify_all();
+                }
+            })
+            .build()?;
+        Ok(InstancePool {
+            pool: Some(pool),
+            live,
+        })
+    }
+
+    /// Runs `f` on the pool.
+    pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        match &self.pool {
+            Some(p) => p.install(f),
+            None => f(),
+        }
+    }
+}
+
+impl Drop for InstancePool {
+    fn drop(&mut self) {
+        // dropping the pool asks the workers to stop; wait (bounded) until they have
+        drop(self.pool.take());
+        let (count, cv) = &*self.live;
+        if let Ok(guard) = count.lock() {
+            let _ = cv.wait_timeout_while(guard, std::time::Duration::from_secs(5), |c| *c > 0);
+        }
+    }
 }
 
 /// How far the shaft may be displaced: the radial clearance to the housing less two cells
@@ -539,12 +589,8 @@ impl Instance {
             return self.bad_state("fmi2ExitInitializationMode");
         }
         if self.pool.is_none() {
-            match rayon::ThreadPoolBuilder::new()
-                .num_threads(self.threads as usize)
-                .thread_name(|i| format!("eulerbush-{i}"))
-                .build()
-            {
-                Ok(p) => self.pool = Some(std::sync::Arc::new(p)),
+            match InstancePool::new(self.threads as usize) {
+                Ok(p) => self.pool = Some(p),
                 Err(e) => {
                     self.dy.phase = Phase::Error;
                     return self.error(format!(

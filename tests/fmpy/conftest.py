@@ -35,13 +35,13 @@ def slave(name="inst", cells=24, **kw):
     s = FMU2Slave(guid=kw.pop("guid", md.guid), unzipDirectory=unzipdir,
                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name, **kw)
     return s
-def started(name="inst", cells=24, scene=None):
+def started(name="inst", cells=24, scene=None, threads=1):
     s = slave(name)
     s.instantiate()
     s.setupExperiment(startTime=0.0)
     if scene is not None:
         s.setString([0], [scene])
-    s.setInteger([0], [cells])
+    s.setInteger([0, 2], [cells, threads])
     s.enterInitializationMode()
     s.exitInitializationMode()
     return s

@@ -119,7 +119,9 @@ def test_repeated_load_and_unload():
     check(DRIVE + """
 first = None
 for i in range(8):
-    s = started("cycle%d" % i)
+    # the library is unloaded after each fmi2FreeInstance (fmpy closes it); with two
+    # threads the instance's pool must have stopped by then
+    s = started("cycle%d" % i, threads=1 + i % 2)
     _, f = drive(s, 0.0, 3)
     s.terminate()
     s.freeInstance()
