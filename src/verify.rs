@@ -251,7 +251,8 @@ pub fn slab_3d(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
     s.push("dimension=3".into());
     let sc3 = Scene::load("annulus-elastic", &s)?;
     let o3 = run_scene(&sc3)?;
-    let (k2, k3) = (o2.fit.unwrap().k, o3.fit.unwrap().k);
+    let no_fit = || Error::Invalid("slab-3d: no K/C fit".into());
+    let (k2, k3) = (o2.fit.ok_or_else(no_fit)?.k, o3.fit.ok_or_else(no_fit)?.k);
     Ok(vec![Row {
         case: "slab-3d".into(),
         scheme: scheme_of(&sc3),
