@@ -26,6 +26,38 @@ where
     }
 }
 
+/// Runs `f(first_item, block)` over `out` seen as items of `per_item` values, in blocks of
+/// [`CHUNK`] items, in parallel when there are enough items.
+pub fn for_each_item_block<F>(out: &mut [f64], per_item: usize, f: F)
+where
+    F: Fn(usize, &mut [f64]) + Sync + Send,
+{
+    let block = CHUNK * per_item;
+    if out.len() < PAR_MIN * per_item {
+        out.chunks_mut(block)
+            .enumerate()
+            .for_each(|(i, c)| f(i * CHUNK, c));
+    } else {
+        out.par_chunks_mut(block)
+            .enumerate()
+            .for_each(|(i, c)| f(i * CHUNK, c));
+    }
+}
+
+/// Runs `f(range)` over 0..n in blocks of [`CHUNK`], in parallel when n is large enough.
+pub fn for_each_range<F>(n: usize, f: F)
+where
+    F: Fn(std::ops::Range<usize>) + Sync + Send,
+{
+    let blocks = n.div_ceil(CHUNK);
+    let run = |b: usize| f(b * CHUNK..((b + 1) * CHUNK).min(n));
+    if n < PAR_MIN {
+        (0..blocks).for_each(run);
+    } else {
+        (0..blocks).into_par_iter().for_each(run);
+    }
+}
+
 /// Dot product, the same bits for any thread count (chunk sums added in order).
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     let part = |(x, y): (&[f64], &[f64])| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();

@@ -340,11 +340,16 @@ impl<const D: usize> Sim<D> {
     pub fn stable_dt(&self) -> f64 {
         use rayon::prelude::*;
         let (v, h) = (&self.fields.v, &self.grid.h);
-        let mut adv: f64 = (0..self.grid.nnodes)
-            .into_par_iter()
-            .with_min_len(crate::par::CHUNK)
-            .map(|a| (0..D).map(|k| v[k][a].abs() / h[k]).sum::<f64>())
-            .reduce(|| 0.0, f64::max);
+        let speed = |a: usize| (0..D).map(|k| v[k][a].abs() / h[k]).sum::<f64>();
+        let mut adv: f64 = if self.grid.nnodes < crate::par::PAR_MIN {
+            (0..self.grid.nnodes).map(speed).fold(0.0, f64::max)
+        } else {
+            (0..self.grid.nnodes)
+                .into_par_iter()
+                .with_min_len(crate::par::CHUNK)
+                .map(speed)
+                .reduce(|| 0.0, f64::max)
+        };
         if let Some(sh) = &self.shaft {
             let vmax = sh.motion.max_speed();
             adv = adv

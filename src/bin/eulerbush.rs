@@ -15,8 +15,8 @@ use std::process::ExitCode;
     about = "Full-Eulerian simulator of rubber and hydro bushes"
 )]
 struct Cli {
-    /// Threads for the kernels (default: all cores, or RAYON_NUM_THREADS); results do not
-    /// depend on it.
+    /// Threads for the kernels (default 1, or RAYON_NUM_THREADS); results do not depend on
+    /// it. On a 2-core machine two threads pay only on large grids (see the README).
     #[arg(long, global = true)]
     threads: Option<usize>,
     #[command(subcommand)]
@@ -120,16 +120,26 @@ fn run_one(scene: &Scene, out: &std::path::Path, quiet: bool) -> Result<eulerbus
 
 fn real_main() -> Result<(), Error> {
     let cli = Cli::parse();
-    if let Some(n) = cli.threads {
-        if n == 0 {
-            return Err(Error::Invalid("--threads: expected at least 1".into()));
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(n)
-            .build_global()
-            .map_err(|e| Error::Invalid(format!("--threads {n}: {e}")))?;
-    }
-    match cli.cmd {
+    let n = match cli.threads {
+        Some(0) => return Err(Error::Invalid("--threads: expected at least 1".into())),
+        Some(n) => n,
+        None => std::env::var("RAYON_NUM_THREADS")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .filter(|&n: &usize| n > 0)
+            .unwrap_or(1),
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build()
+        .map_err(|e| Error::Invalid(format!("--threads {n}: {e}")))?;
+    // the whole command runs on a worker of the pool, so that the kernels' parallel loops
+    // start from inside it (no hand-off from an outside thread for every loop)
+    pool.install(|| command(cli.cmd))
+}
+
+fn command(cmd: Cmd) -> Result<(), Error> {
+    match cmd {
         Cmd::Run {
             scene,
             sets,

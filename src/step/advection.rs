@@ -10,9 +10,8 @@
 
 use crate::fields::FREE;
 use crate::grid::Grid;
-use crate::par::{SharedMut, CHUNK};
+use crate::par::SharedMut;
 use crate::scene::schema::Scheme;
-use rayon::prelude::*;
 
 /// Advects the nodal velocity; constrained nodes are left for the caller to reset.
 pub fn advect_velocity<const D: usize>(
@@ -28,35 +27,33 @@ pub fn advect_velocity<const D: usize>(
     }
     let out: [SharedMut; D] = std::array::from_fn(|k| SharedMut(v[k].as_mut_ptr()));
     let tmp = &*tmp;
-    (0..grid.nnodes.div_ceil(CHUNK))
-        .into_par_iter()
-        .for_each(|ci| {
-            for a in ci * CHUNK..((ci + 1) * CHUNK).min(grid.nnodes) {
-                if kind[a] != FREE {
+    crate::par::for_each_range(grid.nnodes, |range| {
+        for a in range {
+            if kind[a] != FREE {
+                continue;
+            }
+            let ijk = grid.node_ijk(a);
+            let u: [f64; D] = std::array::from_fn(|k| tmp[k][a]);
+            let mut dv = [0.0; D];
+            for k in 0..D {
+                if u[k] == 0.0 {
                     continue;
                 }
-                let ijk = grid.node_ijk(a);
-                let u: [f64; D] = std::array::from_fn(|k| tmp[k][a]);
-                let mut dv = [0.0; D];
-                for k in 0..D {
-                    if u[k] == 0.0 {
-                        continue;
-                    }
-                    let dir = if u[k] > 0.0 { -1 } else { 1 };
-                    let Some(nb) = grid.node_neighbour(ijk, k, dir) else {
-                        continue;
-                    };
-                    let c = u[k].abs() * dt / grid.h[k];
-                    for m in 0..D {
-                        dv[m] += c * (tmp[m][nb] - tmp[m][a]);
-                    }
-                }
+                let dir = if u[k] > 0.0 { -1 } else { 1 };
+                let Some(nb) = grid.node_neighbour(ijk, k, dir) else {
+                    continue;
+                };
+                let c = u[k].abs() * dt / grid.h[k];
                 for m in 0..D {
-                    // SAFETY: each node is written by exactly one chunk
-                    unsafe { out[m].write(a, tmp[m][a] + dv[m]) };
+                    dv[m] += c * (tmp[m][nb] - tmp[m][a]);
                 }
             }
-        });
+            for m in 0..D {
+                // SAFETY: each node is written by exactly one chunk
+                unsafe { out[m].write(a, tmp[m][a] + dv[m]) };
+            }
+        }
+    });
 }
 
 /// Face velocities of a cell: `(minus, plus)` normal velocity per axis.
@@ -99,24 +96,27 @@ pub fn advect_cells<const D: usize>(
     tmp.resize(q.len(), 0.0);
     tmp.copy_from_slice(q);
     let tmp = &*tmp;
-    q.par_chunks_mut(per_cell).enumerate().for_each(|(c, qc)| {
-        let ijk = grid.cell_ijk(c);
-        let nodes = grid.cell_nodes(ijk);
-        let (lo, hi) = face_velocities(v, &nodes);
-        for k in 0..D {
-            let cin = lo[k].max(0.0) * dt / grid.h[k];
-            if cin > 0.0 {
-                if let Some(nb) = grid.cell_neighbour(ijk, k, -1) {
-                    for s in 0..per_cell {
-                        qc[s] += cin * (tmp[nb * per_cell + s] - tmp[c * per_cell + s]);
+    crate::par::for_each_item_block(q, per_cell, |first, block| {
+        for (ci, qc) in block.chunks_mut(per_cell).enumerate() {
+            let c = first + ci;
+            let ijk = grid.cell_ijk(c);
+            let nodes = grid.cell_nodes(ijk);
+            let (lo, hi) = face_velocities(v, &nodes);
+            for k in 0..D {
+                let cin = lo[k].max(0.0) * dt / grid.h[k];
+                if cin > 0.0 {
+                    if let Some(nb) = grid.cell_neighbour(ijk, k, -1) {
+                        for s in 0..per_cell {
+                            qc[s] += cin * (tmp[nb * per_cell + s] - tmp[c * per_cell + s]);
+                        }
                     }
                 }
-            }
-            let cout = (-hi[k]).max(0.0) * dt / grid.h[k];
-            if cout > 0.0 {
-                if let Some(nb) = grid.cell_neighbour(ijk, k, 1) {
-                    for s in 0..per_cell {
-                        qc[s] += cout * (tmp[nb * per_cell + s] - tmp[c * per_cell + s]);
+                let cout = (-hi[k]).max(0.0) * dt / grid.h[k];
+                if cout > 0.0 {
+                    if let Some(nb) = grid.cell_neighbour(ijk, k, 1) {
+                        for s in 0..per_cell {
+                            qc[s] += cout * (tmp[nb * per_cell + s] - tmp[c * per_cell + s]);
+                        }
                     }
                 }
             }

@@ -8,7 +8,6 @@
 use crate::fields::{Fields, Work, FREE, SHAFT};
 use crate::grid::Grid;
 use crate::material::{neo_hookean_dev, normalise_det, Law, Material};
-use rayon::prelude::*;
 
 /// Volume fractions of one cell.
 #[derive(Debug, Clone, Copy)]
@@ -263,10 +262,9 @@ pub fn update_b<const D: usize>(
         nb += 1;
         let mut b_all = std::mem::take(&mut fields.b[bi]);
         let fr: &Fields<D> = fields;
-        b_all
-            .par_chunks_mut(ng * nsym)
-            .enumerate()
-            .for_each(|(c, bc)| {
+        crate::par::for_each_item_block(&mut b_all, ng * nsym, |first, block| {
+            for (ci, bc) in block.chunks_mut(ng * nsym).enumerate() {
+                let c = first + ci;
                 let frac = fractions(fr, ndef, c).def[m];
                 let nodes = grid.cell_nodes(grid.cell_ijk(c));
                 let mut vel = [[0.0; D]; 8];
@@ -314,7 +312,8 @@ pub fn update_b<const D: usize>(
                     }
                     normalise_det::<D>(b);
                 }
-            });
+            }
+        });
         fields.b[bi] = b_all;
     }
 }

@@ -474,7 +474,7 @@ impl<const D: usize> Poisson<D> {
 
 /// Volume-integrated Q1 divergence of the nodal velocity in every cell, into `div`.
 pub fn divergence<const D: usize>(grid: &Grid<D>, v: &[Vec<f64>; D], div: &mut [f64]) {
-    div.par_chunks_mut(CHUNK).enumerate().for_each(|(ci, ds)| {
+    par::for_each_chunk(div, |ci, ds| {
         for (j, d) in ds.iter_mut().enumerate() {
             let c = ci * CHUNK + j;
             let nodes = grid.cell_nodes(grid.cell_ijk(c));
