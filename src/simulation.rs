@@ -393,15 +393,7 @@ impl<const D: usize> Sim<D> {
 
         // 1. momentum without advection
         let t_a = Instant::now();
-        let rule = momentum::CutCellRule::from_spec(&solver);
-        let sums = momentum::assemble(
-            &self.grid,
-            &self.mats,
-            self.rigid,
-            rule,
-            &self.fields,
-            &mut self.work,
-        );
+        let sums = self.assemble();
         // velocities live at half steps: the kick spans the two half intervals around t0
         let kick = 0.5 * (self.dt_prev + dt);
         momentum::predict(&self.work, &mut self.fields.v, kick);
@@ -550,16 +542,20 @@ impl<const D: usize> Sim<D> {
     /// Assembles the nodal internal forces of the current state (deviatoric and pressure)
     /// without stepping; returns them per axis (diagnostics and tests).
     pub fn internal_forces(&mut self) -> [Vec<f64>; D] {
-        let rule = momentum::CutCellRule::from_spec(&self.scene.solver);
+        self.assemble();
+        self.work.f.clone()
+    }
+
+    /// Lumped mass, mixture density and nodal forces of the current state, into the scratch.
+    fn assemble(&mut self) -> momentum::ShaftSums<D> {
         momentum::assemble(
             &self.grid,
             &self.mats,
             self.rigid,
-            rule,
+            momentum::CutCellRule::from_spec(&self.scene.solver),
             &self.fields,
             &mut self.work,
-        );
-        self.work.f.clone()
+        )
     }
 
     /// Volume (area x thickness) of each deformable material (m^3 per metre in 2D).
