@@ -219,6 +219,8 @@ assert "no-such-scene %s %d" in text, text
 print("OK", env)
 """)
     assert rc == 0, out + err
+    # the componentEnvironment given at instantiation comes back to the logger
+    assert out.strip().splitlines()[-1] == "OK 12345", out
     assert out.strip().splitlines()[-1].startswith("OK"), out + err
 
 

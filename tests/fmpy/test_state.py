@@ -65,9 +65,13 @@ s.setInteger([0], [24])
 s.enterInitializationMode(); s.exitInitializationMode()
 _, b = drive(s, 0.0, 25)
 assert a == b
-# after reset the parameters are back at their start values
+# after reset the parameters are back at their start values: a run without setting
+# grid.cells uses the default scene's 64 cells, not the 24 set before
 s.reset()
-assert s.getInteger([0])[0] == 64 if False else True
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+assert s.getInteger([0])[0] == 64
+s.exitInitializationMode()
 print("OK")
 """)
 
