@@ -2,7 +2,10 @@
 //! test asserts an error bound and an observed order between two resolutions; the bounds
 //! are the measured errors (see docs/verification.md) with a margin, and the orders are
 //! what the scheme must at least deliver (first order at rigid boundaries, second order
-//! for the sandwich with the interface on a face).
+//! for the sandwich with the interface on a face). The annulus errors are not monotone in
+//! N: they depend on how the circles cut the grid (docs/verification.md), so the pairs here
+//! are ones whose alignment is comparable, and their order bounds sit below the orders
+//! those pairs were measured to give (0.95 for 24/48 elastic, 6 for 16/24 fluid).
 
 use eulerbush::verify::{self, Row};
 
