@@ -417,6 +417,7 @@ impl<const D: usize> Sim<D> {
                 kick,
                 solver.poisson_tolerance,
                 solver.poisson_max_iterations,
+                solver.projection == crate::scene::schema::Projection::Consistent,
             );
             its += st.iterations;
             res = st.relative_residual;

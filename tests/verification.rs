@@ -88,3 +88,33 @@ fn galilean_invariance() {
     let r = verify::galilean(24).unwrap();
     assert!(r[0].error < 1e-12, "{}", r[0].detail);
 }
+
+/// The consistent projection (D M^-1 D^T, MG-preconditioned) leaves no discrete divergence
+/// beyond the solver tolerance; the compact one (the default) leaves the mismatch between the
+/// compact Laplacian and the Q1-P0 operator, orders of magnitude more.
+#[test]
+fn consistent_projection_is_divergence_free() {
+    use eulerbush::simulation::substep;
+    let div = |projection: &str| {
+        let sc = eulerbush::Scene::load(
+            "annulus-elastic",
+            &[
+                "grid.cells=24".into(),
+                format!("solver.projection=\"{projection}\""),
+            ],
+        )
+        .unwrap();
+        let mut s = eulerbush::Sim::<2>::new(&sc).unwrap();
+        let mut worst: f64 = 0.0;
+        for _ in 0..200 {
+            let dt = substep(s.stable_dt(), 1.0);
+            s.step_dt(dt).unwrap();
+            worst = worst.max(s.last.div_max);
+        }
+        worst
+    };
+    // strain-rate scale of the drive at the end of the ramp: A w / (b - a) ~ 6 1/s
+    let (compact, consistent) = (div("compact"), div("consistent"));
+    assert!(consistent < 1e-4, "{consistent}");
+    assert!(compact > 1e3 * consistent, "{compact} vs {consistent}");
+}

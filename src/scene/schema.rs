@@ -360,6 +360,17 @@ fn default_snap() -> f64 {
     0.01
 }
 
+/// Which pressure equation the projection solves.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Projection {
+    /// Cell-centred compact finite differences (approximate projection).
+    #[default]
+    Compact,
+    /// D M^-1 D^T of the Q1-P0 pair (exact discrete projection), MG-preconditioned CG.
+    Consistent,
+}
+
 /// Numerical settings.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -386,6 +397,10 @@ pub struct SolverSpec {
     /// SMAC projections per step (each one solves the Poisson equation again on the residual divergence).
     #[serde(default = "default_sweeps")]
     pub projection_sweeps: u32,
+    /// Pressure equation: the compact finite-difference Laplacian (the paper's SMAC) or the
+    /// consistent Q1-P0 operator preconditioned by it.
+    #[serde(default)]
+    pub projection: Projection,
 }
 
 impl Default for SolverSpec {
@@ -398,6 +413,7 @@ impl Default for SolverSpec {
             poisson_tolerance: default_tol(),
             poisson_max_iterations: default_max_iter(),
             projection_sweeps: default_sweeps(),
+            projection: Projection::Compact,
         }
     }
 }

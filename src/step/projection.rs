@@ -390,6 +390,19 @@ impl<const D: usize> Poisson<D> {
     /// Solves A x = b (the system is singular with Neumann faces: b's mean over active cells
     /// is removed and x is returned with zero mean there). `x` is overwritten.
     pub fn solve(&mut self, b: &mut [f64], x: &mut [f64], tol: f64, max_iter: u32) -> SolveStats {
+        self.solve_with(b, x, tol, max_iter, None)
+    }
+
+    /// As [`Poisson::solve`], but for the operator `op` when given (the compact one is then
+    /// only the preconditioner).
+    pub fn solve_with(
+        &mut self,
+        b: &mut [f64],
+        x: &mut [f64],
+        tol: f64,
+        max_iter: u32,
+        mut op: Option<&mut Consistent<'_, D>>,
+    ) -> SolveStats {
         let mask = std::mem::take(&mut self.mask);
         let active = &mask;
         let remove_mean = |v: &mut [f64]| {
@@ -424,7 +437,10 @@ impl<const D: usize> Poisson<D> {
             relative_residual: 1.0,
         };
         for it in 1..=max_iter {
-            self.levels[0].apply(&self.p, &mut self.q);
+            match op.as_deref_mut() {
+                Some(o) => o.apply(&self.p, &mut self.q),
+                None => self.levels[0].apply(&self.p, &mut self.q),
+            }
             let pq: f64 = par::dot(&self.p, &self.q);
             if pq <= 0.0 {
                 break;
@@ -506,8 +522,62 @@ pub fn divergence_norms<const D: usize>(grid: &Grid<D>, div: &[f64], active: &[f
     (mx, (s2 / n.max(1) as f64).sqrt())
 }
 
+/// The consistent projection operator A = D M^-1 D^T of the Q1-P0 pair (D the cell
+/// divergence of nodal velocities, D^T the nodal pressure force, M the lumped mass on free
+/// nodes), applied matrix-free. Its null space holds the constants and the checkerboards;
+/// the right-hand side D v* is orthogonal to it.
+pub struct Consistent<'a, const D: usize> {
+    grid: &'a Grid<D>,
+    work: &'a Work<D>,
+    g: [Vec<f64>; D],
+}
+
+impl<'a, const D: usize> Consistent<'a, D> {
+    /// The operator of the current mass and node kinds.
+    pub fn new(grid: &'a Grid<D>, work: &'a Work<D>) -> Self {
+        Consistent {
+            grid,
+            work,
+            g: std::array::from_fn(|_| vec![0.0; grid.nnodes]),
+        }
+    }
+
+    /// y = D M^-1 D^T x.
+    pub fn apply(&mut self, x: &[f64], y: &mut [f64]) {
+        let grid = self.grid;
+        for gk in self.g.iter_mut() {
+            gk.fill(0.0);
+        }
+        for c in 0..grid.ncells {
+            let xc = x[c];
+            if xc == 0.0 {
+                continue;
+            }
+            let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            for a in 0..Grid::<D>::NODES {
+                for k in 0..D {
+                    self.g[k][nodes[a]] += xc * grid.vol * grid.dn_c[a][k];
+                }
+            }
+        }
+        for a in 0..grid.nnodes {
+            let s = if self.work.kind[a] == FREE {
+                1.0 / self.work.mass[a]
+            } else {
+                0.0
+            };
+            for k in 0..D {
+                self.g[k][a] *= s;
+            }
+        }
+        divergence(grid, &self.g, y);
+    }
+}
+
 /// One SMAC projection: solves for the pressure correction, corrects free nodes, adds the
-/// correction to `p`. Returns the solver statistics.
+/// correction to `p`. With `consistent`, the equation is the Q1-P0 one (D M^-1 D^T, with the
+/// compact Laplacian as preconditioner), so the corrected velocity has no discrete
+/// divergence; otherwise the compact Laplacian itself. Returns the solver statistics.
 #[allow(clippy::too_many_arguments)]
 pub fn project<const D: usize>(
     grid: &Grid<D>,
@@ -520,12 +590,18 @@ pub fn project<const D: usize>(
     dt: f64,
     tol: f64,
     max_iter: u32,
+    consistent: bool,
 ) -> SolveStats {
     divergence(grid, v, rhs);
     for r in rhs.iter_mut() {
         *r = -*r / dt;
     }
-    let stats = poisson.solve(rhs, dp, tol, max_iter);
+    let stats = if consistent {
+        let mut op = Consistent::new(grid, work);
+        poisson.solve_with(rhs, dp, tol, max_iter, Some(&mut op))
+    } else {
+        poisson.solve(rhs, dp, tol, max_iter)
+    };
     // v_a += dt / m_a * sum_c dp_c V grad N_a(centre)
     for c in 0..grid.ncells {
         let d = dp[c];
