@@ -92,6 +92,11 @@ impl Simulation {
         dispatch!(self, s => s.step_dt(dt))
     }
 
+    /// Sets the clock (an FMU's start time).
+    pub fn set_time(&mut self, t: f64) {
+        dispatch!(self, s => s.set_time(t))
+    }
+
     /// Sets the shaft's motion law.
     pub fn set_motion(&mut self, m: step::shaft::Motion) {
         dispatch!(self, s => s.set_motion(m))

@@ -92,3 +92,23 @@ fn input_beyond_the_clearance_is_refused() {
         i.log
     );
 }
+
+/// A start time other than 0 (fmi2SetupExperiment) is the simulation's clock: the first
+/// step from it takes the same core steps and gives the same force as one from 0.
+#[test]
+fn nonzero_start_time() {
+    let run = |t0: f64| {
+        let mut i = Instance::new("t0", None, false).unwrap();
+        assert_eq!(i.setup_experiment(t0, None), Status::Ok);
+        i.set_integer(&[0], &[20]);
+        i.enter_initialization();
+        i.exit_initialization();
+        i.set_real(&[0], &[1e-6]);
+        assert_eq!(i.do_step(t0, 1e-5), Status::Ok);
+        (i.dy.substeps, i.dy.force[0])
+    };
+    let (n0, f0) = run(0.0);
+    let (n1, f1) = run(1.0);
+    assert_eq!(n0, n1);
+    assert!((f1 / f0 - 1.0).abs() < 1e-6, "{f0} vs {f1}");
+}

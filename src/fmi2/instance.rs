@@ -603,10 +603,11 @@ impl Instance {
         let built = self.build_scene().and_then(|sc| {
             let mut sim = Simulation::new(&sc)?;
             sim.set_motion(Motion::Polynomial {
-                t0: 0.0,
+                t0: self.start_time,
                 len: 0.0,
                 c: [[0.0; 4]; 2],
             });
+            sim.set_time(self.start_time);
             Ok((sc, sim))
         });
         match built {
