@@ -655,7 +655,9 @@ impl<const D: usize> Sim<D> {
                     v: k0.v,
                     f,
                 });
-                next_sample += sample_dt;
+                while next_sample <= t0 + eps {
+                    next_sample += sample_dt;
+                }
             }
             if last_progress.elapsed().as_secs_f64() > 0.2 {
                 progress(self.time, t_end);
