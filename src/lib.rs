@@ -16,6 +16,7 @@ pub mod error;
 pub mod exact;
 pub mod fields;
 pub mod fmi2;
+pub mod geometry;
 pub mod grid;
 pub mod identify;
 pub mod material;
