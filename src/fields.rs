@@ -23,9 +23,9 @@ pub struct Fields<const D: usize> {
     /// Left Cauchy-Green tensor of each elastic material at the cell's Gauss points,
     /// laid out `[cell][gauss point][symmetric component]`.
     pub b: Vec<Vec<f64>>,
-    /// Share of the deformable volume held by deformable material 0 (only when two
-    /// deformable materials are present; otherwise the one material fills it).
-    pub share: Option<Vec<f64>>,
+    /// Volume fraction (share of the cell) of each deformable material, only when two
+    /// are present; otherwise the one material fills what the rigid bodies leave.
+    pub phi: Vec<Vec<f64>>,
     /// Shaft volume fraction (from the exact geometry each step).
     pub phi_shaft: Option<Vec<f64>>,
     /// Housing volume fraction (static).
@@ -33,7 +33,7 @@ pub struct Fields<const D: usize> {
 }
 
 impl<const D: usize> Fields<D> {
-    /// Allocates the fields the scene needs: B only for elastic materials, `share` only
+    /// Allocates the fields the scene needs: B only for elastic materials, `phi` only
     /// with two deformable materials, rigid fractions only where rigid bodies exist.
     pub fn new(
         grid: &Grid<D>,
@@ -55,7 +55,11 @@ impl<const D: usize> Fields<D> {
             v: std::array::from_fn(|_| vec![0.0; grid.nnodes]),
             p: vec![0.0; grid.ncells],
             b,
-            share: (deformables.len() == 2).then(|| vec![1.0; grid.ncells]),
+            phi: if deformables.len() >= 2 {
+                deformables.iter().map(|_| vec![0.0; grid.ncells]).collect()
+            } else {
+                vec![]
+            },
             phi_shaft: has_shaft.then(|| vec![0.0; grid.ncells]),
             phi_housing: has_housing.then(|| vec![0.0; grid.ncells]),
         }
@@ -80,8 +84,8 @@ impl<const D: usize> Fields<D> {
                 b.len() * 8,
             ));
         }
-        if let Some(s) = &self.share {
-            out.push((format!("share_{}", deformables[0].name), s.len() * 8));
+        for (m, s) in deformables.iter().zip(&self.phi) {
+            out.push((format!("fraction_{}", m.name), s.len() * 8));
         }
         if let Some(s) = &self.phi_shaft {
             out.push(("phi_shaft".into(), s.len() * 8));
@@ -97,6 +101,7 @@ impl<const D: usize> Fields<D> {
         self.v.iter().all(|v| v.iter().all(|x| x.is_finite()))
             && self.p.iter().all(|x| x.is_finite())
             && self.b.iter().all(|b| b.iter().all(|x| x.is_finite()))
+            && self.phi.iter().all(|b| b.iter().all(|x| x.is_finite()))
     }
 }
 

@@ -36,9 +36,9 @@ pub struct PhaseTimes {
     pub projection: f64,
     /// Upper-convected source of B.
     pub b_source: f64,
-    /// Transport of velocity and B.
+    /// Transport of velocity.
     pub advection: f64,
-    /// Interface (material share) transport.
+    /// Per-material transport: fractions (PLIC) and B.
     pub interface: f64,
     /// Shaft geometry, constraints, reaction force.
     pub shaft: f64,
@@ -78,6 +78,17 @@ pub struct RunStats {
     pub div_rms_mean: f64,
     /// Phase timings.
     pub phases: PhaseTimes,
+    /// Cells whose second-order B update fell back to first order (not positive definite).
+    pub b_fallbacks: u64,
+    /// Volume added by clipping negative fractions after transport (m^3 per m in 2D).
+    pub clip_volume: f64,
+    /// Most diffusion passes the fill rule took in one step.
+    pub reconcile_passes_max: u32,
+    /// Largest mismatch (cell fraction) the fill rule left for its local rescale.
+    pub reconcile_residual_max: f64,
+    /// Volume the fill rule's local rescale added to each deformable material, summed over
+    /// the run (m^3 per m in 2D): the non-conservative part of the fill rule.
+    pub fill_defect: [f64; 2],
 }
 
 /// The simulation in `D` dimensions.
@@ -100,6 +111,7 @@ pub struct Sim<const D: usize> {
     /// Scratch.
     pub work: Work<D>,
     poisson: Poisson<D>,
+    iwork: interface::InterfaceWork,
     dp: Vec<f64>,
     rhs: Vec<f64>,
     /// Time (s).
@@ -166,13 +178,17 @@ impl<const D: usize> Sim<D> {
         let mut fields = Fields::new(&grid, &mats, shaft.is_some(), scene.housing.is_some());
         let mut work = Work::new(&grid);
 
-        // paint the share of material 0 by 8x8 sub-sampling of each cell's cross-section
-        if let Some(share) = fields.share.as_mut() {
-            let s = 8;
+        // paint each deformable material's share of the deformable volume by 16x16
+        // sub-sampling of each cell's cross-section; the fractions follow once the rigid
+        // bodies are placed
+        let mut shares: Vec<Vec<f64>> = vec![];
+        if !fields.phi.is_empty() {
+            let s = 16;
             let nz = if D == 3 { grid.n[2] } else { 1 };
+            shares = vec![vec![0.0; grid.ncells]; mats.len()];
             for j in 0..grid.n[1] {
                 for i in 0..grid.n[0] {
-                    let mut cnt = 0;
+                    let mut cnt = [0usize; 2];
                     for sj in 0..s {
                         for si in 0..s {
                             let x =
@@ -185,13 +201,14 @@ impl<const D: usize> Sim<D> {
                                     m = names.iter().position(|n| *n == r.material).unwrap();
                                 }
                             }
-                            if m == 0 {
-                                cnt += 1;
-                            }
+                            cnt[m] += 1;
                         }
                     }
                     for kz in 0..nz {
-                        share[i + grid.n[0] * (j + grid.n[1] * kz)] = cnt as f64 / (s * s) as f64;
+                        let c = i + grid.n[0] * (j + grid.n[1] * kz);
+                        for (m, sh) in shares.iter_mut().enumerate() {
+                            sh[c] = cnt[m] as f64 / (s * s) as f64;
+                        }
                     }
                 }
             }
@@ -258,6 +275,7 @@ impl<const D: usize> Sim<D> {
             fields,
             work,
             poisson,
+            iwork: interface::InterfaceWork::default(),
             dp: vec![0.0; ncells],
             rhs: vec![0.0; ncells],
             time: 0.0,
@@ -275,6 +293,15 @@ impl<const D: usize> Sim<D> {
         };
         sim.kin = sim.kinematics(0.0);
         sim.place_shaft(sim.kin.x, true);
+        if !shares.is_empty() {
+            let rigid = sim.rigid_fraction();
+            for c in 0..sim.grid.ncells {
+                let free = if rigid { 1.0 - sim.iwork.vol[c] } else { 1.0 };
+                for (m, sh) in shares.iter().enumerate() {
+                    sim.fields.phi[m][c] = free * sh[c];
+                }
+            }
+        }
         let v = sim.kin.v;
         sim.apply_constraints(0.0, v);
         Ok(sim)
@@ -450,8 +477,14 @@ impl<const D: usize> Sim<D> {
         momentum::update_b(&self.grid, &self.mats, &mut self.fields, dt);
         let t_e = Instant::now();
 
-        // 4. advection of velocity and B
+        // 4. per-material transport (fractions and B) with the projected velocity of the
+        //    step and the rigid geometry at its start, then the velocity itself
         let scheme = solver.scheme;
+        let mut trep = interface::TransportReport::default();
+        if self.needs_transport() {
+            trep = self.transport_materials(dt, k0.x, scheme);
+        }
+        let t_f = Instant::now();
         advection::advect_velocity(
             scheme,
             &self.grid,
@@ -460,42 +493,26 @@ impl<const D: usize> Sim<D> {
             &mut self.work.vtmp,
             dt,
         );
-        let per = Grid::<D>::GPS * Grid::<D>::SYM;
-        for b in self.fields.b.iter_mut() {
-            advection::advect_cells(
-                scheme,
-                &self.grid,
-                &self.fields.v,
-                b,
-                per,
-                &mut self.work.qtmp,
-                dt,
-            );
-            for blk in b.chunks_mut(Grid::<D>::SYM) {
-                crate::material::normalise_det::<D>(blk);
-            }
-        }
-        let t_f = Instant::now();
-
-        // 5. interface transport
-        if let Some(share) = self.fields.share.as_mut() {
-            interface::transport_share(
-                scheme,
-                &self.grid,
-                &self.fields.v,
-                share,
-                &mut self.work.qtmp,
-                dt,
-            );
-        }
         let t_g = Instant::now();
 
-        // 6. shaft to t1
+        // 5. shaft to t1, and the deformable materials fill what it leaves
         self.time = t1;
         self.kin = self.kinematics(t1);
         let x1 = self.kin.x;
         self.place_shaft(x1, false);
         self.apply_constraints(tm, km.v);
+        let mut rrep = interface::ReconcileReport::default();
+        if !self.fields.phi.is_empty() {
+            let rigid = self.rigid_fraction();
+            rrep = interface::reconcile(
+                &self.grid,
+                &mut self.fields.phi,
+                rigid.then_some(&self.iwork.vol[..]),
+                solver.reconcile_passes,
+                &mut self.work.qtmp,
+                &mut self.iwork.cour,
+            );
+        }
         let t_h = Instant::now();
 
         self.dt_prev = dt;
@@ -519,8 +536,15 @@ impl<const D: usize> Sim<D> {
         ph.projection += (t_c - t_b).as_secs_f64();
         ph.shaft += (t_d - t_c).as_secs_f64() + (t_h - t_g).as_secs_f64();
         ph.b_source += (t_e - t_d).as_secs_f64();
-        ph.advection += (t_f - t_e).as_secs_f64();
-        ph.interface += (t_g - t_f).as_secs_f64();
+        ph.interface += (t_f - t_e).as_secs_f64();
+        ph.advection += (t_g - t_f).as_secs_f64();
+        s.b_fallbacks += trep.b_fallbacks;
+        s.clip_volume += trep.clip_volume * self.grid.vol;
+        s.reconcile_passes_max = s.reconcile_passes_max.max(rrep.passes);
+        s.reconcile_residual_max = s.reconcile_residual_max.max(rrep.residual);
+        for m in 0..2 {
+            s.fill_defect[m] += rrep.defect[m] * self.grid.vol;
+        }
 
         if s.steps.is_multiple_of(64) && !self.fields.all_finite() {
             return Err(Error::Solver {
@@ -529,6 +553,82 @@ impl<const D: usize> Sim<D> {
             });
         }
         Ok(())
+    }
+
+    /// Whether any material quantity is transported: B of an elastic material, or the
+    /// fractions of two deformable materials.
+    fn needs_transport(&self) -> bool {
+        !self.fields.b.is_empty() || !self.fields.phi.is_empty()
+    }
+
+    /// Rigid fraction (shaft + housing) of every cell into `iwork.vol`; false without
+    /// rigid bodies (then `iwork.vol` is untouched).
+    fn rigid_fraction(&mut self) -> bool {
+        let (sh, ho) = (&self.fields.phi_shaft, &self.fields.phi_housing);
+        if sh.is_none() && ho.is_none() {
+            return false;
+        }
+        let v = &mut self.iwork.vol;
+        v.resize(self.grid.ncells, 0.0);
+        for c in 0..self.grid.ncells {
+            v[c] = sh.as_ref().map_or(0.0, |p| p[c]) + ho.as_ref().map_or(0.0, |p| p[c]);
+        }
+        true
+    }
+
+    /// Moves the deformable fractions and B by the current (projected) velocity over dt,
+    /// with the rigid bodies where they are at displacement `x0`.
+    fn transport_materials(
+        &mut self,
+        dt: f64,
+        x0: [f64; 2],
+        scheme: crate::scene::schema::Scheme,
+    ) -> interface::TransportReport {
+        interface::face_courant(&self.grid, &self.fields.v, dt, &mut self.iwork.cour);
+        let has_rigid = self.rigid_fraction();
+        let rigid = interface::RigidShapes {
+            shaft: self.shaft.as_ref().map(|s| (s.centre(x0), s.radius)),
+            housing: self.scene.housing.as_ref().map(|h| (h.centre, h.radius)),
+        };
+        let rf = std::mem::take(&mut self.iwork.vol);
+        // one deformable material: its fraction is what the rigid bodies leave
+        let mut single = std::mem::take(&mut self.work.qtmp);
+        let mut al: Vec<&mut [f64]> = if self.fields.phi.is_empty() {
+            single.resize(self.grid.ncells, 0.0);
+            for c in 0..self.grid.ncells {
+                single[c] = if has_rigid { 1.0 - rf[c] } else { 1.0 };
+            }
+            vec![&mut single[..]]
+        } else {
+            self.fields.phi.iter_mut().map(|v| &mut v[..]).collect()
+        };
+        let mut carried: Vec<interface::Carried> = Vec::new();
+        let mut bs = self.fields.b.iter_mut();
+        for (m, mat) in self.mats.iter().enumerate() {
+            if mat.is_elastic() {
+                carried.push(interface::Carried {
+                    material: m,
+                    b: &mut bs.next().expect("one B per elastic material")[..],
+                });
+            }
+        }
+        let tr = interface::Transport {
+            grid: &self.grid,
+            scheme,
+            rigid_frac: has_rigid.then_some(&rf[..]),
+            rigid,
+            reverse: self.stats.steps % 2 == 1,
+        };
+        let rep = tr.run(&mut al, &mut carried, &mut self.iwork);
+        drop(al);
+        for b in self.fields.b.iter_mut() {
+            for blk in b.chunks_mut(Grid::<D>::SYM) {
+                crate::material::normalise_det::<D>(blk);
+            }
+        }
+        self.work.qtmp = single;
+        self.iwork.vol = rf;
+        rep
     }
 
     /// The force of the bush on the shaft at the start of the last step, in N, scaled to
@@ -731,8 +831,8 @@ pub struct Snapshot {
     pub p: Vec<f64>,
     /// B per elastic material.
     pub b: Vec<Vec<f64>>,
-    /// Material share.
-    pub share: Option<Vec<f64>>,
+    /// Deformable fractions (two or more deformable materials).
+    pub phi: Vec<Vec<f64>>,
     /// Shaft fraction.
     pub phi_shaft: Option<Vec<f64>>,
     /// Node kinds.
@@ -756,7 +856,7 @@ impl<const D: usize> Sim<D> {
             v: self.fields.v.to_vec(),
             p: self.fields.p.clone(),
             b: self.fields.b.clone(),
-            share: self.fields.share.clone(),
+            phi: self.fields.phi.clone(),
             phi_shaft: self.fields.phi_shaft.clone(),
             kind: self.work.kind.clone(),
         }
@@ -777,7 +877,11 @@ impl<const D: usize> Sim<D> {
                 .iter()
                 .zip(&self.fields.b)
                 .all(|(a, b)| a.len() == b.len())
-            && s.share.as_ref().map(|v| v.len()) == self.fields.share.as_ref().map(|v| v.len())
+            && s.phi.len() == self.fields.phi.len()
+            && s.phi
+                .iter()
+                .zip(&self.fields.phi)
+                .all(|(a, b)| a.len() == b.len())
             && s.phi_shaft.as_ref().map(|v| v.len())
                 == self.fields.phi_shaft.as_ref().map(|v| v.len())
             && s.kind.len() == self.grid.nnodes
@@ -804,7 +908,7 @@ impl<const D: usize> Sim<D> {
         for (dst, src) in self.fields.b.iter_mut().zip(&s.b) {
             dst.copy_from_slice(src);
         }
-        if let (Some(d), Some(src)) = (self.fields.share.as_mut(), &s.share) {
+        for (d, src) in self.fields.phi.iter_mut().zip(&s.phi) {
             d.copy_from_slice(src);
         }
         if let (Some(d), Some(src)) = (self.fields.phi_shaft.as_mut(), &s.phi_shaft) {

@@ -47,6 +47,10 @@ pub const CASES: &[&str] = &[
     "couette-sandwich-midcell",
     "slab-3d",
     "galilean",
+    "translation",
+    "vortex-T2",
+    "vortex-T8",
+    "zalesak",
 ];
 
 fn run_scene(scene: &Scene) -> Result<crate::Outputs> {
@@ -357,6 +361,7 @@ pub fn run_case(case: &str, cells: usize) -> Result<Vec<Row>> {
         "couette-sandwich" | "couette-sandwich-midcell" => sandwich(cells, &[]),
         "slab-3d" => slab_3d(cells, &[]),
         "galilean" => galilean(cells),
+        c if vof::setup(c).is_some() => Ok(vof::case(c, cells).expect("a VOF case")),
         _ => Err(Error::Invalid(format!(
             "unknown verification case `{case}`; known: {}",
             CASES.join(", ")
@@ -381,6 +386,8 @@ pub fn resolutions(case: &str, quick: bool) -> Vec<usize> {
         ("slab-3d", true) => vec![24],
         ("galilean", false) => vec![64],
         ("galilean", true) => vec![32],
+        ("translation" | "vortex-T2" | "vortex-T8" | "zalesak", false) => vec![32, 64, 128, 256],
+        ("translation" | "vortex-T2" | "vortex-T8" | "zalesak", true) => vec![32, 64, 128],
         _ => vec![],
     }
 }
@@ -508,4 +515,190 @@ pub fn run_cli(quick: bool, out: &Path, cases: &[String]) -> Result<()> {
     }
     println!("wrote {}", out.join("verification.csv").display());
     Ok(())
+}
+
+/// Volume-fraction transport cases of REFERENCE.md section 3 (and a plain translation),
+/// on the unit square with prescribed, discretely divergence-free face velocities.
+pub mod vof {
+    use super::Row;
+    use crate::grid::Grid;
+    use crate::scene::schema::Scheme;
+    use crate::scene::shapes::disc_rect_area;
+    use crate::step::interface::{InterfaceWork, RigidShapes, Transport};
+    use std::f64::consts::PI;
+    use std::time::Instant;
+
+    /// A prescribed flow: stream function psi(x, y, t), u = dpsi/dy, v = -dpsi/dx.
+    #[derive(Debug, Clone, Copy)]
+    pub enum Flow {
+        /// Uniform (u, v) in a periodic box.
+        Translation([f64; 2]),
+        /// Rider and Kothe's single vortex with period T.
+        Vortex(f64),
+        /// Rigid rotation about (0.5, 0.5), one revolution per unit time.
+        Rotation,
+    }
+
+    impl Flow {
+        fn psi(&self, x: f64, y: f64, t: f64) -> f64 {
+            match *self {
+                Flow::Translation(u) => u[0] * y - u[1] * x,
+                Flow::Vortex(tp) => {
+                    (PI * x).sin().powi(2) * (PI * y).sin().powi(2) * (PI * t / tp).cos() / PI
+                }
+                Flow::Rotation => -PI * ((x - 0.5).powi(2) + (y - 0.5).powi(2)),
+            }
+        }
+    }
+
+    /// Initial shape.
+    #[derive(Debug, Clone, Copy)]
+    pub enum Body {
+        /// Disc (centre, radius).
+        Disc([f64; 2], f64),
+        /// Zalesak's slotted disc: R = 0.15 at (0.5, 0.75), slot 0.05 wide up to y = 0.85.
+        Zalesak,
+    }
+
+    /// Exact fraction of the body in each cell of an n x n grid on the unit square.
+    pub fn paint(body: Body, n: usize) -> Vec<f64> {
+        let h = 1.0 / n as f64;
+        let mut f = vec![0.0; n * n];
+        for j in 0..n {
+            for i in 0..n {
+                let (x0, y0) = (i as f64 * h, j as f64 * h);
+                let (x1, y1) = (x0 + h, y0 + h);
+                let a = match body {
+                    Body::Disc(c, r) => disc_rect_area(r, x0 - c[0], x1 - c[0], y0 - c[1], y1 - c[1]),
+                    Body::Zalesak => {
+                        let (c, r) = ([0.5, 0.75], 0.15);
+                        let disc = disc_rect_area(r, x0 - c[0], x1 - c[0], y0 - c[1], y1 - c[1]);
+                        let (sx0, sx1, sy0, sy1) =
+                            (x0.max(0.475), x1.min(0.525), y0.max(0.0), y1.min(0.85));
+                        let slot = if sx1 > sx0 && sy1 > sy0 {
+                            disc_rect_area(r, sx0 - c[0], sx1 - c[0], sy0 - c[1], sy1 - c[1])
+                        } else {
+                            0.0
+                        };
+                        disc - slot
+                    }
+                };
+                f[i + n * j] = (a / (h * h)).clamp(0.0, 1.0);
+            }
+        }
+        f
+    }
+
+    /// Face Courant numbers of the flow at time t over dt (fluxes from psi differences:
+    /// the discrete divergence is zero to round-off).
+    fn courant(flow: Flow, n: usize, t: f64, dt: f64, cour: &mut Vec<Vec<f64>>) {
+        let h = 1.0 / n as f64;
+        cour.resize(2, vec![0.0; n * n]);
+        for j in 0..n {
+            for i in 0..n {
+                let (xp, yp) = ((i + 1) as f64 * h, (j + 1) as f64 * h);
+                let (x0, y0) = (i as f64 * h, j as f64 * h);
+                // + x face: x = xp, y in [y0, yp]; + y face: y = yp, x in [x0, xp]
+                let ux = (flow.psi(xp, yp, t) - flow.psi(xp, y0, t)) / h;
+                let vy = -(flow.psi(xp, yp, t) - flow.psi(x0, yp, t)) / h;
+                let wall_x = i + 1 == n && !matches!(flow, Flow::Translation(_));
+                let wall_y = j + 1 == n && !matches!(flow, Flow::Translation(_));
+                cour[0][i + n * j] = if wall_x { 0.0 } else { ux * dt / h };
+                cour[1][i + n * j] = if wall_y { 0.0 } else { vy * dt / h };
+            }
+        }
+    }
+
+    /// Result of one transport run.
+    #[derive(Debug, Clone)]
+    pub struct VofRun {
+        /// Fractions at the start.
+        pub f0: Vec<f64>,
+        /// Fractions at the end.
+        pub f1: Vec<f64>,
+        /// Steps.
+        pub steps: u64,
+        /// Wall time of the stepping (s).
+        pub wall_s: f64,
+    }
+
+    /// Transports `body` by `flow` from 0 to `t_end` on n x n cells at Courant number
+    /// `cfl` (largest face Courant number), velocity taken at mid-step.
+    pub fn run(body: Body, flow: Flow, n: usize, t_end: f64, cfl: f64) -> VofRun {
+        let periodic = matches!(flow, Flow::Translation(_));
+        let h = 1.0 / n as f64;
+        let grid = Grid::<2>::new([n, n], [h, h], [0.0, 0.0], [periodic, periodic]);
+        let f0 = paint(body, n);
+        let mut a0 = f0.clone();
+        let mut a1: Vec<f64> = f0.iter().map(|f| 1.0 - f).collect();
+        let mut work = InterfaceWork::default();
+        // the largest face Courant number per unit dt (at t = 0, the flows' maximum)
+        courant(flow, n, 0.0, 1.0, &mut work.cour);
+        let umax = work.cour.iter().flatten().fold(0.0f64, |m, c| m.max(c.abs()));
+        let steps = (t_end * umax / cfl).ceil().max(1.0) as u64;
+        let dt = t_end / steps as f64;
+        let t0 = Instant::now();
+        for s in 0..steps {
+            let t = s as f64 * dt;
+            courant(flow, n, t + 0.5 * dt, dt, &mut work.cour);
+            let tr = Transport {
+                grid: &grid,
+                scheme: Scheme::Upwind,
+                rigid_frac: None,
+                rigid: RigidShapes::default(),
+                reverse: std::env::var("EB_NOREV").is_err() && s % 2 == 1,
+            };
+            let mut al: Vec<&mut [f64]> = vec![&mut a0[..], &mut a1[..]];
+            tr.run(&mut al, &mut [], &mut work);
+        }
+        VofRun {
+            f0,
+            f1: a0,
+            steps,
+            wall_s: t0.elapsed().as_secs_f64(),
+        }
+    }
+
+    /// The case's body, flow and end time.
+    pub fn setup(case: &str) -> Option<(Body, Flow, f64)> {
+        let disc = Body::Disc([0.5, 0.75], 0.15);
+        Some(match case {
+            "translation" => (Body::Disc([0.35, 0.35], 0.15), Flow::Translation([1.0, 0.5]), 2.0),
+            "vortex-T2" => (disc, Flow::Vortex(2.0), 2.0),
+            "vortex-T8" => (disc, Flow::Vortex(8.0), 8.0),
+            "zalesak" => (Body::Zalesak, Flow::Rotation, 1.0),
+            _ => return None,
+        })
+    }
+
+    /// Rows `E1` (sum |f(T) - f(0)| h^2) and `mass` (signed relative volume change).
+    pub fn case(case: &str, n: usize) -> Option<Vec<Row>> {
+        let (body, flow, t_end) = setup(case)?;
+        let r = run(body, flow, n, t_end, 0.5);
+        let h2 = 1.0 / (n * n) as f64;
+        let e1: f64 = r.f0.iter().zip(&r.f1).map(|(a, b)| (a - b).abs()).sum::<f64>() * h2;
+        let (v0, v1): (f64, f64) = (r.f0.iter().sum(), r.f1.iter().sum());
+        let mass = (v1 - v0) / v0;
+        let (lo, hi) = r
+            .f1
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, u), &f| (l.min(f), u.max(f)));
+        let row = |name: &str, err: f64| Row {
+            case: case.into(),
+            scheme: "plic".into(),
+            cells: n,
+            steps: r.steps,
+            dt_s: t_end / r.steps as f64,
+            wall_s: r.wall_s,
+            error_name: name.into(),
+            error: err,
+            observed_order: None,
+            detail: format!(
+                "E1 = {e1:.3e}, mass change {mass:.2e}, min f {lo:.1e}, max f - 1 {:.1e}, {:.0} ns/cell/step",
+                hi - 1.0,
+                r.wall_s * 1e9 / (r.steps as f64 * (n * n) as f64)
+            ),
+        };
+        Some(vec![row("E1", e1), row("mass", mass)])
+    }
 }

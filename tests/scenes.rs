@@ -147,7 +147,7 @@ fn bad_input_is_refused_with_the_key() {
     refused(&["run", f.to_str().unwrap()], &["bad.toml", "TOML"]);
 }
 
-/// A scene builds only what it needs: no B without rubber, no share with one deformable
+/// A scene builds only what it needs: no B without rubber, no fractions with one deformable
 /// material, and a 2D scene carries fewer bytes per cell than its 3D slab.
 #[test]
 fn fields_follow_the_scene() {
@@ -168,15 +168,15 @@ fn fields_follow_the_scene() {
     assert!(
         fluid
             .iter()
-            .all(|n| !n.starts_with("B_") && !n.starts_with("share")),
+            .all(|n| !n.starts_with("B_") && !n.starts_with("fraction_")),
         "{fluid:?}"
     );
     let (rubber, rubber_b) = names("annulus-elastic", &[]);
     assert!(rubber.iter().any(|n| n.starts_with("B_rubber")));
-    assert!(rubber.iter().all(|n| !n.starts_with("share")), "{rubber:?}");
+    assert!(rubber.iter().all(|n| !n.starts_with("fraction_")), "{rubber:?}");
     assert!(fluid_b < rubber_b);
     let (sandwich, _) = names("couette-sandwich", &[]);
-    assert!(sandwich.iter().any(|n| n.starts_with("share")));
+    assert!(sandwich.iter().any(|n| n.starts_with("fraction_")));
     assert!(
         sandwich.iter().all(|n| !n.starts_with("phi_")),
         "{sandwich:?}"

@@ -45,6 +45,10 @@ fn default_sweeps() -> u32 {
     1
 }
 
+fn default_reconcile() -> u32 {
+    20
+}
+
 /// A whole scene: geometry, materials, drive and numerical settings.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -337,6 +341,9 @@ pub enum Scheme {
     /// First-order upwind (the paper's scheme).
     #[default]
     Upwind,
+    /// B carried with second-order, time-centred face values limited by van Leer's
+    /// limiter (velocity stays upwind).
+    Tvd,
 }
 
 /// How the deviatoric stress of a cell cut by a rigid body is weighted.
@@ -401,6 +408,10 @@ pub struct SolverSpec {
     /// consistent Q1-P0 operator preconditioned by it.
     #[serde(default)]
     pub projection: Projection,
+    /// Most diffusion passes of the fill rule that makes the deformable fractions fill
+    /// what the rigid bodies leave (see `step::interface::reconcile`).
+    #[serde(default = "default_reconcile")]
+    pub reconcile_passes: u32,
 }
 
 impl Default for SolverSpec {
@@ -414,6 +425,7 @@ impl Default for SolverSpec {
             poisson_max_iterations: default_max_iter(),
             projection_sweeps: default_sweeps(),
             projection: Projection::Compact,
+            reconcile_passes: default_reconcile(),
         }
     }
 }

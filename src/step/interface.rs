@@ -1,23 +1,623 @@
-//! Interface transport between the two deformable materials.
+//! Per-material transport: PLIC (Youngs) reconstruction and geometric, direction-split
+//! volume fluxes for the deformable materials, and the left Cauchy-Green tensor B of an
+//! elastic material carried by that material's own volume flux.
 //!
-//! Today: the share of the deformable volume held by material 0 is transported by the
-//! same upwind operator as B (adequate for the flat, tangentially sheared interfaces of
-//! the sandwich and for checks like a disc carried by a uniform flow). This is the seam
-//! where PLIC (Youngs) reconstruction with geometric, per-material fluxes (and fluxes of
-//! B that follow the material) replaces it.
+//! # Volume
+//!
+//! Each deformable material m has a volume fraction `alpha_m` (share of the cell volume).
+//! One sweep per axis, the order alternating every step (x, y[, z] then z, y, x). In a sweep
+//! along k every face gets, from its donor cell (upwind), the volume that crosses it in
+//! the step, as a fraction `nu = |u| dt / h_k` of the cell, split between the materials:
+//!
+//! - the rigid part of the swept slab is known exactly from the rigid geometry (shaft disc
+//!   and housing bore at the start of the step) and carries no deformable material;
+//! - with one deformable material it takes the rest; with two, material 0 takes the part
+//!   of the slab below its PLIC plane (Youngs normal from the 3^D stencil of `alpha_0`,
+//!   plane constant from `alpha_0` in closed form, [`crate::geometry::plic`]) and material
+//!   1 the remainder, each bounded by what the donor holds.
+//!
+//! The update of a sweep is Weymouth and Yue's (2010): the flux difference plus the
+//! dilatation term `c_m (nu_+ - nu_-)`, with `c_m = [alpha_m > 1/2]` frozen over the step,
+//! which keeps the intermediate fractions bounded. After the last sweep the dilatation
+//! terms' sum `c_m dt div_h(u)` is taken off again, so that what remains is the flux
+//! difference alone: every material's volume is conserved to round-off whatever the
+//! discrete divergence of the velocity (the projection is not exactly divergence-free).
+//!
+//! # Rigid bodies and the fill rule
+//!
+//! The shaft keeps its exact geometric fraction. The volume it sweeps into a cell must
+//! leave through the cell's faces; the velocity field does most of that (the shaft's nodes
+//! move with it), and what the fluxes do not match, together with the divergence error of
+//! the projection, is left as a mismatch `e = sum_m alpha_m - (1 - phi_rigid)` at the new
+//! shaft position. [`reconcile`] moves it between face neighbours (a conservative
+//! diffusion of `e` carrying the sender's composition, a few passes), and only what is
+//! left after that is taken out of (or added to) the cell in proportion to its materials;
+//! that last part is not conservative and is counted (`volume_defect`).
+//!
+//! # B
+//!
+//! `Q = alpha B` (per Gauss-point sub-field and component) moves with the elastic
+//! material's own face fluxes: `Q_f = F_m B_f`. `B_f` is the donor's B (first-order upwind,
+//! the paper's scheme) or, with [`Scheme::Tvd`], a second-order time-centred value
+//! `B_d + (1 - nu)/2 psi (B_a - B_d)` with van Leer's limiter, one limiter value for all
+//! components of a sub-field so that `B_f` is a convex combination of two symmetric
+//! positive definite tensors. A cell and face without the material carries no B: no B
+//! comes out of the shaft, the housing or the fluid. Where a second-order update would
+//! leave B not positive definite, the cell takes the first-order update (counted).
 
-use super::advection::advect_cells;
+use crate::geometry::plic;
 use crate::grid::Grid;
 use crate::scene::schema::Scheme;
+use crate::scene::shapes::disc_rect_area;
 
-/// Transports the material share with the face velocities of `v`.
-pub fn transport_share<const D: usize>(
-    scheme: Scheme,
+/// Fractions below this count as no material.
+pub const EMPTY: f64 = 1e-12;
+
+/// The rigid bodies' cross-section, for the rigid part of swept slabs.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RigidShapes {
+    /// Shaft disc (centre, radius) at the start of the step.
+    pub shaft: Option<([f64; 2], f64)>,
+    /// Housing bore (centre, radius): the housing is everything outside it.
+    pub housing: Option<([f64; 2], f64)>,
+}
+
+impl RigidShapes {
+    /// Rigid area (m^2) in the rectangle [x0, x1] x [y0, y1].
+    pub fn area(&self, x0: f64, x1: f64, y0: f64, y1: f64) -> f64 {
+        let mut a = 0.0;
+        if let Some((c, r)) = self.shaft {
+            a += disc_rect_area(r, x0 - c[0], x1 - c[0], y0 - c[1], y1 - c[1]);
+        }
+        if let Some((c, r)) = self.housing {
+            let rect = (x1 - x0) * (y1 - y0);
+            a += rect - disc_rect_area(r, x0 - c[0], x1 - c[0], y0 - c[1], y1 - c[1]);
+        }
+        a
+    }
+}
+
+/// An elastic material's B and the deformable material it belongs to.
+pub struct Carried<'a> {
+    /// Index of the deformable material (into the fractions).
+    pub material: usize,
+    /// B, `[cell][gauss point][component]`.
+    pub b: &'a mut [f64],
+}
+
+/// Counters of one transport.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct TransportReport {
+    /// Cells whose second-order B update was replaced by the first-order one.
+    pub b_fallbacks: u64,
+    /// Cells where a fraction had to be clipped at zero (volume counted in the defect).
+    pub clipped: u64,
+    /// Volume (as cell fractions, summed) added by clipping negative fractions.
+    pub clip_volume: f64,
+}
+
+/// Scratch space of the transport (sized once).
+#[derive(Debug, Clone, Default)]
+pub struct InterfaceWork {
+    /// Face Courant numbers per axis: `u dt / h_k` on the + face of each cell.
+    pub cour: Vec<Vec<f64>>,
+    flux: Vec<Vec<f64>>,
+    qflux: Vec<Vec<f64>>,
+    cind: Vec<Vec<f64>>,
+    bold: Vec<Vec<f64>>,
+    /// Fractions of the one deformable material when it is not stored (the free volume).
+    pub vol: Vec<f64>,
+}
+
+impl InterfaceWork {
+    /// Bytes allocated.
+    pub fn bytes(&self) -> usize {
+        let s = |v: &Vec<Vec<f64>>| v.iter().map(|x| x.len()).sum::<usize>();
+        8 * (s(&self.cour) + s(&self.flux) + s(&self.qflux) + s(&self.cind) + s(&self.bold) + self.vol.len())
+    }
+}
+
+/// The + neighbour of cell c along k, wrapping a periodic axis (None at a wall).
+#[inline]
+fn plus<const D: usize>(grid: &Grid<D>, ijk: &[usize; D], c: usize, k: usize, stride: usize) -> Option<usize> {
+    if ijk[k] + 1 < grid.n[k] {
+        Some(c + stride)
+    } else if grid.periodic[k] {
+        Some(c + stride - grid.n[k] * stride)
+    } else {
+        None
+    }
+}
+
+/// The - neighbour of cell c along k.
+#[inline]
+fn minus<const D: usize>(grid: &Grid<D>, ijk: &[usize; D], c: usize, k: usize, stride: usize) -> Option<usize> {
+    if ijk[k] > 0 {
+        Some(c - stride)
+    } else if grid.periodic[k] {
+        Some(c + (grid.n[k] - 1) * stride)
+    } else {
+        None
+    }
+}
+
+fn strides<const D: usize>(grid: &Grid<D>) -> [usize; D] {
+    let mut s = [1; D];
+    for k in 1..D {
+        s[k] = s[k - 1] * grid.n[k - 1];
+    }
+    s
+}
+
+/// Face Courant numbers from the nodal velocity: the mean normal velocity of the face's
+/// nodes (the flux the Q1 divergence of the cell sees) times dt / h_k.
+pub fn face_courant<const D: usize>(grid: &Grid<D>, v: &[Vec<f64>; D], dt: f64, cour: &mut Vec<Vec<f64>>) {
+    cour.resize(D, vec![]);
+    let half = (Grid::<D>::NODES / 2) as f64;
+    for k in 0..D {
+        cour[k].resize(grid.ncells, 0.0);
+        let s = dt / (grid.h[k] * half);
+        for c in 0..grid.ncells {
+            let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            let mut u = 0.0;
+            for a in 0..Grid::<D>::NODES {
+                if a >> k & 1 == 1 {
+                    u += v[k][nodes[a]];
+                }
+            }
+            cour[k][c] = u * s;
+        }
+    }
+}
+
+/// Youngs normal of the fraction field `f` at cell `ijk`, in the cell's unit coordinates
+/// (`m_k = -df/dx_k h_k`, pointing out of the material); indices beyond a wall are clamped.
+fn youngs<const D: usize>(grid: &Grid<D>, f: &[f64], ijk: [usize; D]) -> [f64; D] {
+    let mut m = [0.0; D];
+    let npts = 3usize.pow(D as u32);
+    for p in 0..npts {
+        let mut o = [0isize; D];
+        let mut r = p;
+        for oo in o.iter_mut() {
+            *oo = (r % 3) as isize - 1;
+            r /= 3;
+        }
+        let mut q = [0usize; D];
+        for k in 0..D {
+            let i = ijk[k] as isize + o[k];
+            let n = grid.n[k] as isize;
+            q[k] = if grid.periodic[k] {
+                i.rem_euclid(n) as usize
+            } else {
+                i.clamp(0, n - 1) as usize
+            };
+        }
+        let val = f[grid.cell_index(q)];
+        for k in 0..D {
+            if o[k] == 0 {
+                continue;
+            }
+            let mut w = o[k] as f64;
+            for j in 0..D {
+                if j != k && o[j] == 0 {
+                    w *= 2.0;
+                }
+            }
+            // -grad f: the normal points from more material to less
+            m[k] -= w * val;
+        }
+    }
+    m
+}
+
+/// Part of the slab `xi_k in [lo, lo + nu]` of a unit cell below the plane `m . xi <= alpha`,
+/// as a fraction of the cell.
+#[inline]
+fn slab<const D: usize>(m: [f64; D], alpha: f64, k: usize, lo: f64, nu: f64) -> f64 {
+    let mut ms = m;
+    ms[k] *= nu;
+    nu * plic::volume_fraction(ms, alpha - m[k] * lo)
+}
+
+/// van Leer's limiter.
+#[inline]
+fn van_leer(r: f64) -> f64 {
+    if r <= 0.0 {
+        0.0
+    } else {
+        2.0 * r / (1.0 + r)
+    }
+}
+
+/// True if the symmetric tensor (components as in [`crate::material`]) is positive definite.
+#[inline]
+fn spd<const D: usize>(b: &[f64]) -> bool {
+    if D == 2 {
+        b[0] > 0.0 && b[0] * b[1] - b[2] * b[2] > 0.0
+    } else {
+        let m = crate::material::sym_to_full::<3>(b);
+        m[0][0] > 0.0
+            && m[0][0] * m[1][1] - m[0][1] * m[0][1] > 0.0
+            && crate::material::det::<3>(&m) > 0.0
+    }
+}
+
+/// What one transport needs besides the state.
+pub struct Transport<'a, const D: usize> {
+    /// The mesh.
+    pub grid: &'a Grid<D>,
+    /// Scheme for B.
+    pub scheme: Scheme,
+    /// Rigid fraction of each cell at the start of the step (None without rigid bodies).
+    pub rigid_frac: Option<&'a [f64]>,
+    /// The rigid cross-section at the start of the step.
+    pub rigid: RigidShapes,
+    /// Reverse the sweep order (alternate every step).
+    pub reverse: bool,
+}
+
+impl<const D: usize> Transport<'_, D> {
+    /// Moves the fractions `al` (one array per deformable material) and the carried B by
+    /// the face Courant numbers in `work.cour` (see [`face_courant`]).
+    pub fn run(&self, al: &mut [&mut [f64]], carried: &mut [Carried], work: &mut InterfaceWork) -> TransportReport {
+        let grid = self.grid;
+        let nm = al.len();
+        let nc = grid.ncells;
+        let per = Grid::<D>::GPS * Grid::<D>::SYM;
+        work.flux.resize(nm, vec![]);
+        work.cind.resize(nm, vec![]);
+        for m in 0..nm {
+            work.flux[m].resize(nc, 0.0);
+            work.cind[m].resize(nc, 0.0);
+            for c in 0..nc {
+                work.cind[m][c] = if al[m][c] > 0.5 { 1.0 } else { 0.0 };
+            }
+        }
+        work.qflux.resize(carried.len(), vec![]);
+        for q in work.qflux.iter_mut() {
+            q.resize(nc * per, 0.0);
+        }
+        let mut rep = TransportReport::default();
+        for i in 0..D {
+            let k = if self.reverse { D - 1 - i } else { i };
+            self.sweep(k, al, carried, work, &mut rep);
+        }
+        // take the dilatation terms off again: pure flux form, conservative
+        let st = strides(grid);
+        for c in 0..nc {
+            let ijk = grid.cell_ijk(c);
+            let mut div = 0.0;
+            for k in 0..D {
+                let sm = minus(grid, &ijk, c, k, st[k]).map_or(0.0, |n| work.cour[k][n]);
+                div += work.cour[k][c] - sm;
+            }
+            if div == 0.0 {
+                continue;
+            }
+            for m in 0..nm {
+                if work.cind[m][c] > 0.0 {
+                    al[m][c] -= div;
+                }
+                if al[m][c] < 0.0 {
+                    rep.clipped += 1;
+                    rep.clip_volume -= al[m][c];
+                    al[m][c] = 0.0;
+                }
+            }
+        }
+        rep
+    }
+
+    fn sweep(
+        &self,
+        k: usize,
+        al: &mut [&mut [f64]],
+        carried: &mut [Carried],
+        work: &mut InterfaceWork,
+        rep: &mut TransportReport,
+    ) {
+        let grid = self.grid;
+        let nm = al.len();
+        let nc = grid.ncells;
+        let ng = Grid::<D>::GPS;
+        let ns = Grid::<D>::SYM;
+        let per = ng * ns;
+        let st = strides(grid);
+        let stride = st[k];
+        let cour = &work.cour[k];
+        let tvd = self.scheme == Scheme::Tvd;
+        let cell_area = grid.h[0] * grid.h[1];
+        // 1. fluxes through the + face of every cell
+        for c in 0..nc {
+            let s = cour[c];
+            let ijk = grid.cell_ijk(c);
+            let nb = plus(grid, &ijk, c, k, stride);
+            let (Some(cp), true) = (nb, s != 0.0) else {
+                for m in 0..nm {
+                    work.flux[m][c] = 0.0;
+                }
+                for q in work.qflux.iter_mut() {
+                    q[c * per..(c + 1) * per].fill(0.0);
+                }
+                continue;
+            };
+            let (d, a) = if s > 0.0 { (c, cp) } else { (cp, c) };
+            let nu = s.abs();
+            let dijk = if s > 0.0 { ijk } else { grid.cell_ijk(d) };
+            let free: f64 = (0..nm).map(|m| al[m][d]).sum();
+            // deformable part of the swept slab
+            let rf = self.rigid_frac.map_or(0.0, |r| r[d]);
+            let fdef = if rf <= 0.0 {
+                nu
+            } else if rf >= 1.0 - EMPTY {
+                0.0
+            } else if k < 2 {
+                let lo = if s > 0.0 { 1.0 - nu } else { 0.0 };
+                let x0 = grid.min[0] + dijk[0] as f64 * grid.h[0];
+                let y0 = grid.min[1] + dijk[1] as f64 * grid.h[1];
+                let (mut r0, mut r1) = ([x0, y0], [x0 + grid.h[0], y0 + grid.h[1]]);
+                r0[k] += lo * grid.h[k];
+                r1[k] = r0[k] + nu * grid.h[k];
+                nu - self.rigid.area(r0[0], r1[0], r0[1], r1[1]) / cell_area
+            } else {
+                // along z the cross-section does not change
+                nu * (1.0 - rf)
+            };
+            let fdef = fdef.clamp(0.0, nu.min(free.max(0.0)));
+            let sign = s.signum();
+            let mut fm = [0.0; 2];
+            if nm == 1 {
+                fm[0] = fdef;
+            } else {
+                let (a0, a1) = (al[0][d], al[1][d]);
+                let f0 = if a0 <= EMPTY {
+                    0.0
+                } else if a1 <= EMPTY {
+                    fdef
+                } else {
+                    let mv = youngs(grid, al[0], dijk);
+                    if mv.iter().all(|x| x.abs() < 1e-14) {
+                        fdef * a0 / (a0 + a1)
+                    } else {
+                        let alpha = plic::plane_constant(mv, a0.clamp(0.0, 1.0));
+                        let lo = if s > 0.0 { 1.0 - nu } else { 0.0 };
+                        slab(mv, alpha, k, lo, nu)
+                    }
+                };
+                fm[0] = f0.max((fdef - a1).max(0.0)).min(fdef.min(a0));
+                fm[1] = fdef - fm[0];
+            }
+            for m in 0..nm {
+                work.flux[m][c] = sign * fm[m];
+            }
+            // B flux: upwind or limited second-order face value
+            let uu = if s > 0.0 {
+                minus(grid, &dijk, d, k, stride)
+            } else {
+                plus(grid, &dijk, d, k, stride)
+            };
+            for (ci, car) in carried.iter().enumerate() {
+                let mm = car.material;
+                let f = fm[mm];
+                let qf = &mut work.qflux[ci][c * per..(c + 1) * per];
+                if f <= 0.0 {
+                    qf.fill(0.0);
+                    continue;
+                }
+                let bd = &car.b[d * per..(d + 1) * per];
+                let high = tvd && al[mm][a] > EMPTY && uu.is_some_and(|u| al[mm][u] > EMPTY);
+                if !high {
+                    for j in 0..per {
+                        qf[j] = sign * f * bd[j];
+                    }
+                    continue;
+                }
+                let ba = &car.b[a * per..(a + 1) * per];
+                let bu = &car.b[uu.unwrap() * per..(uu.unwrap() + 1) * per];
+                for g in 0..ng {
+                    let o = g * ns;
+                    let mut psi: f64 = 2.0;
+                    for j in o..o + ns {
+                        let dda = ba[j] - bd[j];
+                        if dda.abs() <= 1e-13 * (1.0 + bd[j].abs()) {
+                            continue;
+                        }
+                        psi = psi.min(van_leer((bd[j] - bu[j]) / dda));
+                    }
+                    let w = 0.5 * (1.0 - nu) * psi;
+                    for j in o..o + ns {
+                        qf[j] = sign * f * (bd[j] + w * (ba[j] - bd[j]));
+                    }
+                }
+            }
+        }
+        // 2. update: flux difference plus the dilatation term
+        work.bold.resize(carried.len(), vec![]);
+        for (ci, car) in carried.iter().enumerate() {
+            work.bold[ci].clear();
+            work.bold[ci].extend_from_slice(car.b);
+        }
+        for c in 0..nc {
+            let ijk = grid.cell_ijk(c);
+            let cm = minus(grid, &ijk, c, k, stride);
+            let sm = cm.map_or(0.0, |n| cour[n]);
+            let dil = cour[c] - sm;
+            let mut anew = [0.0; 2];
+            let mut aold = [0.0; 2];
+            for m in 0..nm {
+                let fin = cm.map_or(0.0, |n| work.flux[m][n]);
+                aold[m] = al[m][c];
+                anew[m] = aold[m] + fin - work.flux[m][c] + work.cind[m][c] * dil;
+                al[m][c] = anew[m];
+            }
+            for (ci, car) in carried.iter_mut().enumerate() {
+                let mm = car.material;
+                let b = &mut car.b[c * per..(c + 1) * per];
+                if anew[mm] <= EMPTY {
+                    for g in 0..ng {
+                        let blk = &mut b[g * ns..(g + 1) * ns];
+                        blk.fill(0.0);
+                        blk[..D].fill(1.0);
+                    }
+                    continue;
+                }
+                let bold = &work.bold[ci];
+                let qf = &work.qflux[ci];
+                let inv = 1.0 / anew[mm];
+                let keep = aold[mm] + work.cind[mm][c] * dil;
+                let own = &bold[c * per..(c + 1) * per];
+                for j in 0..per {
+                    let qin = cm.map_or(0.0, |n| qf[n * per + j]);
+                    b[j] = (keep * own[j] + qin - qf[c * per + j]) * inv;
+                }
+                if tvd && (0..ng).any(|g| !spd::<D>(&b[g * ns..(g + 1) * ns])) {
+                    // this cell takes first-order fluxes on its two faces
+                    rep.b_fallbacks += 1;
+                    let fin = cm.map_or(0.0, |n| work.flux[mm][n]);
+                    let fout = work.flux[mm][c];
+                    let din = if fin > 0.0 { cm.unwrap_or(c) } else { c };
+                    let dout = if fout < 0.0 {
+                        plus(grid, &ijk, c, k, stride).unwrap_or(c)
+                    } else {
+                        c
+                    };
+                    for j in 0..per {
+                        let qin = fin * bold[din * per + j];
+                        let qout = fout * bold[dout * per + j];
+                        b[j] = (keep * own[j] + qin - qout) * inv;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// What [`reconcile`] did.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ReconcileReport {
+    /// Diffusion passes taken.
+    pub passes: u32,
+    /// Largest |mismatch| left for the local rescale (cell fraction).
+    pub residual: f64,
+    /// Signed volume (cell fractions, summed) the local rescale added to each material:
+    /// the part of the fill rule that is not conservative.
+    pub defect: [f64; 2],
+}
+
+/// Makes the deformable fractions `al` fill what the rigid bodies leave (`1 - rigid[c]`,
+/// at the new shaft position) in every cell. The mismatch `e` moves between face
+/// neighbours that can both hold material (a conservative Jacobi diffusion of `e`, each
+/// transfer carrying the sender's composition) for at most `max_passes` passes; what is
+/// left above round-off is then rescaled in place, and its volume reported.
+pub fn reconcile<const D: usize>(
     grid: &Grid<D>,
-    v: &[Vec<f64>; D],
-    share: &mut [f64],
-    tmp: &mut Vec<f64>,
-    dt: f64,
-) {
-    advect_cells(scheme, grid, v, share, 1, tmp, dt);
+    al: &mut [Vec<f64>],
+    rigid: Option<&[f64]>,
+    max_passes: u32,
+    e: &mut Vec<f64>,
+    t: &mut Vec<Vec<f64>>,
+) -> ReconcileReport {
+    let nc = grid.ncells;
+    let nm = al.len();
+    let free = |c: usize| 1.0 - rigid.map_or(0.0, |r| r[c]);
+    let st = strides(grid);
+    let tol = 1e-13;
+    e.resize(nc, 0.0);
+    t.resize(D, vec![]);
+    for tk in t.iter_mut() {
+        tk.resize(nc, 0.0);
+    }
+    let kappa = 1.0 / (4.0 * D as f64);
+    let mut rep = ReconcileReport::default();
+    loop {
+        let mut emax: f64 = 0.0;
+        for c in 0..nc {
+            let s: f64 = (0..nm).map(|m| al[m][c]).sum();
+            e[c] = s - free(c);
+            emax = emax.max(e[c].abs());
+        }
+        rep.residual = emax;
+        if emax <= tol || rep.passes >= max_passes {
+            break;
+        }
+        rep.passes += 1;
+        // transfer across the + face of each cell, positive from c to its + neighbour
+        for c in 0..nc {
+            let ijk = grid.cell_ijk(c);
+            for k in 0..D {
+                let tr = match plus(grid, &ijk, c, k, st[k]) {
+                    Some(n) => {
+                        let (fc, fnb) = (free(c) > EMPTY, free(n) > EMPTY);
+                        let raw = match (fc, fnb) {
+                            (true, true) => kappa * (e[c] - e[n]),
+                            (false, true) => kappa * e[c].max(0.0),
+                            (true, false) => -kappa * e[n].max(0.0),
+                            (false, false) => 0.0,
+                        };
+                        // a sender gives at most 1/(2D) of what it holds per face
+                        let (sc, sn): (f64, f64) = (
+                            (0..nm).map(|m| al[m][c]).sum(),
+                            (0..nm).map(|m| al[m][n]).sum(),
+                        );
+                        let cap = 1.0 / (2.0 * D as f64);
+                        if raw > 0.0 {
+                            raw.min(cap * sc)
+                        } else {
+                            raw.max(-cap * sn)
+                        }
+                    }
+                    None => 0.0,
+                };
+                t[k][c] = tr;
+            }
+        }
+        // apply with the sender's composition (compositions from before the pass)
+        for k in 0..D {
+            for c in 0..nc {
+                let tr = t[k][c];
+                if tr == 0.0 {
+                    continue;
+                }
+                let ijk = grid.cell_ijk(c);
+                let n = plus(grid, &ijk, c, k, st[k]).expect("transfer only across faces");
+                let (from, to, amt) = if tr > 0.0 { (c, n, tr) } else { (n, c, -tr) };
+                let s: f64 = (0..nm).map(|m| al[m][from]).sum();
+                if s <= 0.0 {
+                    continue;
+                }
+                let mut part = [0.0; 2];
+                for m in 0..nm {
+                    part[m] = amt * al[m][from] / s;
+                }
+                for m in 0..nm {
+                    al[m][from] -= part[m];
+                    al[m][to] += part[m];
+                }
+            }
+        }
+    }
+    if rep.residual > tol {
+        for c in 0..nc {
+            if e[c].abs() <= tol {
+                continue;
+            }
+            let fr = free(c);
+            let s: f64 = (0..nm).map(|m| al[m][c]).sum();
+            if s > EMPTY {
+                for m in 0..nm {
+                    let new = al[m][c] * fr / s;
+                    rep.defect[m] += new - al[m][c];
+                    al[m][c] = new;
+                }
+            } else {
+                // an emptied cell takes material 0 (rubber in the presets)
+                for m in 0..nm {
+                    let new = if m == 0 { fr } else { 0.0 };
+                    rep.defect[m] += new - al[m][c];
+                    al[m][c] = new;
+                }
+            }
+        }
+    }
+    rep
 }

@@ -25,10 +25,10 @@ pub struct CellFractions {
 pub fn fractions<const D: usize>(f: &Fields<D>, ndef: usize, c: usize) -> CellFractions {
     let shaft = f.phi_shaft.as_ref().map_or(0.0, |p| p[c]);
     let housing = f.phi_housing.as_ref().map_or(0.0, |p| p[c]);
-    let rest = (1.0 - shaft - housing).max(0.0);
-    let def = match (&f.share, ndef) {
-        (Some(s), 2) => [rest * s[c], rest * (1.0 - s[c])],
-        _ => [rest, 0.0],
+    let def = if ndef >= 2 {
+        [f.phi[0][c], f.phi[1][c]]
+    } else {
+        [(1.0 - shaft - housing).max(0.0), 0.0]
     };
     CellFractions {
         shaft,
