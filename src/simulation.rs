@@ -721,6 +721,7 @@ impl<const D: usize> Sim<D> {
     /// Runs to the scene's end time, calling `progress(t, t_end)` now and then.
     pub fn run(&mut self, progress: &mut dyn FnMut(f64, f64)) -> Result<Outputs> {
         let t_end = self.scene.end_time();
+        let volumes_initial = self.material_volumes();
         let wall0 = Instant::now();
         let freq = self.scene.drive.as_ref().map(|d| d.frequency);
         let period = freq.map(|f| 1.0 / f);
@@ -796,6 +797,7 @@ impl<const D: usize> Sim<D> {
             stats: self.stats,
             material_dt: self.dt_material,
             volumes: self.material_volumes(),
+            volumes_initial,
             multigrid_levels: self.poisson.depth(),
         })
     }
@@ -968,8 +970,10 @@ pub struct Outputs {
     pub stats: RunStats,
     /// Material stable time step before the safety factor (s).
     pub material_dt: f64,
-    /// Final volume of each deformable material.
+    /// Final volume of each deformable material (m^3 per m in 2D, per slab in 3D).
     pub volumes: Vec<f64>,
+    /// Volume of each deformable material at the start of the run.
+    pub volumes_initial: Vec<f64>,
     /// Multigrid levels.
     pub multigrid_levels: usize,
 }

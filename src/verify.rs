@@ -41,6 +41,8 @@ pub struct Row {
 /// The cases `verify` knows, in order.
 pub const CASES: &[&str] = &[
     "annulus-elastic",
+    "annulus-elastic-5mm",
+    "annulus-elastic-5mm-tvd",
     "annulus-fluid",
     "kv-annulus",
     "couette-sandwich",
@@ -59,6 +61,55 @@ fn run_scene(scene: &Scene) -> Result<crate::Outputs> {
 
 fn scheme_of(scene: &Scene) -> String {
     format!("{:?}", scene.solver.scheme).to_lowercase()
+}
+
+/// The Lagrangian finite-element K of the elastic annulus at 5 mm, 200 Hz (REFERENCE.md
+/// section 6: mixed P2/P1, exactly incompressible, energy-conserving; N/m per m).
+pub const K_LAGRANGIAN_5MM: f64 = 4.2207e9;
+
+/// annulus-elastic-5mm: the paper's amplitude on the bonded elastic annulus. K against the
+/// independent large-deformation Lagrangian reference, and the loss factor w C / K, which
+/// is exactly 0 for a hyperelastic solid: all of it is numerical dissipation.
+pub fn annulus_elastic_5mm(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
+    let mut s = vec![
+        format!("grid.cells={cells}"),
+        "drive.amplitude=5e-3".into(),
+        "drive.periods=3".into(),
+    ];
+    s.extend_from_slice(sets);
+    let sc = Scene::load("annulus-elastic", &s)?;
+    let o = run_scene(&sc)?;
+    let fit = o
+        .fit
+        .ok_or_else(|| Error::Invalid("annulus-elastic-5mm: no fit".into()))?;
+    let w = 2.0 * PI * sc.drive.as_ref().unwrap().frequency;
+    let kref = K_LAGRANGIAN_5MM * sc.axial_length;
+    let eta = w * fit.c / fit.k;
+    let base = Row {
+        case: "annulus-elastic-5mm".into(),
+        scheme: scheme_of(&sc),
+        cells: o.cells,
+        steps: o.steps,
+        dt_s: o.dt_mean,
+        wall_s: o.wall_s,
+        error_name: "K_rel".into(),
+        error: (fit.k / kref - 1.0).abs(),
+        observed_order: None,
+        detail: format!(
+            "K = {:.5e}, Lagrangian {:.5e} ({:+.2} %), w C / K = {eta:.3e}, r2 = {:.6}",
+            fit.k,
+            kref,
+            100.0 * (fit.k / kref - 1.0),
+            fit.r2
+        ),
+    };
+    let loss = Row {
+        error_name: "loss_factor".into(),
+        error: eta.abs(),
+        detail: format!("w C / K = {eta:.3e} (exact 0)"),
+        ..base.clone()
+    };
+    Ok(vec![base, loss])
 }
 
 /// annulus-elastic: K against the exact oscillatory plane-strain solution, and the
@@ -356,6 +407,8 @@ pub fn galilean(cells: usize) -> Result<Vec<Row>> {
 pub fn run_case(case: &str, cells: usize) -> Result<Vec<Row>> {
     match case {
         "annulus-elastic" => annulus_elastic(cells, &[]),
+        "annulus-elastic-5mm" => annulus_elastic_5mm(cells, &[]),
+        "annulus-elastic-5mm-tvd" => annulus_elastic_5mm(cells, &["solver.scheme=\"tvd\"".into()]),
         "annulus-fluid" => annulus_fluid(cells, &[]),
         "kv-annulus" => kv_annulus(cells, &[]),
         "couette-sandwich" | "couette-sandwich-midcell" => sandwich(cells, &[]),
@@ -374,6 +427,8 @@ pub fn resolutions(case: &str, quick: bool) -> Vec<usize> {
     match (case, quick) {
         ("annulus-elastic", false) => vec![24, 32, 48, 64, 96],
         ("annulus-elastic", true) => vec![16, 24, 32, 48],
+        ("annulus-elastic-5mm" | "annulus-elastic-5mm-tvd", false) => vec![32, 48, 64, 96],
+        ("annulus-elastic-5mm" | "annulus-elastic-5mm-tvd", true) => vec![32, 48],
         ("annulus-fluid", false) => vec![24, 32, 48, 64],
         ("annulus-fluid", true) => vec![16, 20, 24, 32],
         ("kv-annulus", false) => vec![24, 32, 48, 64],
@@ -569,7 +624,9 @@ pub mod vof {
                 let (x0, y0) = (i as f64 * h, j as f64 * h);
                 let (x1, y1) = (x0 + h, y0 + h);
                 let a = match body {
-                    Body::Disc(c, r) => disc_rect_area(r, x0 - c[0], x1 - c[0], y0 - c[1], y1 - c[1]),
+                    Body::Disc(c, r) => {
+                        disc_rect_area(r, x0 - c[0], x1 - c[0], y0 - c[1], y1 - c[1])
+                    }
                     Body::Zalesak => {
                         let (c, r) = ([0.5, 0.75], 0.15);
                         let disc = disc_rect_area(r, x0 - c[0], x1 - c[0], y0 - c[1], y1 - c[1]);
@@ -634,7 +691,11 @@ pub mod vof {
         let mut work = InterfaceWork::default();
         // the largest face Courant number per unit dt (at t = 0, the flows' maximum)
         courant(flow, n, 0.0, 1.0, &mut work.cour);
-        let umax = work.cour.iter().flatten().fold(0.0f64, |m, c| m.max(c.abs()));
+        let umax = work
+            .cour
+            .iter()
+            .flatten()
+            .fold(0.0f64, |m, c| m.max(c.abs()));
         let steps = (t_end * umax / cfl).ceil().max(1.0) as u64;
         let dt = t_end / steps as f64;
         let t0 = Instant::now();
@@ -646,7 +707,7 @@ pub mod vof {
                 scheme: Scheme::Upwind,
                 rigid_frac: None,
                 rigid: RigidShapes::default(),
-                reverse: std::env::var("EB_NOREV").is_err() && s % 2 == 1,
+                reverse: s % 2 == 1,
             };
             let mut al: Vec<&mut [f64]> = vec![&mut a0[..], &mut a1[..]];
             tr.run(&mut al, &mut [], &mut work);
@@ -663,7 +724,11 @@ pub mod vof {
     pub fn setup(case: &str) -> Option<(Body, Flow, f64)> {
         let disc = Body::Disc([0.5, 0.75], 0.15);
         Some(match case {
-            "translation" => (Body::Disc([0.35, 0.35], 0.15), Flow::Translation([1.0, 0.5]), 2.0),
+            "translation" => (
+                Body::Disc([0.35, 0.35], 0.15),
+                Flow::Translation([1.0, 0.5]),
+                2.0,
+            ),
             "vortex-T2" => (disc, Flow::Vortex(2.0), 2.0),
             "vortex-T8" => (disc, Flow::Vortex(8.0), 8.0),
             "zalesak" => (Body::Zalesak, Flow::Rotation, 1.0),
@@ -676,14 +741,21 @@ pub mod vof {
         let (body, flow, t_end) = setup(case)?;
         let r = run(body, flow, n, t_end, 0.5);
         let h2 = 1.0 / (n * n) as f64;
-        let e1: f64 = r.f0.iter().zip(&r.f1).map(|(a, b)| (a - b).abs()).sum::<f64>() * h2;
+        let e1: f64 =
+            r.f0.iter()
+                .zip(&r.f1)
+                .map(|(a, b)| (a - b).abs())
+                .sum::<f64>()
+                * h2;
         let (v0, v1): (f64, f64) = (r.f0.iter().sum(), r.f1.iter().sum());
         let mass = (v1 - v0) / v0;
-        let (lo, hi) = r
-            .f1
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, u), &f| (l.min(f), u.max(f)));
-        let row = |name: &str, err: f64| Row {
+        let (lo, hi) =
+            r.f1.iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, u), &f| {
+                    (l.min(f), u.max(f))
+                });
+        let row = |name: &str, err: f64| {
+            Row {
             case: case.into(),
             scheme: "plic".into(),
             cells: n,
@@ -698,6 +770,7 @@ pub mod vof {
                 hi - 1.0,
                 r.wall_s * 1e9 / (r.steps as f64 * (n * n) as f64)
             ),
+        }
         };
         Some(vec![row("E1", e1), row("mass", mass)])
     }

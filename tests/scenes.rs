@@ -173,7 +173,10 @@ fn fields_follow_the_scene() {
     );
     let (rubber, rubber_b) = names("annulus-elastic", &[]);
     assert!(rubber.iter().any(|n| n.starts_with("B_rubber")));
-    assert!(rubber.iter().all(|n| !n.starts_with("fraction_")), "{rubber:?}");
+    assert!(
+        rubber.iter().all(|n| !n.starts_with("fraction_")),
+        "{rubber:?}"
+    );
     assert!(fluid_b < rubber_b);
     let (sandwich, _) = names("couette-sandwich", &[]);
     assert!(sandwich.iter().any(|n| n.starts_with("fraction_")));

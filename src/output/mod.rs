@@ -81,6 +81,14 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         "div_max_per_s": st.div_max,
         "div_rms_mean_per_s": st.div_rms_mean / scene.end_time().max(1e-300),
         "material_volumes_m3": out.volumes,
+        "material_volumes_initial_m3": out.volumes_initial,
+        "transport": {
+            "b_fallbacks": st.b_fallbacks,
+            "clip_volume_m3": st.clip_volume,
+            "fill_passes_max": st.reconcile_passes_max,
+            "fill_residual_max": st.reconcile_residual_max,
+            "fill_defect_m3": st.fill_defect,
+        },
         "axial_length_m": scene.axial_length,
     })
 }

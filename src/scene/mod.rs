@@ -35,6 +35,10 @@ pub const PRESETS: &[Preset] = &[
         name: "couette-sandwich",
         toml: include_str!("presets/couette-sandwich.toml"),
     },
+    Preset {
+        name: "rubber-pocket",
+        toml: include_str!("presets/rubber-pocket.toml"),
+    },
 ];
 
 /// The scene `eulerbush run` uses when none is named.

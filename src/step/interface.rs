@@ -113,13 +113,24 @@ impl InterfaceWork {
     /// Bytes allocated.
     pub fn bytes(&self) -> usize {
         let s = |v: &Vec<Vec<f64>>| v.iter().map(|x| x.len()).sum::<usize>();
-        8 * (s(&self.cour) + s(&self.flux) + s(&self.qflux) + s(&self.cind) + s(&self.bold) + self.vol.len())
+        8 * (s(&self.cour)
+            + s(&self.flux)
+            + s(&self.qflux)
+            + s(&self.cind)
+            + s(&self.bold)
+            + self.vol.len())
     }
 }
 
 /// The + neighbour of cell c along k, wrapping a periodic axis (None at a wall).
 #[inline]
-fn plus<const D: usize>(grid: &Grid<D>, ijk: &[usize; D], c: usize, k: usize, stride: usize) -> Option<usize> {
+fn plus<const D: usize>(
+    grid: &Grid<D>,
+    ijk: &[usize; D],
+    c: usize,
+    k: usize,
+    stride: usize,
+) -> Option<usize> {
     if ijk[k] + 1 < grid.n[k] {
         Some(c + stride)
     } else if grid.periodic[k] {
@@ -131,7 +142,13 @@ fn plus<const D: usize>(grid: &Grid<D>, ijk: &[usize; D], c: usize, k: usize, st
 
 /// The - neighbour of cell c along k.
 #[inline]
-fn minus<const D: usize>(grid: &Grid<D>, ijk: &[usize; D], c: usize, k: usize, stride: usize) -> Option<usize> {
+fn minus<const D: usize>(
+    grid: &Grid<D>,
+    ijk: &[usize; D],
+    c: usize,
+    k: usize,
+    stride: usize,
+) -> Option<usize> {
     if ijk[k] > 0 {
         Some(c - stride)
     } else if grid.periodic[k] {
@@ -151,7 +168,12 @@ fn strides<const D: usize>(grid: &Grid<D>) -> [usize; D] {
 
 /// Face Courant numbers from the nodal velocity: the mean normal velocity of the face's
 /// nodes (the flux the Q1 divergence of the cell sees) times dt / h_k.
-pub fn face_courant<const D: usize>(grid: &Grid<D>, v: &[Vec<f64>; D], dt: f64, cour: &mut Vec<Vec<f64>>) {
+pub fn face_courant<const D: usize>(
+    grid: &Grid<D>,
+    v: &[Vec<f64>; D],
+    dt: f64,
+    cour: &mut Vec<Vec<f64>>,
+) {
     cour.resize(D, vec![]);
     let half = (Grid::<D>::NODES / 2) as f64;
     for k in 0..D {
@@ -210,6 +232,48 @@ fn youngs<const D: usize>(grid: &Grid<D>, f: &[f64], ijk: [usize; D]) -> [f64; D
     m
 }
 
+/// Interface normal of cell `ijk` (unit-cell coordinates, pointing out of the material).
+/// In 3D the Youngs normal; in 2D the centred-columns normal (heights summed over the
+/// 3 x 3 block along the axis the Youngs normal is closer to), which is second-order
+/// accurate for smooth interfaces where Youngs is first order.
+fn normal<const D: usize>(grid: &Grid<D>, f: &[f64], ijk: [usize; D]) -> [f64; D] {
+    let my = youngs(grid, f, ijk);
+    if D != 2 {
+        return my;
+    }
+    let val = |di: isize, dj: isize| {
+        let mut q = [0usize; D];
+        for (k, o) in [di, dj].into_iter().enumerate() {
+            let i = ijk[k] as isize + o;
+            let n = grid.n[k] as isize;
+            q[k] = if grid.periodic[k] {
+                i.rem_euclid(n) as usize
+            } else {
+                i.clamp(0, n - 1) as usize
+            };
+        }
+        f[grid.cell_index(q)]
+    };
+    // heights along axis `a` (the column direction), slope along the other axis `b`
+    let a = if my[1].abs() >= my[0].abs() { 1 } else { 0 };
+    let b = 1 - a;
+    let sum = |ob: isize| {
+        (-1..=1)
+            .map(|oa| {
+                let mut o = [0isize; 2];
+                o[a] = oa;
+                o[b] = ob;
+                val(o[0], o[1])
+            })
+            .sum::<f64>()
+    };
+    let slope = 0.5 * (sum(1) - sum(-1));
+    let mut m = [0.0; D];
+    m[a] = if my[a] >= 0.0 { 1.0 } else { -1.0 };
+    m[b] = -slope;
+    m
+}
+
 /// Part of the slab `xi_k in [lo, lo + nu]` of a unit cell below the plane `m . xi <= alpha`,
 /// as a fraction of the cell.
 #[inline]
@@ -259,7 +323,12 @@ pub struct Transport<'a, const D: usize> {
 impl<const D: usize> Transport<'_, D> {
     /// Moves the fractions `al` (one array per deformable material) and the carried B by
     /// the face Courant numbers in `work.cour` (see [`face_courant`]).
-    pub fn run(&self, al: &mut [&mut [f64]], carried: &mut [Carried], work: &mut InterfaceWork) -> TransportReport {
+    pub fn run(
+        &self,
+        al: &mut [&mut [f64]],
+        carried: &mut [Carried],
+        work: &mut InterfaceWork,
+    ) -> TransportReport {
         let grid = self.grid;
         let nm = al.len();
         let nc = grid.ncells;
@@ -375,7 +444,7 @@ impl<const D: usize> Transport<'_, D> {
                 } else if a1 <= EMPTY {
                     fdef
                 } else {
-                    let mv = youngs(grid, al[0], dijk);
+                    let mv = normal(grid, al[0], dijk);
                     if mv.iter().all(|x| x.abs() < 1e-14) {
                         fdef * a0 / (a0 + a1)
                     } else {
@@ -508,7 +577,9 @@ pub struct ReconcileReport {
 /// at the new shaft position) in every cell. The mismatch `e` moves between face
 /// neighbours that can both hold material (a conservative Jacobi diffusion of `e`, each
 /// transfer carrying the sender's composition) for at most `max_passes` passes; what is
-/// left above round-off is then rescaled in place, and its volume reported.
+/// left above round-off is then rescaled in each cell in proportion to its materials (a
+/// cell emptied of all takes material 0, the background). The volume each material gains
+/// or loses by this last part, which is not conservative, is reported (`defect`).
 pub fn reconcile<const D: usize>(
     grid: &Grid<D>,
     al: &mut [Vec<f64>],
@@ -596,26 +667,33 @@ pub fn reconcile<const D: usize>(
             }
         }
     }
+    // round-off negatives (transfers of nearly all a cell holds) are clipped, and counted
+    for c in 0..nc {
+        for m in 0..nm {
+            if al[m][c] < 0.0 {
+                rep.defect[m] -= al[m][c];
+                al[m][c] = 0.0;
+            }
+        }
+    }
     if rep.residual > tol {
+        // what is left: each cell's materials are rescaled in proportion to fill it
         for c in 0..nc {
             if e[c].abs() <= tol {
                 continue;
             }
-            let fr = free(c);
-            let s: f64 = (0..nm).map(|m| al[m][c]).sum();
-            if s > EMPTY {
-                for m in 0..nm {
-                    let new = al[m][c] * fr / s;
-                    rep.defect[m] += new - al[m][c];
-                    al[m][c] = new;
-                }
-            } else {
-                // an emptied cell takes material 0 (rubber in the presets)
-                for m in 0..nm {
-                    let new = if m == 0 { fr } else { 0.0 };
-                    rep.defect[m] += new - al[m][c];
-                    al[m][c] = new;
-                }
+            let fr = free(c).max(0.0);
+            let sum: f64 = (0..nm).map(|m| al[m][c]).sum();
+            for m in 0..nm {
+                let new = if sum > EMPTY {
+                    al[m][c] * fr / sum
+                } else if m == 0 {
+                    fr
+                } else {
+                    0.0
+                };
+                rep.defect[m] += new - al[m][c];
+                al[m][c] = new;
             }
         }
     }

@@ -1,0 +1,129 @@
+//! Per-material transport: PLIC volume fractions on the benchmarks of REFERENCE.md
+//! section 3 (against Basilisk's published figures there), conservation and bounds, and
+//! the fluid pocket carried through the rubber by the shaft.
+
+use eulerbush::verify::vof;
+use eulerbush::{Scene, Sim};
+
+/// Least-squares slope of ln E against ln N over the whole sequence.
+fn fitted_order(rows: &[(usize, f64)]) -> f64 {
+    let pts: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|&(n, e)| ((n as f64).ln(), e.ln()))
+        .collect();
+    let k = pts.len() as f64;
+    let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0, b + p.1));
+    let (mx, my) = (sx / k, sy / k);
+    let num: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let den: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    -num / den
+}
+
+fn e1_and_mass(case: &str, n: usize) -> (f64, f64) {
+    let rows = vof::case(case, n).unwrap();
+    (rows[0].error, rows[1].error)
+}
+
+/// Single vortex, T = 2: E1 no larger than Basilisk's at 64^2 and 128^2 (6.70e-4,
+/// 1.44e-4; measured here 6.51e-4 and 1.42e-4), second order over 32..128, volume kept
+/// to round-off.
+#[test]
+fn single_vortex_t2_matches_basilisk() {
+    let rows: Vec<(usize, f64)> = [32, 64, 128]
+        .iter()
+        .map(|&n| {
+            let (e1, mass) = e1_and_mass("vortex-T2", n);
+            assert!(mass.abs() < 1e-12, "{n}: mass {mass:e}");
+            (n, e1)
+        })
+        .collect();
+    eprintln!("{rows:?}");
+    assert!(rows[1].1 <= 6.70e-4, "64: {}", rows[1].1);
+    assert!(rows[2].1 <= 1.44e-4, "128: {}", rows[2].1);
+    let p = fitted_order(&rows);
+    assert!(p > 1.8, "order {p}");
+}
+
+/// A disc translated diagonally through a periodic box and back: second order over
+/// 32..128 (PLIC moves a straight interface exactly; the error is the normal's), mass to
+/// round-off, fractions within [0, 1] to round-off.
+#[test]
+fn translation_is_second_order_and_bounded() {
+    let mut rows = vec![];
+    for n in [32, 64, 128] {
+        let (body, flow, t) = vof::setup("translation").unwrap();
+        let r = vof::run(body, flow, n, t, 0.5);
+        let (v0, v1): (f64, f64) = (r.f0.iter().sum(), r.f1.iter().sum());
+        assert!(((v1 - v0) / v0).abs() < 1e-12);
+        assert!(r.f1.iter().all(|&f| (-1e-12..=1.0 + 1e-12).contains(&f)));
+        let e1: f64 =
+            r.f0.iter()
+                .zip(&r.f1)
+                .map(|(a, b)| (a - b).abs())
+                .sum::<f64>()
+                / (n * n) as f64;
+        rows.push((n, e1));
+    }
+    eprintln!("{rows:?}");
+    assert!(fitted_order(&rows) > 1.8, "{rows:?}");
+}
+
+/// Volume is conserved to round-off in the stretching vortex (T = 8) and in Zalesak's
+/// rotation too, whatever their shape errors.
+#[test]
+fn mass_to_round_off_everywhere() {
+    for case in ["vortex-T8", "zalesak"] {
+        let (_, mass) = e1_and_mass(case, 32);
+        assert!(mass.abs() < 1e-12, "{case}: {mass:e}");
+    }
+}
+
+/// The rubber ring with a sealed fluid pocket, shaft at 5 mm for one period: fractions
+/// stay in [0, 1] and fill each cell, B stays symmetric positive definite with det 1
+/// everywhere, and the pocket keeps its volume to the fill rule's measured defect (the
+/// rule's non-conservative part comes from the compact projection's divergence error:
+/// 3e-4 over 3 periods at 48 cells, see docs/verification.md).
+#[test]
+fn fluid_pocket_volume_and_b() {
+    let sc = Scene::load(
+        "rubber-pocket",
+        &["grid.cells=32".into(), "drive.periods=1".into()],
+    )
+    .unwrap();
+    let mut sim = Sim::<2>::new(&sc).unwrap();
+    let out = sim.run(&mut |_, _| {}).unwrap();
+    let (v0, v1) = (out.volumes_initial[1], out.volumes[1]);
+    let rel = (v1 - v0) / v0;
+    eprintln!("fluid volume change {rel:e}, transport {:?}", out.stats);
+    assert!(rel.abs() < 1e-3, "fluid volume change {rel:e}");
+    // bookkeeping: the change is what the fill rule reported (plus clipping)
+    let booked = out.stats.fill_defect[1];
+    assert!(
+        (v1 - v0 - booked).abs() < 1e-9 * v0.max(1e-30) + out.stats.clip_volume.abs(),
+        "change {} booked {booked}",
+        v1 - v0
+    );
+    let free: Vec<f64> = (0..sim.grid.ncells)
+        .map(|c| {
+            1.0 - sim.fields.phi_shaft.as_ref().unwrap()[c]
+                - sim.fields.phi_housing.as_ref().unwrap()[c]
+        })
+        .collect();
+    for c in 0..sim.grid.ncells {
+        let (a, b) = (sim.fields.phi[0][c], sim.fields.phi[1][c]);
+        assert!(
+            a >= 0.0 && b >= 0.0 && a <= 1.0 + 1e-12 && b <= 1.0 + 1e-12,
+            "cell {c}: {a:e} {b:e} free {}",
+            free[c]
+        );
+        assert!(
+            (a + b - free[c]).abs() < 1e-9,
+            "cell {c}: {a} + {b} vs {}",
+            free[c]
+        );
+    }
+    for blk in sim.fields.b[0].chunks(3) {
+        let det = blk[0] * blk[1] - blk[2] * blk[2];
+        assert!(blk[0] > 0.0 && (det - 1.0).abs() < 1e-12, "{blk:?}");
+    }
+}
