@@ -2,6 +2,8 @@
 //! section 3 (against Basilisk's published figures there), conservation and bounds, and
 //! the fluid pocket carried through the rubber by the shaft.
 
+#![allow(clippy::needless_range_loop)]
+
 use eulerbush::verify::vof;
 use eulerbush::{Scene, Sim};
 
