@@ -129,3 +129,14 @@ fn fluid_pocket_volume_and_b() {
         assert!(blk[0] > 0.0 && (det - 1.0).abs() < 1e-12, "{blk:?}");
     }
 }
+
+/// Single vortex, T = 8 (the filament stretched to below the grid): E1 within 1.2 times
+/// Basilisk's at 64^2 and 128^2 (1.42e-2, 2.15e-3; measured 1.64e-2 and 2.49e-3).
+#[test]
+fn single_vortex_t8_within_basilisk_margin() {
+    for (n, basilisk) in [(64, 1.42e-2), (128, 2.15e-3)] {
+        let (e1, mass) = e1_and_mass("vortex-T8", n);
+        assert!(mass.abs() < 1e-12);
+        assert!(e1 <= 1.2 * basilisk, "{n}: {e1:e} vs {basilisk:e}");
+    }
+}
