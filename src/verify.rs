@@ -590,8 +590,11 @@ pub mod vof {
         Translation([f64; 2]),
         /// Rider and Kothe's single vortex with period T.
         Vortex(f64),
-        /// Rigid rotation about (0.5, 0.5), one revolution per unit time.
+        /// Rigid rotation about (0.5, 0.5), one revolution per unit time, inside the circle
+        /// inscribed in the box (at rest outside it).
         Rotation,
+        /// Periodic shear u = sin(2 pi y) cos(pi t / T), v = 0, reversing at T/2.
+        Shear(f64),
     }
 
     impl Flow {
@@ -601,7 +604,13 @@ pub mod vof {
                 Flow::Vortex(tp) => {
                     (PI * x).sin().powi(2) * (PI * y).sin().powi(2) * (PI * t / tp).cos() / PI
                 }
-                Flow::Rotation => -PI * ((x - 0.5).powi(2) + (y - 0.5).powi(2)),
+                // rigid inside the inscribed circle, at rest outside it: psi is constant on
+                // the box's walls, so no face there carries a flux
+                Flow::Rotation => -PI * ((x - 0.5).powi(2) + (y - 0.5).powi(2)).min(0.25),
+                Flow::Shear(tp) => {
+                    let _ = x;
+                    -(2.0 * PI * y).cos() / (2.0 * PI) * (PI * t / tp).cos()
+                }
             }
         }
     }
@@ -658,8 +667,8 @@ pub mod vof {
                 // + x face: x = xp, y in [y0, yp]; + y face: y = yp, x in [x0, xp]
                 let ux = (flow.psi(xp, yp, t) - flow.psi(xp, y0, t)) / h;
                 let vy = -(flow.psi(xp, yp, t) - flow.psi(x0, yp, t)) / h;
-                let wall_x = i + 1 == n && !matches!(flow, Flow::Translation(_));
-                let wall_y = j + 1 == n && !matches!(flow, Flow::Translation(_));
+                let wall_x = i + 1 == n && !matches!(flow, Flow::Translation(_) | Flow::Shear(_));
+                let wall_y = j + 1 == n && !matches!(flow, Flow::Translation(_) | Flow::Shear(_));
                 cour[0][i + n * j] = if wall_x { 0.0 } else { ux * dt / h };
                 cour[1][i + n * j] = if wall_y { 0.0 } else { vy * dt / h };
             }
@@ -682,7 +691,7 @@ pub mod vof {
     /// Transports `body` by `flow` from 0 to `t_end` on n x n cells at Courant number
     /// `cfl` (largest face Courant number), velocity taken at mid-step.
     pub fn run(body: Body, flow: Flow, n: usize, t_end: f64, cfl: f64) -> VofRun {
-        let periodic = matches!(flow, Flow::Translation(_));
+        let periodic = matches!(flow, Flow::Translation(_) | Flow::Shear(_));
         let h = 1.0 / n as f64;
         let grid = Grid::<2>::new([n, n], [h, h], [0.0, 0.0], [periodic, periodic]);
         let f0 = paint(body, n);

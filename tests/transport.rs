@@ -140,3 +140,14 @@ fn single_vortex_t8_within_basilisk_margin() {
         assert!(e1 <= 1.2 * basilisk, "{n}: {e1:e} vs {basilisk:e}");
     }
 }
+
+/// Zalesak's slotted disc, one revolution: E1 within 1.1 times Basilisk's at 64^2 and
+/// 128^2 (3.06e-3, 9.67e-4; measured 3.05e-3 and 1.03e-3).
+#[test]
+fn zalesak_within_basilisk_margin() {
+    for (n, basilisk) in [(64, 3.06e-3), (128, 9.67e-4)] {
+        let (e1, mass) = e1_and_mass("zalesak", n);
+        assert!(mass.abs() < 1e-12);
+        assert!(e1 <= 1.1 * basilisk, "{n}: {e1:e} vs {basilisk:e}");
+    }
+}
