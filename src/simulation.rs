@@ -89,6 +89,9 @@ pub struct RunStats {
     /// Volume the fill rule's local rescale added to each deformable material, summed over
     /// the run (m^3 per m in 2D): the non-conservative part of the fill rule.
     pub fill_defect: [f64; 2],
+    /// Sum of the absolute volume changes of that rescale (m^3 per m in 2D): what it moves
+    /// locally, even where the changes cancel in the total.
+    pub fill_moved: f64,
 }
 
 /// The simulation in `D` dimensions.
@@ -432,6 +435,12 @@ impl<const D: usize> Sim<D> {
             .set_coefficients(&self.grid, &self.work.rho, &self.work.kind);
         let mut its = 0;
         let mut res = 0.0;
+        let consistent = solver.projection == crate::scene::schema::Projection::Consistent;
+        let transport = self.needs_transport();
+        if transport && !consistent {
+            // face velocities of the predictor; the compact corrections are added below
+            interface::face_courant(&self.grid, &self.fields.v, 1.0, &mut self.iwork.cour);
+        }
         for _ in 0..solver.projection_sweeps {
             let st = projection::project(
                 &self.grid,
@@ -444,10 +453,23 @@ impl<const D: usize> Sim<D> {
                 kick,
                 solver.poisson_tolerance,
                 solver.poisson_max_iterations,
-                solver.projection == crate::scene::schema::Projection::Consistent,
+                consistent,
             );
             its += st.iterations;
             res = st.relative_residual;
+            if transport && !consistent {
+                projection::add_correction_flux(
+                    &self.grid,
+                    &self.poisson,
+                    &self.dp,
+                    kick,
+                    &mut self.iwork.cour,
+                );
+            }
+        }
+        if transport && consistent {
+            // the consistent projection makes the nodal Q1 velocity divergence-free
+            interface::face_courant(&self.grid, &self.fields.v, 1.0, &mut self.iwork.cour);
         }
         projection::divergence(&self.grid, &self.fields.v, &mut self.rhs);
         let (div_max, div_rms) =
@@ -545,6 +567,7 @@ impl<const D: usize> Sim<D> {
         for m in 0..2 {
             s.fill_defect[m] += rrep.defect[m] * self.grid.vol;
         }
+        s.fill_moved += rrep.moved * self.grid.vol;
 
         if s.steps.is_multiple_of(64) && !self.fields.all_finite() {
             return Err(Error::Solver {
@@ -584,7 +607,12 @@ impl<const D: usize> Sim<D> {
         x0: [f64; 2],
         scheme: crate::scene::schema::Scheme,
     ) -> interface::TransportReport {
-        interface::face_courant(&self.grid, &self.fields.v, dt, &mut self.iwork.cour);
+        // face velocities of the projection (see step 2), as Courant numbers over dt
+        for c in self.iwork.cour.iter_mut() {
+            for x in c.iter_mut() {
+                *x *= dt;
+            }
+        }
         let has_rigid = self.rigid_fraction();
         let rigid = interface::RigidShapes {
             shaft: self.shaft.as_ref().map(|s| (s.centre(x0), s.radius)),

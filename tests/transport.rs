@@ -80,11 +80,12 @@ fn mass_to_round_off_everywhere() {
     }
 }
 
-/// The rubber ring with a sealed fluid pocket, shaft at 5 mm for one period: fractions
-/// stay in [0, 1] and fill each cell, B stays symmetric positive definite with det 1
-/// everywhere, and the pocket keeps its volume to the fill rule's measured defect (the
-/// rule's non-conservative part comes from the compact projection's divergence error:
-/// 3e-4 over 3 periods at 48 cells, see docs/verification.md).
+/// The rubber ring with a sealed fluid pocket, shaft at 5 mm for one period: the pocket
+/// keeps its volume to round-off (the transport's face fluxes carry the compact pressure
+/// correction, so they are divergence-free to the Poisson residual, 1e-10 in this preset;
+/// with the nodal face means of the approximate projection instead the pocket lost 3e-4
+/// in 3 periods), fractions stay in [0, 1] and fill each cell, and B stays symmetric
+/// positive definite with det 1 everywhere.
 #[test]
 fn fluid_pocket_volume_and_b() {
     let sc = Scene::load(
@@ -97,14 +98,11 @@ fn fluid_pocket_volume_and_b() {
     let (v0, v1) = (out.volumes_initial[1], out.volumes[1]);
     let rel = (v1 - v0) / v0;
     eprintln!("fluid volume change {rel:e}, transport {:?}", out.stats);
-    assert!(rel.abs() < 1e-3, "fluid volume change {rel:e}");
-    // bookkeeping: the change is what the fill rule reported (plus clipping)
-    let booked = out.stats.fill_defect[1];
-    assert!(
-        (v1 - v0 - booked).abs() < 1e-9 * v0.max(1e-30) + out.stats.clip_volume.abs(),
-        "change {} booked {booked}",
-        v1 - v0
-    );
+    assert!(rel.abs() < 1e-12, "fluid volume change {rel:e}");
+    let rubber = (out.volumes[0] - out.volumes_initial[0]) / out.volumes_initial[0];
+    // the rubber takes the fill rule's local rescale at the shaft, whose changes cancel
+    // only to rounding in the total (measured 4e-11 at 32 cells)
+    assert!(rubber.abs() < 1e-9, "rubber volume change {rubber:e}");
     let free: Vec<f64> = (0..sim.grid.ncells)
         .map(|c| {
             1.0 - sim.fields.phi_shaft.as_ref().unwrap()[c]

@@ -88,6 +88,7 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
             "fill_passes_max": st.reconcile_passes_max,
             "fill_residual_max": st.reconcile_residual_max,
             "fill_defect_m3": st.fill_defect,
+            "fill_moved_m3": st.fill_moved,
         },
         "axial_length_m": scene.axial_length,
     })

@@ -46,7 +46,7 @@ fn default_sweeps() -> u32 {
 }
 
 fn default_reconcile() -> u32 {
-    4
+    0
 }
 
 /// A whole scene: geometry, materials, drive and numerical settings.

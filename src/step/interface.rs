@@ -571,6 +571,9 @@ pub struct ReconcileReport {
     /// Signed volume (cell fractions, summed) the local rescale added to each material:
     /// the part of the fill rule that is not conservative.
     pub defect: [f64; 2],
+    /// Sum of |change| of that rescale over cells and materials (cell fractions): the
+    /// volume moved locally even where `defect` sums to nothing.
+    pub moved: f64,
 }
 
 /// Makes the deformable fractions `al` fill what the rigid bodies leave (`1 - rigid[c]`,
@@ -693,6 +696,7 @@ pub fn reconcile<const D: usize>(
                     0.0
                 };
                 rep.defect[m] += new - al[m][c];
+                rep.moved += (new - al[m][c]).abs();
                 al[m][c] = new;
             }
         }

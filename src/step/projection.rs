@@ -486,6 +486,40 @@ impl<const D: usize> Poisson<D> {
     pub fn apply_fine(&self, x: &[f64], y: &mut [f64]) {
         self.levels[0].apply(x, y);
     }
+
+    /// Conductance of the + face along k of every fine cell (0 at a wall or a face whose
+    /// nodes are all constrained), as the compact operator uses it.
+    pub fn face_conductance(&self, k: usize) -> &[f64] {
+        &self.levels[0].cond[k]
+    }
+}
+
+/// Adds to the face Courant numbers per unit time (`u / h_k` on the + face of each cell)
+/// the face velocity of a compact pressure correction `dp` applied with the kick `kick`:
+/// `kick cond (dp_c - dp_n) / V`. Added to the face means of the predicted velocity, it
+/// makes face fluxes whose divergence is the compact equation's residual: what the
+/// material transport needs to keep volumes, where the nodal Q1 velocity of the
+/// approximate projection is not divergence-free.
+pub fn add_correction_flux<const D: usize>(
+    grid: &Grid<D>,
+    poisson: &Poisson<D>,
+    dp: &[f64],
+    kick: f64,
+    cour: &mut [Vec<f64>],
+) {
+    for k in 0..D {
+        let cond = poisson.face_conductance(k);
+        for c in 0..grid.ncells {
+            if cond[c] == 0.0 {
+                continue;
+            }
+            let ijk = grid.cell_ijk(c);
+            let n = grid
+                .cell_neighbour(ijk, k, 1)
+                .expect("a face with conductance has a neighbour");
+            cour[k][c] += kick * cond[c] * (dp[c] - dp[n]) / grid.vol;
+        }
+    }
 }
 
 /// Volume-integrated Q1 divergence of the nodal velocity in every cell, into `div`.
