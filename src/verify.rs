@@ -53,6 +53,7 @@ pub const CASES: &[&str] = &[
     "vortex-T2",
     "vortex-T8",
     "zalesak",
+    "cavity-disc",
 ];
 
 fn run_scene(scene: &Scene) -> Result<crate::Outputs> {
@@ -403,6 +404,129 @@ pub fn galilean(cells: usize) -> Result<Vec<Row>> {
     }])
 }
 
+/// The soft disc in the lid-driven cavity (REFERENCE.md section 4).
+pub fn cavity_disc_scene(cells: usize, t_end: f64) -> Result<Scene> {
+    let text = format!(
+        r#"
+name = "cavity-disc"
+dimension = 2
+background = "fluid"
+[grid]
+cells = {cells}
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+[boundary]
+y_max = {{ type = "moving_wall", velocity = [1.0, 0.0] }}
+[time]
+end = {t_end}
+[materials.disc]
+model = "neo-hookean"
+density = 1.0
+shear_modulus = 0.1
+viscosity = 0.01
+[materials.fluid]
+model = "newtonian"
+density = 1.0
+viscosity = 0.01
+[[regions]]
+material = "disc"
+shape = {{ type = "circle", centre = [0.6, 0.5], radius = 0.2 }}
+"#
+    );
+    Scene::from_toml("cavity-disc", &text, &[])
+}
+
+/// The centroid of the cavity disc, its largest x and the disc's area, sampled every step.
+#[derive(Debug, Clone)]
+pub struct CavityRun {
+    /// (t, x, y) of the disc's centroid.
+    pub track: Vec<[f64; 3]>,
+    /// Disc area at the start and at the end.
+    pub area: [f64; 2],
+    /// Steps and wall time.
+    pub steps: u64,
+    /// Wall time (s).
+    pub wall_s: f64,
+}
+
+/// Runs the cavity disc to `t_end`.
+pub fn cavity_disc_run(cells: usize, t_end: f64) -> Result<CavityRun> {
+    let sc = cavity_disc_scene(cells, t_end)?;
+    let mut sim = Sim::<2>::new(&sc)?;
+    let m = sim
+        .mats
+        .iter()
+        .position(|m| m.name == "disc")
+        .expect("the disc is a material");
+    let centroid = |sim: &Sim<2>| {
+        let (mut a, mut x, mut y) = (0.0, 0.0, 0.0);
+        for c in 0..sim.grid.ncells {
+            let f = sim.fields.phi[m][c];
+            let p = sim.grid.cell_centre(sim.grid.cell_ijk(c));
+            a += f;
+            x += f * p[0];
+            y += f * p[1];
+        }
+        (a * sim.grid.vol, x / a, y / a)
+    };
+    let (a0, x0, y0) = centroid(&sim);
+    let mut track = vec![[0.0, x0, y0]];
+    let t0 = Instant::now();
+    while sim.time < t_end - 1e-12 {
+        let dt = crate::simulation::substep(sim.stable_dt(), t_end - sim.time);
+        sim.step_dt(dt)?;
+        let (_, x, y) = centroid(&sim);
+        track.push([sim.time, x, y]);
+    }
+    let (a1, _, _) = centroid(&sim);
+    Ok(CavityRun {
+        track,
+        area: [a0, a1],
+        steps: sim.stats.steps,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// The centroid's largest x in the reference (REFERENCE.md section 4; the digitised
+/// trajectory of Sugiyama et al. 2011 at 1024^2 reaches 0.7021).
+pub const CAVITY_X_EXTENT: f64 = 0.702;
+
+/// cavity-disc: rows `centroid_x_extent` (|max x of the centroid - 0.702| over t <= 12,
+/// after the first excursion to the left) and `area_rel` (relative change of the disc's
+/// area: the exact area is kept by incompressibility).
+pub fn cavity_disc(cells: usize) -> Result<Vec<Row>> {
+    let t_end = 12.0;
+    let r = cavity_disc_run(cells, t_end)?;
+    let xmax = r
+        .track
+        .iter()
+        .filter(|p| p[0] > 2.0)
+        .map(|p| p[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let area_exact = PI * 0.04;
+    let base = Row {
+        case: "cavity-disc".into(),
+        scheme: "plic".into(),
+        cells,
+        steps: r.steps,
+        dt_s: t_end / r.steps as f64,
+        wall_s: r.wall_s,
+        error_name: "centroid_x_extent".into(),
+        error: (xmax - CAVITY_X_EXTENT).abs(),
+        observed_order: None,
+        detail: format!(
+            "max x of the centroid {xmax:.4} (reference {CAVITY_X_EXTENT}), area {:.5} -> {:.5} (exact {area_exact:.5})",
+            r.area[0], r.area[1]
+        ),
+    };
+    let area = Row {
+        error_name: "area_rel".into(),
+        error: (r.area[1] / area_exact - 1.0).abs(),
+        ..base.clone()
+    };
+    Ok(vec![base, area])
+}
+
 /// Runs one case at one resolution.
 pub fn run_case(case: &str, cells: usize) -> Result<Vec<Row>> {
     match case {
@@ -414,6 +538,7 @@ pub fn run_case(case: &str, cells: usize) -> Result<Vec<Row>> {
         "couette-sandwich" | "couette-sandwich-midcell" => sandwich(cells, &[]),
         "slab-3d" => slab_3d(cells, &[]),
         "galilean" => galilean(cells),
+        "cavity-disc" => cavity_disc(cells),
         c if vof::setup(c).is_some() => Ok(vof::case(c, cells).expect("a VOF case")),
         _ => Err(Error::Invalid(format!(
             "unknown verification case `{case}`; known: {}",
@@ -441,6 +566,8 @@ pub fn resolutions(case: &str, quick: bool) -> Vec<usize> {
         ("slab-3d", true) => vec![24],
         ("galilean", false) => vec![64],
         ("galilean", true) => vec![32],
+        ("cavity-disc", false) => vec![32, 64, 128],
+        ("cavity-disc", true) => vec![32, 64],
         ("translation" | "vortex-T2" | "vortex-T8" | "zalesak", false) => vec![32, 64, 128, 256],
         ("translation" | "vortex-T2" | "vortex-T8" | "zalesak", true) => vec![32, 64, 128],
         _ => vec![],

@@ -149,3 +149,35 @@ fn zalesak_within_basilisk_margin() {
         assert!(e1 <= 1.1 * basilisk, "{n}: {e1:e} vs {basilisk:e}");
     }
 }
+
+/// The soft disc in the lid-driven cavity (REFERENCE.md section 4): the centroid's
+/// largest x within 0.01 of the reference 0.702 already at 32^2 (measured 0.6998; 0.7030
+/// at 64^2), and the disc keeps its painted area (rubber and fluid each move by their
+/// own PLIC flux, with no rigid body: only the Poisson residual's divergence is left).
+#[test]
+fn cavity_disc_orbit_and_area() {
+    let r = eulerbush::verify::cavity_disc_run(32, 12.0).unwrap();
+    let xmax = r
+        .track
+        .iter()
+        .filter(|p| p[0] > 2.0)
+        .map(|p| p[1])
+        .fold(f64::NEG_INFINITY, f64::max);
+    let (xlo, ylo, yhi) = r
+        .track
+        .iter()
+        .fold((1.0f64, 1.0f64, 0.0f64), |(a, b, c), p| {
+            (a.min(p[1]), b.min(p[2]), c.max(p[2]))
+        });
+    eprintln!(
+        "x in [{xlo}, {xmax}], y in [{ylo}, {yhi}], area {:?}",
+        r.area
+    );
+    assert!((xmax - 0.702).abs() < 0.01, "x extent {xmax}");
+    // the other extremes of the orbit (REFERENCE: x 0.289, y 0.494 to 0.868)
+    assert!((xlo - 0.289).abs() < 0.01 && (ylo - 0.494).abs() < 0.01 && (yhi - 0.868).abs() < 0.01);
+    let rel = (r.area[1] - r.area[0]) / r.area[0];
+    assert!(rel.abs() < 1e-7, "area change {rel:e}");
+    // painted area against the exact pi R^2
+    assert!((r.area[0] / (std::f64::consts::PI * 0.04) - 1.0).abs() < 1e-3);
+}
