@@ -496,7 +496,13 @@ impl<const D: usize> Sim<D> {
         let t_d = Instant::now();
 
         // 3. B source with the new velocity
-        momentum::update_b(&self.grid, &self.mats, &mut self.fields, dt);
+        momentum::update_b(
+            &self.grid,
+            &self.mats,
+            momentum::CutCellRule::from_spec(&self.scene.solver),
+            &mut self.fields,
+            dt,
+        );
         let t_e = Instant::now();
 
         // 4. per-material transport (fractions and B) with the projected velocity of the

@@ -61,6 +61,25 @@ pub fn stress_weights(fr: &CutCellRule, f: &CellFractions) -> [f64; 2] {
     }
 }
 
+/// Elastic stress weights of the deformable materials in a cell and the factor on their
+/// strain rate. With the concentrated rule the deformable part carries the cell's whole
+/// deformation: its B accumulates the cell's rate of strain divided by
+/// `max(phi_def, floor)` (the spin is not scaled), so B is the material's own
+/// deformation and may be carried to other cells as it is; the cell's elastic stress is
+/// then the deformable materials' stresses weighted by their shares of the deformable
+/// part, `phi_m / phi_def`. (At small strain this is the same stress as scaling a cell
+/// strain by `1 / phi_def`, which is what [`stress_weights`] does for the viscous part.)
+/// With the Voigt rule the weights are `phi_m` and the rate is not scaled.
+#[inline]
+pub fn elastic_weights(fr: &CutCellRule, f: &CellFractions) -> ([f64; 2], f64) {
+    let rest = f.def[0] + f.def[1];
+    match fr.concentrate {
+        false => (f.def, 1.0),
+        true if rest > 0.0 => ([f.def[0] / rest, f.def[1] / rest], 1.0 / rest.max(fr.floor)),
+        true => ([0.0, 0.0], 1.0),
+    }
+}
+
 /// The cut-cell rule in force.
 #[derive(Debug, Clone, Copy)]
 pub struct CutCellRule {
@@ -134,6 +153,7 @@ pub fn assemble<const D: usize>(
         let fr = fractions(fields, ndef, c);
         let mut rho = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
         let wt = stress_weights(&rule, &fr);
+        let (wel, _) = elastic_weights(&rule, &fr);
         let mut mu = 0.0;
         for (m, mat) in mats.iter().enumerate() {
             rho += fr.def[m] * mat.density;
@@ -188,7 +208,7 @@ pub fn assemble<const D: usize>(
                         let off = (c * ng + g) * nsym;
                         let b = &fields.b[bidx[m]][off..off + nsym];
                         let mut s = [0.0; 6];
-                        neo_hookean_dev::<D>(gm * wt[m], b, &mut s);
+                        neo_hookean_dev::<D>(gm * wel[m], b, &mut s);
                         for q in 0..nsym {
                             sig[q] += s[q];
                         }
@@ -241,11 +261,13 @@ pub fn predict<const D: usize>(work: &Work<D>, v: &mut [Vec<f64>; D], dt: f64) {
     }
 }
 
-/// Upper-convected source of B at every Gauss point: B <- F B F^T, F = I + dt L(v), then
-/// det B = 1. Cells without the material get B = I.
+/// Upper-convected source of B at every Gauss point: B <- F B F^T, F = I + dt (W + s D)
+/// with W and D the spin and rate of strain of v and s the cut-cell rule's rate factor
+/// ([`elastic_weights`]), then det B = 1. Cells without the material get B = I.
 pub fn update_b<const D: usize>(
     grid: &Grid<D>,
     mats: &[Material],
+    rule: CutCellRule,
     fields: &mut Fields<D>,
     dt: f64,
 ) {
@@ -265,7 +287,9 @@ pub fn update_b<const D: usize>(
         crate::par::for_each_item_block(&mut b_all, ng * nsym, |first, block| {
             for (ci, bc) in block.chunks_mut(ng * nsym).enumerate() {
                 let c = first + ci;
-                let frac = fractions(fr, ndef, c).def[m];
+                let cf = fractions(fr, ndef, c);
+                let frac = cf.def[m];
+                let (_, rate) = elastic_weights(&rule, &cf);
                 let nodes = grid.cell_nodes(grid.cell_ijk(c));
                 let mut vel = [[0.0; D]; 8];
                 for a in 0..nn {
@@ -280,16 +304,23 @@ pub fn update_b<const D: usize>(
                         b[..D].fill(1.0);
                         continue;
                     }
-                    let mut f = [[0.0; D]; D];
-                    for i in 0..D {
-                        f[i][i] = 1.0;
-                    }
+                    let mut l = [[0.0; D]; D];
                     for a in 0..nn {
                         for i in 0..D {
                             for j in 0..D {
-                                f[i][j] += dt * vel[a][i] * grid.dn_gp[g][a][j];
+                                l[i][j] += vel[a][i] * grid.dn_gp[g][a][j];
                             }
                         }
+                    }
+                    // F = I + dt (W + rate D)
+                    let mut f = [[0.0; D]; D];
+                    for i in 0..D {
+                        for j in 0..D {
+                            let d = 0.5 * (l[i][j] + l[j][i]);
+                            let w = 0.5 * (l[i][j] - l[j][i]);
+                            f[i][j] = dt * (w + rate * d);
+                        }
+                        f[i][i] += 1.0;
                     }
                     let bf = crate::material::sym_to_full::<D>(b);
                     // F B F^T
