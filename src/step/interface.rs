@@ -485,14 +485,20 @@ impl<const D: usize> Transport<'_, D> {
                 let bu = &car.b[uu.unwrap() * per..(uu.unwrap() + 1) * per];
                 for g in 0..ng {
                     let o = g * ns;
-                    let mut psi: f64 = 2.0;
+                    // one ratio for the tensor: the upstream difference projected on the
+                    // downstream one (off-diagonal components weigh twice, as in B : B)
+                    let (mut num, mut den) = (0.0, 0.0);
                     for j in o..o + ns {
+                        let wgt = if j - o < D { 1.0 } else { 2.0 };
                         let dda = ba[j] - bd[j];
-                        if dda.abs() <= 1e-13 * (1.0 + bd[j].abs()) {
-                            continue;
-                        }
-                        psi = psi.min(van_leer((bd[j] - bu[j]) / dda));
+                        num += wgt * (bd[j] - bu[j]) * dda;
+                        den += wgt * dda * dda;
                     }
+                    let psi = if den > 1e-30 {
+                        van_leer(num / den)
+                    } else {
+                        0.0
+                    };
                     let w = 0.5 * (1.0 - nu) * psi;
                     for j in o..o + ns {
                         qf[j] = sign * f * (bd[j] + w * (ba[j] - bd[j]));
