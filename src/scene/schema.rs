@@ -339,10 +339,11 @@ impl Default for TimeSpec {
 #[serde(rename_all = "kebab-case")]
 pub enum Scheme {
     /// First-order upwind (the paper's scheme).
-    #[default]
     Upwind,
     /// B carried with second-order, time-centred face values limited by van Leer's
-    /// limiter (velocity stays upwind).
+    /// limiter (velocity stays upwind). The default: at the paper's 5 mm it takes the
+    /// elastic annulus's numerical loss factor from 0.069 (upwind) to 0.025 at 64 cells.
+    #[default]
     Tvd,
 }
 
@@ -420,7 +421,7 @@ impl Default for SolverSpec {
             cut_cell: CutCell::Concentrated,
             cut_cell_min_fraction: default_cut_min(),
             node_snap: default_snap(),
-            scheme: Scheme::Upwind,
+            scheme: Scheme::Tvd,
             poisson_tolerance: default_tol(),
             poisson_max_iterations: default_max_iter(),
             projection_sweeps: default_sweeps(),
