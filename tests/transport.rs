@@ -181,3 +181,26 @@ fn cavity_disc_orbit_and_area() {
     // painted area against the exact pi R^2
     assert!((r.area[0] / (std::f64::consts::PI * 0.04) - 1.0).abs() < 1e-3);
 }
+
+/// The bonded elastic annulus at the paper's 5 mm, 200 Hz: K against the Lagrangian
+/// large-deformation reference 4.2207e9 N/m per m (REFERENCE.md section 6) and the
+/// numerical loss factor w C / K (exactly 0). Measured: 32 cells K -4.1 %, 0.082; 48
+/// cells K +0.2 %, 0.032 (the code before per-material transport gave K -16 % and 0.113
+/// at 48 cells; with B in cut cells as a cell strain, diluted each time it left one,
+/// K was -20 %). The second-order B transport must also beat the paper's upwind.
+#[test]
+fn annulus_at_5mm_keeps_its_stiffness() {
+    let row = |n: usize, scheme: &str| {
+        let rows =
+            eulerbush::verify::annulus_elastic_5mm(n, &[format!("solver.scheme=\"{scheme}\"")])
+                .unwrap();
+        eprintln!("{n} {scheme}: {}", rows[0].detail);
+        (rows[0].error, rows[1].error)
+    };
+    let (k32, l32) = row(32, "tvd");
+    let (k48, l48) = row(48, "tvd");
+    assert!(k32 < 0.05 && l32 < 0.1, "32: K_rel {k32}, loss {l32}");
+    assert!(k48 < 0.01 && l48 < 0.04, "48: K_rel {k48}, loss {l48}");
+    let (_, l32u) = row(32, "upwind");
+    assert!(l32 < 0.6 * l32u, "tvd {l32} against upwind {l32u}");
+}
