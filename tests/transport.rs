@@ -204,3 +204,30 @@ fn annulus_at_5mm_keeps_its_stiffness() {
     let (_, l32u) = row(32, "upwind");
     assert!(l32 < 0.6 * l32u, "tvd {l32} against upwind {l32u}");
 }
+
+/// The same pocket as a 3D slab (PLIC in 3D: closed-form plane constant, Youngs normals):
+/// the fluid keeps its volume to round-off and B (3 x 3) stays positive definite, det 1.
+/// (At 24 cells the pocket reaches the cells the shaft cuts at full stroke, where the fill
+/// rule rescales, and loses 3e-5 in 2D: the round-off holds while the fluid stays clear
+/// of the rigid bodies' cut cells.)
+#[test]
+fn fluid_pocket_3d_slab() {
+    let sets = ["dimension=3", "grid.cells=32", "drive.periods=1"].map(String::from);
+    let sc = Scene::load("rubber-pocket", &sets).unwrap();
+    let mut sim = Sim::<3>::new(&sc).unwrap();
+    let out = sim.run(&mut |_, _| {}).unwrap();
+    let rel = (out.volumes[1] - out.volumes_initial[1]) / out.volumes_initial[1];
+    eprintln!("3D fluid volume change {rel:e}");
+    assert!(rel.abs() < 1e-12, "{rel:e}");
+    for blk in sim.fields.b[0].chunks(6) {
+        let m = [
+            [blk[0], blk[3], blk[5]],
+            [blk[3], blk[1], blk[4]],
+            [blk[5], blk[4], blk[2]],
+        ];
+        let det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+            - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+            + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+        assert!(m[0][0] > 0.0 && (det - 1.0).abs() < 1e-12, "{blk:?}");
+    }
+}
