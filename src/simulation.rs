@@ -80,6 +80,10 @@ pub struct RunStats {
     pub phases: PhaseTimes,
     /// Cells whose second-order B update fell back to first order (not positive definite).
     pub b_fallbacks: u64,
+    /// Cell sweeps where B could not be updated positive definite and was kept.
+    pub b_kept: u64,
+    /// Largest face Courant number of the material transport.
+    pub max_courant: f64,
     /// Volume added by clipping negative fractions after transport (m^3 per m in 2D).
     pub clip_volume: f64,
     /// Most diffusion passes the fill rule took in one step.
@@ -437,11 +441,13 @@ impl<const D: usize> Sim<D> {
         let mut res = 0.0;
         let consistent = solver.projection == crate::scene::schema::Projection::Consistent;
         let transport = self.needs_transport();
-        if transport && !consistent {
-            // face velocities of the predictor; the compact corrections are added below
-            interface::face_courant(&self.grid, &self.fields.v, 1.0, &mut self.iwork.cour);
-        }
         for _ in 0..solver.projection_sweeps {
+            if transport && !consistent {
+                // face velocities of the velocity this sweep projects; its compact
+                // correction is added below, so the last sweep's fluxes have the
+                // divergence of its Poisson residual
+                interface::face_courant(&self.grid, &self.fields.v, 1.0, &mut self.iwork.cour);
+            }
             let st = projection::project(
                 &self.grid,
                 &mut self.poisson,
@@ -567,6 +573,8 @@ impl<const D: usize> Sim<D> {
         ph.interface += (t_f - t_e).as_secs_f64();
         ph.advection += (t_g - t_f).as_secs_f64();
         s.b_fallbacks += trep.b_fallbacks;
+        s.b_kept += trep.b_kept;
+        s.max_courant = s.max_courant.max(trep.max_courant);
         s.clip_volume += trep.clip_volume * self.grid.vol;
         s.reconcile_passes_max = s.reconcile_passes_max.max(rrep.passes);
         s.reconcile_residual_max = s.reconcile_residual_max.max(rrep.residual);

@@ -84,6 +84,8 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         "material_volumes_initial_m3": out.volumes_initial,
         "transport": {
             "b_fallbacks": st.b_fallbacks,
+            "b_kept": st.b_kept,
+            "max_courant": st.max_courant,
             "clip_volume_m3": st.clip_volume,
             "fill_passes_max": st.reconcile_passes_max,
             "fill_residual_max": st.reconcile_residual_max,

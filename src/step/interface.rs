@@ -27,12 +27,16 @@
 //!
 //! The shaft keeps its exact geometric fraction. The volume it sweeps into a cell must
 //! leave through the cell's faces; the velocity field does most of that (the shaft's nodes
-//! move with it), and what the fluxes do not match, together with the divergence error of
-//! the projection, is left as a mismatch `e = sum_m alpha_m - (1 - phi_rigid)` at the new
-//! shaft position. [`reconcile`] moves it between face neighbours (a conservative
-//! diffusion of `e` carrying the sender's composition, a few passes), and only what is
-//! left after that is taken out of (or added to) the cell in proportion to its materials;
-//! that last part is not conservative and is counted (`volume_defect`).
+//! move with it), and what the fluxes do not match, together with the divergence the
+//! Poisson residual leaves in the fluxes, is a mismatch `e = sum_m alpha_m - (1 -
+//! phi_rigid)` at the new shaft position. [`reconcile`] can first move it between face
+//! neighbours (a conservative diffusion of `e` carrying the sender's composition,
+//! `solver.reconcile_passes`, none by default: the diffusion spreads the shaft's mismatch
+//! into cells that hold fluid), and then rescales each cell's materials in proportion to
+//! fill it. That rescale is not conservative and is counted (`defect`, and `moved` for its
+//! absolute sum). In the bush presets it acts in the cells the rigid bodies cut, which
+//! hold rubber only, so the fluid keeps its volume to the Poisson residual; a fluid that
+//! reaches those cells loses or gains volume there.
 //!
 //! # B
 //!
@@ -90,6 +94,11 @@ pub struct Carried<'a> {
 pub struct TransportReport {
     /// Cells whose second-order B update was replaced by the first-order one.
     pub b_fallbacks: u64,
+    /// Cell sweeps in which no update kept B positive definite, so B was left as it was
+    /// (none expected below the Courant limit; counted so that nothing is silent).
+    pub b_kept: u64,
+    /// Largest face Courant number of the step (the split update is bounded up to 1/2).
+    pub max_courant: f64,
     /// Cells where a fraction had to be clipped at zero (volume counted in the defect).
     pub clipped: u64,
     /// Volume (as cell fractions, summed) added by clipping negative fractions.
@@ -346,7 +355,14 @@ impl<const D: usize> Transport<'_, D> {
         for q in work.qflux.iter_mut() {
             q.resize(nc * per, 0.0);
         }
-        let mut rep = TransportReport::default();
+        let mut rep = TransportReport {
+            max_courant: work
+                .cour
+                .iter()
+                .flatten()
+                .fold(0.0f64, |m, c| m.max(c.abs())),
+            ..Default::default()
+        };
         for i in 0..D {
             let k = if self.reverse { D - 1 - i } else { i };
             self.sweep(k, al, carried, work, &mut rep);
@@ -359,9 +375,6 @@ impl<const D: usize> Transport<'_, D> {
             for k in 0..D {
                 let sm = minus(grid, &ijk, c, k, st[k]).map_or(0.0, |n| work.cour[k][n]);
                 div += work.cour[k][c] - sm;
-            }
-            if div == 0.0 {
-                continue;
             }
             for m in 0..nm {
                 if work.cind[m][c] > 0.0 {
@@ -562,6 +575,12 @@ impl<const D: usize> Transport<'_, D> {
                         b[j] = (keep * own[j] + qin - qout) * inv;
                     }
                 }
+                if (0..ng).any(|g| !spd::<D>(&b[g * ns..(g + 1) * ns])) {
+                    // not even the first-order update is positive definite (a step past
+                    // the transport's Courant limit): the cell keeps its B, counted
+                    rep.b_kept += 1;
+                    b.copy_from_slice(own);
+                }
             }
         }
     }
@@ -651,7 +670,8 @@ pub fn reconcile<const D: usize>(
                 t[k][c] = tr;
             }
         }
-        // apply with the sender's composition (compositions from before the pass)
+        // apply with the sender's composition at the time of the transfer (the caps above
+        // come from the sums before the pass)
         for k in 0..D {
             for c in 0..nc {
                 let tr = t[k][c];
@@ -688,11 +708,11 @@ pub fn reconcile<const D: usize>(
     if rep.residual > tol {
         // what is left: each cell's materials are rescaled in proportion to fill it
         for c in 0..nc {
-            if e[c].abs() <= tol {
-                continue;
-            }
             let fr = free(c).max(0.0);
             let sum: f64 = (0..nm).map(|m| al[m][c]).sum();
+            if (sum - fr).abs() <= tol {
+                continue;
+            }
             for m in 0..nm {
                 let new = if sum > EMPTY {
                     al[m][c] * fr / sum
@@ -708,4 +728,251 @@ pub fn reconcile<const D: usize>(
         }
     }
     rep
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A tiny deterministic generator for the property tests.
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// SPD, det 1: R(theta) diag(l, 1/l) R(theta)^T as [xx, yy, xy].
+    fn spd2(l: f64, th: f64) -> [f64; 3] {
+        let (s, c) = th.sin_cos();
+        let (a, b) = (l, 1.0 / l);
+        [
+            a * c * c + b * s * s,
+            a * s * s + b * c * c,
+            (a - b) * s * c,
+        ]
+    }
+
+    fn smooth_b(x: f64) -> [f64; 3] {
+        let w = 2.0 * std::f64::consts::PI * x;
+        spd2(1.5 + 0.3 * w.sin(), 0.5 * w.cos())
+    }
+
+    /// L1 error of B after carrying a smooth SPD field once around a periodic box.
+    fn translate_error(n: usize, scheme: Scheme) -> f64 {
+        let h = 1.0 / n as f64;
+        let ny = 2;
+        let grid = Grid::<2>::new([n, ny], [h, h], [0.0, 0.0], [true, true]);
+        let per = Grid::<2>::GPS * 3;
+        let mut b = vec![0.0; grid.ncells * per];
+        for c in 0..grid.ncells {
+            let xc = grid.cell_centre(grid.cell_ijk(c));
+            for g in 0..4 {
+                let v = smooth_b(xc[0] + grid.gp_off[g][0]);
+                b[c * per + 3 * g..c * per + 3 * g + 3].copy_from_slice(&v);
+            }
+        }
+        let b0 = b.clone();
+        let nu = 0.4;
+        let steps = (n as f64 / nu).round() as usize;
+        let nu = n as f64 / steps as f64;
+        let mut work = InterfaceWork {
+            cour: vec![vec![nu; grid.ncells], vec![0.0; grid.ncells]],
+            ..Default::default()
+        };
+        let mut vol = vec![1.0; grid.ncells];
+        for s in 0..steps {
+            let tr = Transport {
+                grid: &grid,
+                scheme,
+                rigid_frac: None,
+                rigid: RigidShapes::default(),
+                reverse: s % 2 == 1,
+            };
+            let mut al: Vec<&mut [f64]> = vec![&mut vol[..]];
+            let mut car = [Carried {
+                material: 0,
+                b: &mut b[..],
+            }];
+            let rep = tr.run(&mut al, &mut car, &mut work);
+            assert_eq!(rep.b_kept, 0);
+        }
+        b.iter().zip(&b0).map(|(x, y)| (x - y).abs()).sum::<f64>() / b.len() as f64
+    }
+
+    /// The tvd face value is second order for a smooth tensor field carried once around a
+    /// periodic box (fitted over 32..128, against about 1 for upwind), and always more
+    /// accurate than upwind.
+    #[test]
+    fn tvd_b_is_second_order_for_smooth_fields() {
+        let ns = [32, 64, 128];
+        let fit = |e: &[f64]| {
+            let x: Vec<f64> = ns.iter().map(|&n| (n as f64).ln()).collect();
+            let y: Vec<f64> = e.iter().map(|v| v.ln()).collect();
+            let (mx, my) = (x.iter().sum::<f64>() / 3.0, y.iter().sum::<f64>() / 3.0);
+            let num: f64 = x.iter().zip(&y).map(|(a, b)| (a - mx) * (b - my)).sum();
+            let den: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
+            -num / den
+        };
+        let tvd: Vec<f64> = ns
+            .iter()
+            .map(|&n| translate_error(n, Scheme::Tvd))
+            .collect();
+        let up: Vec<f64> = ns
+            .iter()
+            .map(|&n| translate_error(n, Scheme::Upwind))
+            .collect();
+        let (pt, pu) = (fit(&tvd), fit(&up));
+        assert!(pt > 1.6, "tvd order {pt}: {tvd:?}");
+        // upwind is still pre-asymptotic here (measured 0.77)
+        assert!((0.6..1.2).contains(&pu), "upwind order {pu}: {up:?}");
+        eprintln!("tvd {pt}: {tvd:?}; upwind {pu}: {up:?}");
+        for (t, u) in tvd.iter().zip(&up) {
+            assert!(t < u);
+        }
+    }
+
+    /// Random face fluxes on a disc: a smooth random periodic stream function (divergence
+    /// free) plus a non-solenoidal noise of 1e-3 per face, as a Poisson residual or a
+    /// projection error leaves: each material's volume is kept to round-off, fractions
+    /// stay non-negative with no more than round-off clipped, a random SPD B stays
+    /// positive definite. (With
+    /// fractions random cell by cell the per-face bounds of the split can drain a cell
+    /// from both sides; the clipping that then happens is counted, `clip_volume`.)
+    #[test]
+    fn conservative_with_a_divergence_error() {
+        let n = 24;
+        let h = 1.0 / n as f64;
+        let grid = Grid::<2>::new([n, n], [h, h], [0.0, 0.0], [true, true]);
+        let mut rng = Lcg(7);
+        // a disc of material 0 (exact cell areas) and a random SPD B
+        let mut a0: Vec<f64> = (0..grid.ncells)
+            .map(|c| {
+                let [i, j] = grid.cell_ijk(c);
+                let (x0, y0) = (i as f64 * h - 0.5, j as f64 * h - 0.45);
+                disc_rect_area(0.27, x0, x0 + h, y0, y0 + h) / (h * h)
+            })
+            .collect();
+        let mut a1: Vec<f64> = a0.iter().map(|a| 1.0 - a).collect();
+        let mut b: Vec<f64> = (0..grid.ncells * 4)
+            .flat_map(|_| spd2(1.0 + rng.next(), 3.0 * rng.next()))
+            .collect();
+        let total = |v: &[f64]| v.iter().sum::<f64>();
+        let (v0, v1) = (total(&a0), total(&a1));
+        let mut clipped = 0.0;
+        for scheme in [Scheme::Upwind, Scheme::Tvd] {
+            for s in 0..20 {
+                // a smooth random periodic stream function at the nodes (a few Fourier
+                // modes), faces from its differences: largest face Courant number ~0.3
+                let modes: Vec<[f64; 4]> = (0..4)
+                    .map(|_| [rng.next(), rng.next(), 6.3 * rng.next(), 6.3 * rng.next()])
+                    .collect();
+                let tau = 2.0 * std::f64::consts::PI;
+                let at = |i: usize, j: usize| {
+                    let (x, y) = (i as f64 / n as f64, j as f64 / n as f64);
+                    modes
+                        .iter()
+                        .enumerate()
+                        .map(|(k, m)| {
+                            let (kx, ky) = ((k % 2 + 1) as f64, (k / 2 + 1) as f64);
+                            0.4 / n as f64
+                                * m[0]
+                                * (tau * kx * x + m[2]).sin()
+                                * (tau * ky * y + m[3]).cos()
+                                * n as f64
+                                * h
+                                * (1.0 + m[1])
+                        })
+                        .sum::<f64>()
+                        * n as f64
+                        / 4.0
+                };
+                let mut cour = vec![vec![0.0; grid.ncells]; 2];
+                for j in 0..n {
+                    for i in 0..n {
+                        let c = i + n * j;
+                        cour[0][c] = at(i + 1, j + 1) - at(i + 1, j) + 1e-3 * (rng.next() - 0.5);
+                        cour[1][c] = -(at(i + 1, j + 1) - at(i, j + 1)) + 1e-3 * (rng.next() - 0.5);
+                    }
+                }
+                let mut work = InterfaceWork {
+                    cour,
+                    ..Default::default()
+                };
+                let tr = Transport {
+                    grid: &grid,
+                    scheme,
+                    rigid_frac: None,
+                    rigid: RigidShapes::default(),
+                    reverse: s % 2 == 1,
+                };
+                let mut al: Vec<&mut [f64]> = vec![&mut a0[..], &mut a1[..]];
+                let mut car = [Carried {
+                    material: 0,
+                    b: &mut b[..],
+                }];
+                let rep = tr.run(&mut al, &mut car, &mut work);
+                assert_eq!(rep.b_kept, 0);
+                clipped += rep.clip_volume;
+            }
+        }
+        // only round-off negatives are clipped
+        assert!(clipped < 1e-14, "clipped {clipped:e}");
+        assert!(((total(&a0) - v0) / v0).abs() < 1e-13);
+        assert!(((total(&a1) - v1) / v1).abs() < 1e-13);
+        assert!(a0.iter().chain(&a1).all(|&a| a >= 0.0));
+        assert!(b.chunks(3).all(spd::<2>));
+    }
+
+    /// The fill rule's diffusion passes move volume conservatively; what the rescale then
+    /// changes is exactly what it reports, and every cell is filled afterwards.
+    #[test]
+    fn fill_rule_books_what_it_changes() {
+        let n = 16;
+        let h = 1.0 / n as f64;
+        let grid = Grid::<2>::new([n, n], [h, h], [0.0, 0.0], [false, false]);
+        let mut rng = Lcg(11);
+        let rigid: Vec<f64> = (0..grid.ncells)
+            .map(|c| {
+                if c % 7 == 0 {
+                    1.0
+                } else if c % 5 == 0 {
+                    0.3
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        for passes in [0, 4] {
+            let mut al: Vec<Vec<f64>> = vec![vec![0.0; grid.ncells]; 2];
+            for c in 0..grid.ncells {
+                let free = 1.0 - rigid[c];
+                let s = rng.next();
+                let err = 0.02 * (2.0 * rng.next() - 1.0);
+                al[0][c] = (free * s + err).max(0.0);
+                al[1][c] = free * (1.0 - s);
+            }
+            let before: Vec<f64> = al.iter().map(|a| a.iter().sum()).collect();
+            let (mut e, mut t) = (vec![], vec![]);
+            let rep = reconcile(&grid, &mut al, Some(&rigid), passes, &mut e, &mut t);
+            for m in 0..2 {
+                let after: f64 = al[m].iter().sum();
+                assert!(
+                    (after - before[m] - rep.defect[m]).abs() < 1e-12,
+                    "passes {passes}, material {m}: {after} - {} vs {}",
+                    before[m],
+                    rep.defect[m]
+                );
+            }
+            for c in 0..grid.ncells {
+                assert!((al[0][c] + al[1][c] - (1.0 - rigid[c])).abs() < 1e-12);
+                assert!(al[0][c] >= 0.0 && al[1][c] >= 0.0);
+            }
+            assert_eq!(rep.passes, passes);
+        }
+    }
 }
