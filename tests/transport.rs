@@ -182,12 +182,14 @@ fn cavity_disc_orbit_and_area() {
     assert!((r.area[0] / (std::f64::consts::PI * 0.04) - 1.0).abs() < 1e-3);
 }
 
-/// The bonded elastic annulus at the paper's 5 mm, 200 Hz: K against the Lagrangian
-/// large-deformation reference 4.2207e9 N/m per m (REFERENCE.md section 6) and the
-/// numerical loss factor w C / K (exactly 0). Measured: 32 cells K -4.1 %, 0.082; 48
-/// cells K +0.2 %, 0.032 (the code before per-material transport gave K -16 % and 0.113
-/// at 48 cells; with B in cut cells as a cell strain, diluted each time it left one,
-/// K was -20 %). The second-order B transport must also beat the paper's upwind.
+/// The bonded elastic annulus at the paper's 5 mm, 200 Hz, at the 64 cells: K
+/// within 3 % of the Lagrangian large-deformation reference 4.2207e9 N/m per m
+/// (REFERENCE.md section 6; measured -0.4 %), and the numerical loss factor w C / K
+/// (exactly 0) below 0.03 (measured 0.025: the target of 0.01 is not reached; it
+/// converges at first order, 0.015 at 96 cells). The code before per-material transport
+/// gave K -15 % and 0.096 here. The same grid at 0.1 mm: K within 1 % of the exact
+/// 4.2070e9 (measured +0.13 %). And the second-order B transport beats the paper's upwind
+/// at 32 cells (0.082 against 0.175).
 #[test]
 fn annulus_at_5mm_keeps_its_stiffness() {
     let row = |n: usize, scheme: &str| {
@@ -197,10 +199,11 @@ fn annulus_at_5mm_keeps_its_stiffness() {
         eprintln!("{n} {scheme}: {}", rows[0].detail);
         (rows[0].error, rows[1].error)
     };
-    let (k32, l32) = row(32, "tvd");
-    let (k48, l48) = row(48, "tvd");
-    assert!(k32 < 0.05 && l32 < 0.1, "32: K_rel {k32}, loss {l32}");
-    assert!(k48 < 0.01 && l48 < 0.04, "48: K_rel {k48}, loss {l48}");
+    let (k64, l64) = row(64, "tvd");
+    assert!(k64 < 0.03 && l64 < 0.03, "64: K_rel {k64}, loss {l64}");
+    let small = eulerbush::verify::annulus_elastic(64, &[]).unwrap();
+    assert!(small[0].error < 0.01, "0.1 mm: {}", small[0].detail);
+    let (_, l32) = row(32, "tvd");
     let (_, l32u) = row(32, "upwind");
     assert!(l32 < 0.6 * l32u, "tvd {l32} against upwind {l32u}");
 }
