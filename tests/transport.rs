@@ -84,8 +84,10 @@ fn mass_to_round_off_everywhere() {
 /// keeps its volume to round-off (the transport's face fluxes carry the compact pressure
 /// correction, so they are divergence-free to the Poisson residual, 1e-10 in this preset;
 /// with the nodal face means of the approximate projection instead the pocket lost 3e-4
-/// in 3 periods), fractions stay in [0, 1] and fill each cell, and B stays symmetric
-/// positive definite with det 1 everywhere.
+/// in 3 periods), and the fill rule touched no fluid (its booked change of the fluid is
+/// round-off). The checks of the fractions and of B afterwards hold by construction (the
+/// fill rule fills each cell, det B is normalised): they guard the bookkeeping, not the
+/// physics.
 #[test]
 fn fluid_pocket_volume_and_b() {
     let sc = Scene::load(
@@ -99,6 +101,11 @@ fn fluid_pocket_volume_and_b() {
     let rel = (v1 - v0) / v0;
     eprintln!("fluid volume change {rel:e}, transport {:?}", out.stats);
     assert!(rel.abs() < 1e-12, "fluid volume change {rel:e}");
+    assert!(
+        out.stats.fill_defect[1].abs() < 1e-12 * v0,
+        "{:?}",
+        out.stats.fill_defect
+    );
     let rubber = (out.volumes[0] - out.volumes_initial[0]) / out.volumes_initial[0];
     // the rubber takes the fill rule's local rescale at the shaft, whose changes cancel
     // only to rounding in the total (measured 4e-11 at 32 cells)
