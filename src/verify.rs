@@ -449,6 +449,17 @@ pub struct CavityRun {
     pub wall_s: f64,
 }
 
+impl CavityRun {
+    /// The centroid's largest x after t = 2 (after its first excursion to the left).
+    pub fn x_extent(&self) -> f64 {
+        self.track
+            .iter()
+            .filter(|p| p[0] > 2.0)
+            .map(|p| p[1])
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+}
+
 /// Runs the cavity disc to `t_end`.
 pub fn cavity_disc_run(cells: usize, t_end: f64) -> Result<CavityRun> {
     let sc = cavity_disc_scene(cells, t_end)?;
@@ -497,12 +508,7 @@ pub const CAVITY_X_EXTENT: f64 = 0.702;
 pub fn cavity_disc(cells: usize) -> Result<Vec<Row>> {
     let t_end = 12.0;
     let r = cavity_disc_run(cells, t_end)?;
-    let xmax = r
-        .track
-        .iter()
-        .filter(|p| p[0] > 2.0)
-        .map(|p| p[1])
-        .fold(f64::NEG_INFINITY, f64::max);
+    let xmax = r.x_extent();
     let area_exact = PI * 0.04;
     let base = Row {
         case: "cavity-disc".into(),

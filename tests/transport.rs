@@ -158,18 +158,13 @@ fn zalesak_within_basilisk_margin() {
 }
 
 /// The soft disc in the lid-driven cavity (REFERENCE.md section 4): the centroid's
-/// largest x within 0.01 of the reference 0.702 already at 32^2 (measured 0.6998; 0.7030
-/// at 64^2), and the disc keeps its painted area (rubber and fluid each move by their
+/// largest x within 0.01 of the reference 0.702 already at 32^2 (measured 0.6982; 0.7007
+/// at 64^2, 0.7049 at 128^2), and the disc keeps its painted area (rubber and fluid each move by their
 /// own PLIC flux, with no rigid body: only the Poisson residual's divergence is left).
 #[test]
 fn cavity_disc_orbit_and_area() {
     let r = eulerbush::verify::cavity_disc_run(32, 12.0).unwrap();
-    let xmax = r
-        .track
-        .iter()
-        .filter(|p| p[0] > 2.0)
-        .map(|p| p[1])
-        .fold(f64::NEG_INFINITY, f64::max);
+    let xmax = r.x_extent();
     let (xlo, ylo, yhi) = r
         .track
         .iter()
