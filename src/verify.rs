@@ -685,7 +685,8 @@ pub fn run_cli(quick: bool, out: &Path, cases: &[String]) -> Result<()> {
     std::fs::write(out.join("report.md"), report(&rows, quick))
         .map_err(|e| Error::io(out.join("report.md"), e))?;
     let mut series: Vec<Series> = vec![];
-    for r in &rows {
+    // volume changes are conservation checks at round-off, not errors bought with run time
+    for r in rows.iter().filter(|r| r.error_name != "mass") {
         let label = format!("{} {} ({})", r.case, r.error_name, r.scheme);
         match series.iter_mut().find(|s| s.label == label) {
             Some(s) => s.points.push((r.wall_s, r.error)),
