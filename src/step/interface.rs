@@ -1,4 +1,4 @@
-//! Per-material transport: PLIC (Youngs) reconstruction and geometric, direction-split
+//! Per-material transport: PLIC reconstruction and geometric, direction-split
 //! volume fluxes for the deformable materials, and the left Cauchy-Green tensor B of an
 //! elastic material carried by that material's own volume flux.
 //!
@@ -12,9 +12,10 @@
 //! - the rigid part of the swept slab is known exactly from the rigid geometry (shaft disc
 //!   and housing bore at the start of the step) and carries no deformable material;
 //! - with one deformable material it takes the rest; with two, material 0 takes the part
-//!   of the slab below its PLIC plane (Youngs normal from the 3^D stencil of `alpha_0`,
-//!   plane constant from `alpha_0` in closed form, [`crate::geometry::plic`]) and material
-//!   1 the remainder, each bounded by what the donor holds.
+//!   of the slab below its PLIC plane (normal from the 3^D stencil of `alpha_0`: centred
+//!   columns in 2D, Youngs in 3D; plane constant from `alpha_0` in closed form,
+//!   [`crate::geometry::plic`]) and material 1 the remainder, each bounded by what the
+//!   donor holds.
 //!
 //! The update of a sweep is Weymouth and Yue's (2010): the flux difference plus the
 //! dilatation term `c_m (nu_+ - nu_-)`, with `c_m = [alpha_m > 1/2]` frozen over the step,
@@ -43,11 +44,15 @@
 //! `Q = alpha B` (per Gauss-point sub-field and component) moves with the elastic
 //! material's own face fluxes: `Q_f = F_m B_f`. `B_f` is the donor's B (first-order upwind,
 //! the paper's scheme) or, with [`Scheme::Tvd`], a second-order time-centred value
-//! `B_d + (1 - nu)/2 psi (B_a - B_d)` with van Leer's limiter, one limiter value for all
-//! components of a sub-field so that `B_f` is a convex combination of two symmetric
-//! positive definite tensors. A cell and face without the material carries no B: no B
-//! comes out of the shaft, the housing or the fluid. Where a second-order update would
-//! leave B not positive definite, the cell takes the first-order update (counted).
+//! `B_d + (1 - nu)/2 psi (B_a - B_d)` with van Leer's limiter psi(r) of one ratio per
+//! sub-field, r = (B_d - B_u) : (B_a - B_d) / |B_a - B_d|^2, so that `B_f` is a convex
+//! combination of two symmetric positive definite tensors. A donor whose upstream cell
+//! holds none of the material (the shaft behind a cut cell) takes the first-order value.
+//! A cell and face without the material carries no B: no B comes out of the shaft, the
+//! housing or the fluid. Where a second-order update would leave B not positive definite,
+//! the cell takes the first-order update, and where that would not either it keeps its B
+//! (both counted). det B = 1 is restored afterwards by the caller, not kept by the
+//! transport (mixing SPD tensors raises det B).
 
 use crate::geometry::plic;
 use crate::grid::Grid;
