@@ -236,3 +236,34 @@ fn fluid_pocket_3d_slab() {
         assert!(m[0][0] > 0.0 && (det - 1.0).abs() < 1e-12, "{blk:?}");
     }
 }
+
+/// The hydro-bush cross-sections of DESIGN.md (groundwork for their sweeps): both build,
+/// their fluid (chambers, inertia track, connectors) has the area of those shapes, and
+/// 400 steps at 5 mm keep it to the Poisson residual (measured 3e-10 per period at
+/// tolerance 1e-6 on model 1 at 64 cells).
+#[test]
+fn bush_models_build_and_keep_their_fluid() {
+    use std::f64::consts::PI;
+    for (name, w, cells) in [("bush-model1", 0.004, 64), ("bush-model2", 0.0015, 96)] {
+        let sc = Scene::load(name, &[format!("grid.cells={cells}")]).unwrap();
+        let mut sim = Sim::<2>::new(&sc).unwrap();
+        let v0 = sim.material_volumes()[1];
+        // chambers, track, and the connectors' parts outside both (r 31 to 35 - w/2)
+        let sector = |r0: f64, r1: f64, deg: f64| PI * (r1 * r1 - r0 * r0) * deg / 360.0;
+        let area = 2.0 * sector(0.022, 0.031, 70.0)
+            + sector(0.035 - w / 2.0, 0.035 + w / 2.0, 120.0)
+            + 2.0 * w * (0.035 - w / 2.0 - 0.031);
+        // painted by 16 x 16 sub-sampling: within 2 % at these grids
+        assert!((v0 / area - 1.0).abs() < 0.02, "{name}: {v0} vs {area}");
+        for _ in 0..400 {
+            let dt = sim.stable_dt();
+            sim.step_dt(dt).unwrap();
+        }
+        let v1 = sim.material_volumes()[1];
+        assert!(
+            ((v1 - v0) / v0).abs() < 1e-8,
+            "{name}: {:e}",
+            (v1 - v0) / v0
+        );
+    }
+}

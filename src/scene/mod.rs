@@ -36,6 +36,14 @@ pub const PRESETS: &[Preset] = &[
         toml: include_str!("presets/couette-sandwich.toml"),
     },
     Preset {
+        name: "bush-model1",
+        toml: include_str!("presets/bush-model1.toml"),
+    },
+    Preset {
+        name: "bush-model2",
+        toml: include_str!("presets/bush-model2.toml"),
+    },
+    Preset {
         name: "rubber-pocket",
         toml: include_str!("presets/rubber-pocket.toml"),
     },
