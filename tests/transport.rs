@@ -267,3 +267,91 @@ fn bush_models_build_and_keep_their_fluid() {
         );
     }
 }
+
+/// Rubber pre-strained uniformly (B0 != I, det 1) carried with a shaft at constant
+/// velocity through a periodic box, the rubber so soft (G = 1e-3 Pa) that its stress
+/// cannot disturb the uniform velocity: B must stay B0 to round-off in every cell that
+/// holds rubber, as the shaft crosses cells. Before per-material transport the shaft's
+/// cells held B = I and upwinded it into the bonded rubber at the shaft's leading face;
+/// and a cell the shaft had emptied and then left again must not start from B = I.
+#[test]
+fn no_b_comes_out_of_the_shaft() {
+    use eulerbush::step::shaft::Motion;
+    let text = r#"
+name = "carried-shaft"
+dimension = 2
+background = "rubber"
+[grid]
+cells = 32
+min = [0.0, 0.0]
+max = [0.064, 0.064]
+[boundary]
+x = "periodic"
+y = "periodic"
+[shaft]
+material = "shaft"
+centre = [0.032, 0.032]
+radius = 0.01
+[drive]
+amplitude = 1e-3
+frequency = 200.0
+[materials.shaft]
+model = "rigid"
+density = 5000.0
+[materials.rubber]
+model = "neo-hookean"
+density = 1000.0
+shear_modulus = 1.0e-3
+"#;
+    let sc = Scene::from_toml("carried-shaft", text, &[]).unwrap();
+    let mut sim = Sim::<2>::new(&sc).unwrap();
+    let u = [3.0, 1.0];
+    // x(t) = u t over a long interval
+    sim.set_motion(Motion::Polynomial {
+        t0: 0.0,
+        len: 1.0,
+        c: [[0.0, u[0], 0.0, 0.0], [0.0, u[1], 0.0, 0.0]],
+    });
+    sim.set_velocity(|_| u);
+    let (l, th) = (1.3f64, 0.4f64);
+    let (s, c) = th.sin_cos();
+    let b0 = [
+        l * c * c + s * s / l,
+        l * s * s + c * c / l,
+        (l - 1.0 / l) * s * c,
+    ];
+    sim.set_b(0, |_| b0.to_vec());
+    for _ in 0..400 {
+        let dt = sim.stable_dt();
+        sim.step_dt(dt).unwrap();
+    }
+    let free = |c: usize| 1.0 - sim.fields.phi_shaft.as_ref().unwrap()[c];
+    let mut worst: f64 = 0.0;
+    for c in 0..sim.grid.ncells {
+        if free(c) <= 1e-12 {
+            continue;
+        }
+        for g in 0..4 {
+            let blk = &sim.fields.b[0][(c * 4 + g) * 3..(c * 4 + g + 1) * 3];
+            for j in 0..3 {
+                worst = worst.max((blk[j] - b0[j]).abs());
+            }
+        }
+    }
+    let dv = (0..sim.grid.nnodes)
+        .map(|a| {
+            (sim.fields.v[0][a] - u[0])
+                .abs()
+                .max((sim.fields.v[1][a] - u[1]).abs())
+        })
+        .fold(0.0f64, f64::max);
+    eprintln!(
+        "max |B - B0| = {worst:e}, max |v - U| = {dv:e}, shaft at {:?}",
+        sim.kin.x
+    );
+    assert!(sim.kin.x[0] > 2e-3, "the shaft moved {:?}", sim.kin.x);
+    // the velocity stays uniform to ~1e-9 m/s, whose gradient the B source integrates
+    // (measured 3.6e-8); a cell emptied by the shaft and refilled with B = I gave 6.3e-3
+    assert!(dv < 1e-7, "max |v - U| = {dv:e}");
+    assert!(worst < 1e-6, "max |B - B0| = {worst:e}");
+}

@@ -547,11 +547,8 @@ impl<const D: usize> Transport<'_, D> {
                 let mm = car.material;
                 let b = &mut car.b[c * per..(c + 1) * per];
                 if anew[mm] <= EMPTY {
-                    for g in 0..ng {
-                        let blk = &mut b[g * ns..(g + 1) * ns];
-                        blk.fill(0.0);
-                        blk[..D].fill(1.0);
-                    }
+                    // emptied: B keeps the last material's value (it carries nothing
+                    // until material comes back)
                     continue;
                 }
                 let bold = &work.bold[ci];
