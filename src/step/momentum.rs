@@ -263,8 +263,8 @@ pub fn predict<const D: usize>(work: &Work<D>, v: &mut [Vec<f64>; D], dt: f64) {
 
 /// Upper-convected source of B at every Gauss point: B <- F B F^T, F = I + dt (W + s D)
 /// with W and D the spin and rate of strain of v and s the cut-cell rule's rate factor
-/// ([`elastic_weights`]), then det B = 1. Cells without the material keep their B (the last material's; it carries
-/// nothing until material comes back).
+/// ([`elastic_weights`]), then det B = 1. Cells without the material keep their B (the
+/// last material's; it carries nothing until material comes back).
 pub fn update_b<const D: usize>(
     grid: &Grid<D>,
     mats: &[Material],
