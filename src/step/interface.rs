@@ -136,50 +136,6 @@ impl InterfaceWork {
     }
 }
 
-/// The + neighbour of cell c along k, wrapping a periodic axis (None at a wall).
-#[inline]
-fn plus<const D: usize>(
-    grid: &Grid<D>,
-    ijk: &[usize; D],
-    c: usize,
-    k: usize,
-    stride: usize,
-) -> Option<usize> {
-    if ijk[k] + 1 < grid.n[k] {
-        Some(c + stride)
-    } else if grid.periodic[k] {
-        Some(c + stride - grid.n[k] * stride)
-    } else {
-        None
-    }
-}
-
-/// The - neighbour of cell c along k.
-#[inline]
-fn minus<const D: usize>(
-    grid: &Grid<D>,
-    ijk: &[usize; D],
-    c: usize,
-    k: usize,
-    stride: usize,
-) -> Option<usize> {
-    if ijk[k] > 0 {
-        Some(c - stride)
-    } else if grid.periodic[k] {
-        Some(c + (grid.n[k] - 1) * stride)
-    } else {
-        None
-    }
-}
-
-fn strides<const D: usize>(grid: &Grid<D>) -> [usize; D] {
-    let mut s = [1; D];
-    for k in 1..D {
-        s[k] = s[k - 1] * grid.n[k - 1];
-    }
-    s
-}
-
 /// Face Courant numbers from the nodal velocity: the mean normal velocity of the face's
 /// nodes (the flux the Q1 divergence of the cell sees) times dt / h_k.
 pub fn face_courant<const D: usize>(
@@ -206,6 +162,22 @@ pub fn face_courant<const D: usize>(
     }
 }
 
+/// The value of the cell field `f` at offset `o` from cell `ijk`: wrapped along a periodic
+/// axis, clamped at a wall (so a stencil sees zero gradient across the wall).
+#[inline]
+fn at_offset<const D: usize>(grid: &Grid<D>, f: &[f64], ijk: [usize; D], o: [isize; D]) -> f64 {
+    let q: [usize; D] = std::array::from_fn(|k| {
+        let i = ijk[k] as isize + o[k];
+        let n = grid.n[k] as isize;
+        if grid.periodic[k] {
+            i.rem_euclid(n) as usize
+        } else {
+            i.clamp(0, n - 1) as usize
+        }
+    });
+    f[grid.cell_index(q)]
+}
+
 /// Youngs normal of the fraction field `f` at cell `ijk`, in the cell's unit coordinates
 /// (`m_k = -df/dx_k h_k`, pointing out of the material); indices beyond a wall are clamped.
 fn youngs<const D: usize>(grid: &Grid<D>, f: &[f64], ijk: [usize; D]) -> [f64; D] {
@@ -218,17 +190,7 @@ fn youngs<const D: usize>(grid: &Grid<D>, f: &[f64], ijk: [usize; D]) -> [f64; D
             *oo = (r % 3) as isize - 1;
             r /= 3;
         }
-        let mut q = [0usize; D];
-        for k in 0..D {
-            let i = ijk[k] as isize + o[k];
-            let n = grid.n[k] as isize;
-            q[k] = if grid.periodic[k] {
-                i.rem_euclid(n) as usize
-            } else {
-                i.clamp(0, n - 1) as usize
-            };
-        }
-        let val = f[grid.cell_index(q)];
+        let val = at_offset(grid, f, ijk, o);
         for k in 0..D {
             if o[k] == 0 {
                 continue;
@@ -256,17 +218,10 @@ fn normal<const D: usize>(grid: &Grid<D>, f: &[f64], ijk: [usize; D]) -> [f64; D
         return my;
     }
     let val = |di: isize, dj: isize| {
-        let mut q = [0usize; D];
-        for (k, o) in [di, dj].into_iter().enumerate() {
-            let i = ijk[k] as isize + o;
-            let n = grid.n[k] as isize;
-            q[k] = if grid.periodic[k] {
-                i.rem_euclid(n) as usize
-            } else {
-                i.clamp(0, n - 1) as usize
-            };
-        }
-        f[grid.cell_index(q)]
+        let mut o = [0isize; D];
+        o[0] = di;
+        o[1] = dj;
+        at_offset(grid, f, ijk, o)
     };
     // heights along axis `a` (the column direction), slope along the other axis `b`
     let a = if my[1].abs() >= my[0].abs() { 1 } else { 0 };
@@ -373,12 +328,13 @@ impl<const D: usize> Transport<'_, D> {
             self.sweep(k, al, carried, work, &mut rep);
         }
         // take the dilatation terms off again: pure flux form, conservative
-        let st = strides(grid);
         for c in 0..nc {
             let ijk = grid.cell_ijk(c);
             let mut div = 0.0;
             for k in 0..D {
-                let sm = minus(grid, &ijk, c, k, st[k]).map_or(0.0, |n| work.cour[k][n]);
+                let sm = grid
+                    .cell_neighbour(ijk, k, -1)
+                    .map_or(0.0, |n| work.cour[k][n]);
                 div += work.cour[k][c] - sm;
             }
             for m in 0..nm {
@@ -409,8 +365,6 @@ impl<const D: usize> Transport<'_, D> {
         let ng = Grid::<D>::GPS;
         let ns = Grid::<D>::SYM;
         let per = ng * ns;
-        let st = strides(grid);
-        let stride = st[k];
         let cour = &work.cour[k];
         let tvd = self.scheme == Scheme::Tvd;
         let cell_area = grid.h[0] * grid.h[1];
@@ -418,7 +372,7 @@ impl<const D: usize> Transport<'_, D> {
         for c in 0..nc {
             let s = cour[c];
             let ijk = grid.cell_ijk(c);
-            let nb = plus(grid, &ijk, c, k, stride);
+            let nb = grid.cell_neighbour(ijk, k, 1);
             let (Some(cp), true) = (nb, s != 0.0) else {
                 for m in 0..nm {
                     work.flux[m][c] = 0.0;
@@ -479,9 +433,9 @@ impl<const D: usize> Transport<'_, D> {
             }
             // B flux: upwind or limited second-order face value
             let uu = if s > 0.0 {
-                minus(grid, &dijk, d, k, stride)
+                grid.cell_neighbour(dijk, k, -1)
             } else {
-                plus(grid, &dijk, d, k, stride)
+                grid.cell_neighbour(dijk, k, 1)
             };
             for (ci, car) in carried.iter().enumerate() {
                 let mm = car.material;
@@ -532,7 +486,7 @@ impl<const D: usize> Transport<'_, D> {
         }
         for c in 0..nc {
             let ijk = grid.cell_ijk(c);
-            let cm = minus(grid, &ijk, c, k, stride);
+            let cm = grid.cell_neighbour(ijk, k, -1);
             let sm = cm.map_or(0.0, |n| cour[n]);
             let dil = cour[c] - sm;
             let mut anew = [0.0; 2];
@@ -567,7 +521,7 @@ impl<const D: usize> Transport<'_, D> {
                     let fout = work.flux[mm][c];
                     let din = if fin > 0.0 { cm.unwrap_or(c) } else { c };
                     let dout = if fout < 0.0 {
-                        plus(grid, &ijk, c, k, stride).unwrap_or(c)
+                        grid.cell_neighbour(ijk, k, 1).unwrap_or(c)
                     } else {
                         c
                     };
@@ -621,7 +575,6 @@ pub fn reconcile<const D: usize>(
     let nc = grid.ncells;
     let nm = al.len();
     let free = |c: usize| 1.0 - rigid.map_or(0.0, |r| r[c]);
-    let st = strides(grid);
     let tol = 1e-13;
     e.resize(nc, 0.0);
     t.resize(D, vec![]);
@@ -646,7 +599,7 @@ pub fn reconcile<const D: usize>(
         for c in 0..nc {
             let ijk = grid.cell_ijk(c);
             for k in 0..D {
-                let tr = match plus(grid, &ijk, c, k, st[k]) {
+                let tr = match grid.cell_neighbour(ijk, k, 1) {
                     Some(n) => {
                         let (fc, fnb) = (free(c) > EMPTY, free(n) > EMPTY);
                         let raw = match (fc, fnb) {
@@ -681,7 +634,9 @@ pub fn reconcile<const D: usize>(
                     continue;
                 }
                 let ijk = grid.cell_ijk(c);
-                let n = plus(grid, &ijk, c, k, st[k]).expect("transfer only across faces");
+                let n = grid
+                    .cell_neighbour(ijk, k, 1)
+                    .expect("transfer only across faces");
                 let (from, to, amt) = if tr > 0.0 { (c, n, tr) } else { (n, c, -tr) };
                 let s: f64 = (0..nm).map(|m| al[m][from]).sum();
                 if s <= 0.0 {
