@@ -73,6 +73,21 @@ impl Simulation {
         }
     }
 
+    /// [`Simulation::run`] with an observer that is shown the state after the steps it
+    /// asks for (VTK series, flow pictures).
+    pub fn run_observed(
+        &mut self,
+        progress: &mut dyn FnMut(f64, f64),
+        observer: Option<&mut dyn output::frame::Observer>,
+    ) -> Result<Outputs> {
+        dispatch!(self, s => s.run_observed(progress, observer))
+    }
+
+    /// A [`output::frame::Frame`] of the current state.
+    pub fn frame(&self) -> output::frame::Frame {
+        dispatch!(self, s => s.frame())
+    }
+
     /// Current time (s).
     pub fn time(&self) -> f64 {
         dispatch!(self, s => s.time)

@@ -118,3 +118,67 @@ impl SharedMut {
         *self.0.add(i)
     }
 }
+
+/// Runs `job(i)` for i in 0..n on `workers` threads side by side (each job whole on one
+/// worker, the next job taken as soon as a worker is free), each worker with its own
+/// rayon pool of `threads` threads for the kernels. Results come back in job order.
+pub fn run_jobs<T, F>(n: usize, workers: usize, threads: usize, job: F) -> Result<Vec<T>, String>
+where
+    T: Send,
+    F: Fn(usize) -> T + Sync,
+{
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let next = AtomicUsize::new(0);
+    let slots: Mutex<Vec<Option<T>>> = Mutex::new((0..n).map(|_| None).collect());
+    let workers = workers.clamp(1, n.max(1));
+    let pools = (0..workers)
+        .map(|_| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads.max(1))
+                .build()
+                .map_err(|e| format!("thread pool of {threads} threads: {e}"))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    std::thread::scope(|s| {
+        for pool in &pools {
+            let (next, slots, job) = (&next, &slots, &job);
+            s.spawn(move || loop {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                if i >= n {
+                    break;
+                }
+                let r = pool.install(|| job(i));
+                if let Ok(mut g) = slots.lock() {
+                    g[i] = Some(r);
+                }
+            });
+        }
+    });
+    let slots = slots
+        .into_inner()
+        .map_err(|_| "a sweep worker panicked".to_string())?;
+    slots
+        .into_iter()
+        .enumerate()
+        .map(|(i, s)| s.ok_or_else(|| format!("job {i} did not finish (its worker panicked)")))
+        .collect()
+}
+
+#[cfg(test)]
+mod job_tests {
+    use super::*;
+
+    #[test]
+    fn jobs_run_side_by_side_and_come_back_in_order() {
+        let t0 = std::time::Instant::now();
+        let out = run_jobs(4, 2, 1, |i| {
+            std::thread::sleep(std::time::Duration::from_millis(150));
+            (i, rayon::current_num_threads())
+        })
+        .unwrap();
+        // two workers: 4 jobs of 150 ms take about 300 ms, one worker would take 600
+        assert!(t0.elapsed().as_millis() < 550, "{:?}", t0.elapsed());
+        assert_eq!(out, vec![(0, 1), (1, 1), (2, 1), (3, 1)]);
+    }
+}

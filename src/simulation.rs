@@ -762,6 +762,16 @@ impl<const D: usize> Sim<D> {
 
     /// Runs to the scene's end time, calling `progress(t, t_end)` now and then.
     pub fn run(&mut self, progress: &mut dyn FnMut(f64, f64)) -> Result<Outputs> {
+        self.run_observed(progress, None)
+    }
+
+    /// [`Sim::run`], handing a [`Frame`](crate::output::frame::Frame) of the state to
+    /// `observer` at the start and after every step it wants.
+    pub fn run_observed(
+        &mut self,
+        progress: &mut dyn FnMut(f64, f64),
+        mut observer: Option<&mut dyn crate::output::frame::Observer>,
+    ) -> Result<Outputs> {
         let t_end = self.scene.end_time();
         let volumes_initial = self.material_volumes();
         let wall0 = Instant::now();
@@ -779,6 +789,11 @@ impl<const D: usize> Sim<D> {
         let dir = self.shaft.as_ref().map_or([1.0, 0.0], |s| s.dir);
         let eps = 1e-12 * t_end.max(1e-30);
         let mut last_progress = Instant::now();
+        if let Some(o) = observer.as_deref_mut() {
+            if o.wants(self.time, self.stats.steps) {
+                o.observe(self.frame())?;
+            }
+        }
         while self.time < t_end - eps {
             let dt = substep(self.stable_dt(), t_end - self.time);
             let k0 = self.kin;
@@ -800,6 +815,11 @@ impl<const D: usize> Sim<D> {
                 });
                 while next_sample <= t0 + eps {
                     next_sample += sample_dt;
+                }
+            }
+            if let Some(o) = observer.as_deref_mut() {
+                if o.wants(self.time, self.stats.steps) {
+                    o.observe(self.frame())?;
                 }
             }
             if last_progress.elapsed().as_secs_f64() > 0.2 {

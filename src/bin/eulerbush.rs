@@ -1,10 +1,11 @@
 //! The `eulerbush` command line: run, sweep, verify, presets, show.
 
 use clap::{Parser, Subcommand};
-use eulerbush::output::{self, SweepRow};
+use eulerbush::identify::SweepEvent;
+use eulerbush::output::{self, RowStatus};
 use eulerbush::scene::{DEFAULT_SCENE, PRESETS};
 use eulerbush::{Error, Scene, Simulation};
-use indicatif::{ProgressBar, ProgressStyle};
+use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -38,20 +39,39 @@ enum Cmd {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Also write the fields every N steps (and the last state) as VTK ImageData,
+        /// DIR/vtk/SCENE_NNNNNNN.vti, with the series DIR/vtk/SCENE.pvd for ParaView.
+        #[arg(long, value_name = "N")]
+        vtk: Option<u64>,
     },
-    /// Run a scene at several drive frequencies and fit K and C at each.
+    /// Run one or more scenes at several drive frequencies, side by side, and fit K and C
+    /// at each: DIR/kc.csv, loops.png, kc.png, f<FREQ>/{history.csv,summary.json,flow.png}
+    /// (with several scenes, one such directory per scene and DIR/kc.png comparing them).
     Sweep {
-        /// Preset name or path.
-        scene: String,
+        /// Preset names or paths.
+        #[arg(required = true, num_args = 1..)]
+        scenes: Vec<String>,
         /// Frequencies in Hz, comma-separated (e.g. 200,300,400).
         #[arg(long, value_delimiter = ',', required = true)]
         freq: Vec<f64>,
+        /// Periods per run (at least 2; default: the scene's drive.periods).
+        #[arg(long)]
+        periods: Option<f64>,
         /// Override a key (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
         /// Output directory.
         #[arg(long, default_value = "out")]
         out: PathBuf,
+        /// Runs side by side (default: cores / --threads).
+        #[arg(long)]
+        jobs: Option<usize>,
+        /// No progress bars.
+        #[arg(long)]
+        quiet: bool,
+        /// Skip the pictures.
+        #[arg(long)]
+        no_pictures: bool,
     },
     /// Verification against exact solutions at several resolutions.
     Verify {
@@ -103,13 +123,39 @@ fn progress_bar(quiet: bool) -> ProgressBar {
     pb
 }
 
-fn run_one(scene: &Scene, out: &std::path::Path, quiet: bool) -> Result<eulerbush::Outputs, Error> {
+fn run_one(
+    scene: &Scene,
+    out: &std::path::Path,
+    quiet: bool,
+    vtk: Option<u64>,
+) -> Result<eulerbush::Outputs, Error> {
     let mut sim = Simulation::new(scene)?;
+    let mut series = match vtk {
+        Some(n) => Some(output::vtk::VtkSeries::new(
+            &out.join("vtk"),
+            &scene.name,
+            n,
+            scene.end_time(),
+        )?),
+        None => None,
+    };
     let pb = progress_bar(quiet);
-    let res = sim.run(&mut |t, te| {
-        pb.set_position((1000.0 * t / te) as u64);
-        pb.set_message(format!("{t:.4e} s"));
-    });
+    let res = sim.run_observed(
+        &mut |t, te| {
+            pb.set_position((1000.0 * t / te) as u64);
+            pb.set_message(format!("{t:.4e} s"));
+        },
+        series
+            .as_mut()
+            .map(|s| s as &mut dyn output::frame::Observer),
+    );
+    if let Some(s) = &series {
+        println!(
+            "{} VTK frames, series {}",
+            s.entries().len(),
+            s.pvd_path().display()
+        );
+    }
     pb.finish_and_clear();
     let o = res?;
     output::ensure_dir(out)?;
@@ -145,10 +191,16 @@ fn command(cmd: Cmd) -> Result<(), Error> {
             sets,
             out,
             quiet,
+            vtk,
         } => {
             let name = scene.unwrap_or_else(|| DEFAULT_SCENE.to_string());
             let sc = Scene::load(&name, &sets)?;
-            let o = run_one(&sc, &out, quiet)?;
+            if vtk == Some(0) {
+                return Err(Error::Invalid(
+                    "--vtk: expected a number of steps >= 1 between frames, got 0".into(),
+                ));
+            }
+            let o = run_one(&sc, &out, quiet, vtk)?;
             match o.fit {
                 Some(f) => println!(
                     "{}: K = {:.6e} N/m, C = {:.6e} N s/m, r2 = {:.6}, {} steps, {:.1} s wall, {:.0} ns/cell/step -> {}",
@@ -172,43 +224,108 @@ fn command(cmd: Cmd) -> Result<(), Error> {
             }
         }
         Cmd::Sweep {
-            scene,
+            scenes,
             freq,
+            periods,
             sets,
             out,
+            jobs,
+            quiet,
+            no_pictures,
         } => {
-            let mut rows = vec![];
-            for f in freq {
-                if !(f.is_finite() && f > 0.0) {
-                    return Err(Error::Invalid(format!(
-                        "--freq: {f} is not a positive frequency in Hz"
-                    )));
+            let threads = rayon::current_num_threads();
+            let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+            let jobs = match jobs {
+                Some(0) => return Err(Error::Invalid("--jobs: expected at least 1".into())),
+                Some(j) => j,
+                None => (cores / threads).max(1),
+            };
+            let spec = eulerbush::identify::SweepSpec {
+                scenes,
+                freqs: freq,
+                sets,
+                periods,
+                out: out.clone(),
+                jobs,
+                threads,
+                pictures: !no_pictures,
+            };
+            let njobs = spec.scenes.len() * spec.freqs.len();
+            let mp = MultiProgress::new();
+            if quiet {
+                mp.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+            }
+            let style = ProgressStyle::with_template(
+                "{prefix:>24} {bar:30} {percent:>3}% [{elapsed_precise} < {eta}]",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar());
+            let bars: Vec<ProgressBar> = (0..njobs)
+                .map(|_| {
+                    let b = mp.add(ProgressBar::new(1000));
+                    b.set_style(style.clone());
+                    b
+                })
+                .collect();
+            println!(
+                "sweep: {njobs} runs, {jobs} side by side, {threads} kernel thread(s) each -> {}",
+                out.display()
+            );
+            let report = eulerbush::identify::sweep(&spec, &|j, ev| match ev {
+                SweepEvent::Started(label) => bars[j].set_prefix(label),
+                SweepEvent::Progress(t, te) => bars[j].set_position((1000.0 * t / te) as u64),
+                SweepEvent::Done(row) => {
+                    bars[j].finish();
+                    let line = match &row.status {
+                        RowStatus::Failed(m) => format!("{} Hz: FAILED: {m}", row.freq),
+                        st => format!(
+                            "{} Hz: K = {:.4e} N/m, C = {:.4e} N s/m, loss angle {:.2} deg, r2 = {:.4}{}, {} cells, {:.1} s",
+                            row.freq,
+                            row.k,
+                            row.c,
+                            row.loss_angle_deg(),
+                            row.r2,
+                            if *st == RowStatus::PoorFit {
+                                " (POOR FIT: r2 < 0.9, K and C do not describe this force)"
+                            } else {
+                                ""
+                            },
+                            row.cells,
+                            row.wall_s
+                        ),
+                    };
+                    let _ = mp.println(format!("{}: {line}", bars[j].prefix()));
                 }
-                let mut s = sets.clone();
-                s.push(format!("drive.frequency={f}"));
-                let sc = Scene::load(&scene, &s)?;
-                let dir = out.join(format!("f{f}"));
-                let o = run_one(&sc, &dir, false)?;
-                let fit = o.fit.ok_or_else(|| {
-                    Error::Invalid(format!(
-                        "{scene}: no K/C fit (needs a drive and >= 2 periods)"
-                    ))
-                })?;
-                println!(
-                    "{f} Hz: K = {:.6e} N/m, C = {:.6e} N s/m, r2 = {:.5}",
-                    fit.k, fit.c, fit.r2
-                );
-                rows.push(SweepRow {
-                    freq: f,
-                    k: fit.k,
-                    c: fit.c,
-                    r2: fit.r2,
-                    wall_s: o.wall_s,
+            })?;
+            for b in &bars {
+                b.finish_and_clear();
+            }
+            for (name, dir, rows) in &report.scenes {
+                println!("{name}: {}", dir.join("kc.csv").display());
+                for r in rows {
+                    println!("  {:>8} Hz  K = {:.4e} N/m  C = {:.4e} N s/m  loss angle {:6.2} deg  r2 = {:.4}  {}", r.freq, r.k, r.c, r.loss_angle_deg(), r.r2, r.status.csv());
+                }
+            }
+            for p in &report.pictures {
+                println!("picture: {}", p.display());
+            }
+            let poor: usize = report
+                .scenes
+                .iter()
+                .flat_map(|s| s.2.iter())
+                .filter(|r| r.status == RowStatus::PoorFit)
+                .count();
+            if poor > 0 {
+                println!("warning: {poor} fit(s) with r2 < 0.9 (status poor-fit in kc.csv)");
+            }
+            let failed = report.failures();
+            if failed > 0 {
+                return Err(Error::Solver {
+                    time: f64::NAN,
+                    message: format!(
+                        "{failed} of {njobs} sweep runs failed (status error in kc.csv); the others are written"
+                    ),
                 });
             }
-            output::ensure_dir(&out)?;
-            output::write_kc(&out, &rows)?;
-            println!("wrote {}", out.join("kc.csv").display());
         }
         Cmd::Verify { quick, out, cases } => {
             eulerbush::verify::run_cli(quick, &out, &cases)?;

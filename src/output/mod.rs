@@ -1,7 +1,9 @@
 //! Files a run writes: history.csv, summary.json (the command-line contract of DESIGN.md),
 //! kc.csv for sweeps, and plots.
 
+pub mod frame;
 pub mod plot;
+pub mod vtk;
 
 use crate::error::{Error, Result};
 use crate::simulation::Outputs;
@@ -103,8 +105,30 @@ pub fn write_summary(dir: &Path, scene: &Scene, out: &Outputs) -> Result<()> {
     std::fs::write(&path, text + "\n").map_err(|e| Error::io(&path, e))
 }
 
+/// How one frequency of a sweep ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum RowStatus {
+    /// Finished, fit trusted.
+    Ok,
+    /// Finished, but r2 < [`crate::identify::POOR_FIT_R2`].
+    PoorFit,
+    /// Stopped with this error (K, C, r2 are NaN).
+    Failed(String),
+}
+
+impl RowStatus {
+    /// The word kc.csv holds (commas and newlines of a message replaced).
+    pub fn csv(&self) -> String {
+        match self {
+            RowStatus::Ok => "ok".into(),
+            RowStatus::PoorFit => format!("poor-fit(r2<{})", crate::identify::POOR_FIT_R2),
+            RowStatus::Failed(m) => format!("error: {}", m.replace([',', '\n', '\r'], ";")),
+        }
+    }
+}
+
 /// A row of a frequency sweep.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct SweepRow {
     /// Frequency (Hz).
     pub freq: f64,
@@ -116,16 +140,47 @@ pub struct SweepRow {
     pub r2: f64,
     /// Wall time (s).
     pub wall_s: f64,
+    /// Cells along the longest side.
+    pub cells: usize,
+    /// Steps taken.
+    pub steps: u64,
+    /// How it ended.
+    pub status: RowStatus,
 }
 
-/// Writes DIR/kc.csv: freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s.
+impl SweepRow {
+    /// Loss angle (degrees), atan(C w / K).
+    pub fn loss_angle_deg(&self) -> f64 {
+        crate::identify::Fit {
+            k: self.k,
+            c: self.c,
+            r2: self.r2,
+        }
+        .loss_angle_deg(self.freq)
+    }
+}
+
+/// Writes DIR/kc.csv: `freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s` (the contract's columns,
+/// in order), then `loss_angle_deg,loss_factor,cells,steps,status`; `status` is `ok`,
+/// `poor-fit(r2<0.9)` or `error: MESSAGE` (then K, C, r2 are NaN).
 pub fn write_kc(dir: &Path, rows: &[SweepRow]) -> Result<()> {
     let path = dir.join("kc.csv");
-    let mut s = String::from("freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s\n");
+    let mut s = String::from(
+        "freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s,loss_angle_deg,loss_factor,cells,steps,status\n",
+    );
     for r in rows {
         s.push_str(&format!(
-            "{},{:.9e},{:.9e},{:.9},{:.3}\n",
-            r.freq, r.k, r.c, r.r2, r.wall_s
+            "{},{:.9e},{:.9e},{:.9},{:.3},{:.6},{:.6e},{},{},{}\n",
+            r.freq,
+            r.k,
+            r.c,
+            r.r2,
+            r.wall_s,
+            r.loss_angle_deg(),
+            r.loss_angle_deg().to_radians().tan(),
+            r.cells,
+            r.steps,
+            r.status.csv()
         ));
     }
     std::fs::write(&path, s).map_err(|e| Error::io(&path, e))
