@@ -90,6 +90,26 @@ impl Fit {
     }
 }
 
+/// Two fits over successive periods that differ by more than this share of K (or
+/// [`UNSETTLED_C`] of C) say the run has not reached a periodic state.
+pub const UNSETTLED_K: f64 = 0.02;
+/// See [`UNSETTLED_K`].
+pub const UNSETTLED_C: f64 = 0.10;
+
+/// Relative change of K and C between the last two period fits, against the whole
+/// window's fit: (|K_n - K_n-1| / |K|, |C_n - C_n-1| / |C|). None with fewer than two.
+pub fn last_change(whole: &Fit, periods: &[(u32, Fit)]) -> Option<(f64, f64)> {
+    let n = periods.len();
+    if n < 2 {
+        return None;
+    }
+    let (a, b) = (periods[n - 2].1, periods[n - 1].1);
+    Some((
+        (b.k - a.k).abs() / whole.k.abs(),
+        (b.c - a.c).abs() / whole.c.abs(),
+    ))
+}
+
 /// Fits samples given as slices.
 pub fn fit(x: &[f64], v: &[f64], f: &[f64], w: &[f64]) -> Option<Fit> {
     let mut s = FitSums::default();
@@ -250,20 +270,27 @@ pub fn sweep(
         let wall = t0.elapsed().as_secs_f64();
         let row = match &r {
             Ok((o, _)) => match o.fit {
-                Some(fit) => SweepRow {
-                    freq: *f,
-                    k: fit.k,
-                    c: fit.c,
-                    r2: fit.r2,
-                    wall_s: o.wall_s,
-                    cells: o.cells,
-                    steps: o.steps,
-                    status: if fit.trusted() {
-                        RowStatus::Ok
-                    } else {
-                        RowStatus::PoorFit
-                    },
-                },
+                Some(fit) => {
+                    let ch = last_change(&fit, &o.period_fits);
+                    let unsettled = ch.is_some_and(|(dk, dc)| dk > UNSETTLED_K || dc > UNSETTLED_C);
+                    SweepRow {
+                        freq: *f,
+                        k: fit.k,
+                        c: fit.c,
+                        r2: fit.r2,
+                        wall_s: o.wall_s,
+                        cells: o.cells,
+                        steps: o.steps,
+                        last_change: ch.map_or([f64::NAN; 2], |(a, b)| [a, b]),
+                        status: if !fit.trusted() {
+                            RowStatus::PoorFit
+                        } else if unsettled {
+                            RowStatus::Unsettled
+                        } else {
+                            RowStatus::Ok
+                        },
+                    }
+                }
                 None => SweepRow {
                     freq: *f,
                     k: f64::NAN,
@@ -272,6 +299,7 @@ pub fn sweep(
                     wall_s: o.wall_s,
                     cells: o.cells,
                     steps: o.steps,
+                    last_change: [f64::NAN; 2],
                     status: RowStatus::Failed(
                         "no K/C fit (needs at least 2 periods of drive)".into(),
                     ),
@@ -285,6 +313,7 @@ pub fn sweep(
                 wall_s: wall,
                 cells: 0,
                 steps: 0,
+                last_change: [f64::NAN; 2],
                 status: RowStatus::Failed(e.to_string()),
             },
         };

@@ -777,7 +777,12 @@ impl<const D: usize> Sim<D> {
         let wall0 = Instant::now();
         let freq = self.scene.drive.as_ref().map(|d| d.frequency);
         let period = freq.map(|f| 1.0 / f);
-        let fit_start = period.unwrap_or(f64::INFINITY);
+        let skip = self.scene.drive.as_ref().map_or(1, |d| d.skip_periods);
+        let fit_start = period.map_or(f64::INFINITY, |p| p * f64::from(skip));
+        // one fit per whole period of the fit window, to tell a periodic state from a
+        // transient
+        let whole = period.map_or(0, |p| ((t_end / p) * (1.0 + 1e-9)).floor() as usize);
+        let mut per_period_sums = vec![FitSums::default(); whole.saturating_sub(skip as usize)];
         let per_period = self.scene.output.history_per_period as f64;
         let sample_dt = match period {
             Some(p) => p / per_period,
@@ -805,6 +810,12 @@ impl<const D: usize> Sim<D> {
                 let xd = k0.x[0] * dir[0] + k0.x[1] * dir[1];
                 let vd = k0.v[0] * dir[0] + k0.v[1] * dir[1];
                 fit.add(xd, vd, fd, dt);
+                if let Some(p) = period {
+                    let k = ((t0 + eps) / p).floor() as usize;
+                    if let Some(ps) = per_period_sums.get_mut(k.wrapping_sub(skip as usize)) {
+                        ps.add(xd, vd, fd, dt);
+                    }
+                }
             }
             if t0 >= next_sample - eps {
                 history.push(Sample {
@@ -839,6 +850,11 @@ impl<const D: usize> Sim<D> {
         let (state_b, all_b) = self.bytes_per_cell();
         Ok(Outputs {
             fit: fit.solve(),
+            period_fits: per_period_sums
+                .iter()
+                .enumerate()
+                .filter_map(|(i, ps)| ps.solve().map(|f| (i as u32 + skip + 1, f)))
+                .collect(),
             history,
             wall_s: wall,
             steps,
@@ -1006,8 +1022,12 @@ pub fn substep(stable: f64, rest: f64) -> f64 {
 /// Everything a run produces.
 #[derive(Debug, Clone)]
 pub struct Outputs {
-    /// K, C, r2 over whole periods after the first (None without a drive or data).
+    /// K, C, r2 over whole periods after the first `drive.skip_periods` (None without a
+    /// drive or data).
     pub fit: Option<Fit>,
+    /// The same fit over each whole period of the window alone, with the period's number
+    /// (1 is the first).
+    pub period_fits: Vec<(u32, Fit)>,
     /// Force history (decimated to `output.history_per_period`).
     pub history: Vec<Sample>,
     /// Wall time of the stepping loop (s).

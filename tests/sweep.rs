@@ -144,6 +144,7 @@ fn kc_csv_flags_a_poor_fit_and_keeps_a_failed_run() {
         wall_s: 1.0,
         cells: 16,
         steps: 10,
+        last_change: [0.01, 0.2],
         status,
     };
     eulerbush::output::write_kc(
@@ -151,6 +152,7 @@ fn kc_csv_flags_a_poor_fit_and_keeps_a_failed_run() {
         &[
             row(200.0, 0.99, RowStatus::Ok),
             row(300.0, 0.5, RowStatus::PoorFit),
+            row(350.0, 0.99, RowStatus::Unsettled),
             row(
                 400.0,
                 f64::NAN,
@@ -160,12 +162,13 @@ fn kc_csv_flags_a_poor_fit_and_keeps_a_failed_run() {
     )
     .unwrap();
     let (head, rows) = read_csv(&dir.join("kc.csv"));
-    assert_eq!(rows.len(), 3);
+    assert_eq!(rows.len(), 4);
     assert!(rows.iter().all(|r| r.len() == head.len()), "{rows:?}");
     let st = head.iter().position(|h| h == "status").unwrap();
     assert_eq!(rows[0][st], "ok");
     assert!(rows[1][st].starts_with("poor-fit"));
-    assert!(rows[2][st].starts_with("error: solver: diverged; at t = 1"));
+    assert!(rows[2][st].starts_with("unsettled"));
+    assert!(rows[3][st].starts_with("error: solver: diverged; at t = 1"));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

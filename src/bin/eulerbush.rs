@@ -284,10 +284,14 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                             row.c,
                             row.loss_angle_deg(),
                             row.r2,
-                            if *st == RowStatus::PoorFit {
-                                " (POOR FIT: r2 < 0.9, K and C do not describe this force)"
-                            } else {
-                                ""
+                            match st {
+                                RowStatus::PoorFit => {
+                                    " (POOR FIT: r2 < 0.9, K and C do not describe this force)"
+                                }
+                                RowStatus::Unsettled => {
+                                    " (UNSETTLED: the last two periods' K or C differ; not yet periodic)"
+                                }
+                                _ => "",
                             },
                             row.cells,
                             row.wall_s
@@ -316,6 +320,17 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                 .count();
             if poor > 0 {
                 println!("warning: {poor} fit(s) with r2 < 0.9 (status poor-fit in kc.csv)");
+            }
+            let unsettled: usize = report
+                .scenes
+                .iter()
+                .flat_map(|s| s.2.iter())
+                .filter(|r| r.status == RowStatus::Unsettled)
+                .count();
+            if unsettled > 0 {
+                println!(
+                    "warning: {unsettled} run(s) not yet periodic (status unsettled in kc.csv): more --periods, or --set drive.skip_periods=N"
+                );
             }
             let failed = report.failures();
             if failed > 0 {

@@ -35,7 +35,8 @@ pub struct Frame {
     /// `housing` under those names), one value per cell.
     pub fractions: Vec<(String, Vec<f64>)>,
     /// Velocity (m/s) at the points: (n0 + 1)(n1 + 1)(n2 + 1) points, x fastest; periodic
-    /// axes repeat their first layer as the last.
+    /// axes repeat their first layer as the last. Central differences keep it at the half
+    /// step: v(time - dt/2) of the last step.
     pub velocity: [Vec<f64>; 3],
     /// Cell pressure (Pa).
     pub pressure: Vec<f64>,

@@ -82,6 +82,10 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         "multigrid_levels": out.multigrid_levels,
         "div_max_per_s": st.div_max,
         "div_rms_mean_per_s": st.div_rms_mean / scene.end_time().max(1e-300),
+        "fit_skip_periods": scene.drive.as_ref().map(|d| d.skip_periods),
+        "period_fits": out.period_fits.iter().map(|(p, f)| json!({
+            "period": p, "K_N_per_m": f.k, "C_Ns_per_m": f.c, "r2": f.r2
+        })).collect::<Vec<_>>(),
         "material_volumes_m3": out.volumes,
         "material_volumes_initial_m3": out.volumes_initial,
         "transport": {
@@ -112,6 +116,10 @@ pub enum RowStatus {
     Ok,
     /// Finished, but r2 < [`crate::identify::POOR_FIT_R2`].
     PoorFit,
+    /// Finished with a good fit, but the last two periods' fits differ by more than
+    /// [`crate::identify::UNSETTLED_K`] in K or [`crate::identify::UNSETTLED_C`] in C: not
+    /// yet periodic (run more periods, or skip more with `drive.skip_periods`).
+    Unsettled,
     /// Stopped with this error (K, C, r2 are NaN).
     Failed(String),
 }
@@ -122,6 +130,11 @@ impl RowStatus {
         match self {
             RowStatus::Ok => "ok".into(),
             RowStatus::PoorFit => format!("poor-fit(r2<{})", crate::identify::POOR_FIT_R2),
+            RowStatus::Unsettled => format!(
+                "unsettled(last-period change K>{}|C>{})",
+                crate::identify::UNSETTLED_K,
+                crate::identify::UNSETTLED_C
+            ),
             RowStatus::Failed(m) => format!("error: {}", m.replace([',', '\n', '\r'], ";")),
         }
     }
@@ -144,6 +157,9 @@ pub struct SweepRow {
     pub cells: usize,
     /// Steps taken.
     pub steps: u64,
+    /// Relative change of K and of C between the fits of the last two periods (NaN with
+    /// fewer than two periods in the fit).
+    pub last_change: [f64; 2],
     /// How it ended.
     pub status: RowStatus,
 }
@@ -161,16 +177,17 @@ impl SweepRow {
 }
 
 /// Writes DIR/kc.csv: `freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s` (the contract's columns,
-/// in order), then `loss_angle_deg,loss_factor,cells,steps,status`; `status` is `ok`,
-/// `poor-fit(r2<0.9)` or `error: MESSAGE` (then K, C, r2 are NaN).
+/// in order), then `loss_angle_deg,loss_factor,cells,steps,K_last_change_rel,
+/// C_last_change_rel,status`; `status` is `ok`, `poor-fit(r2<0.9)`, `unsettled(...)` or
+/// `error: MESSAGE` (then K, C, r2 are NaN).
 pub fn write_kc(dir: &Path, rows: &[SweepRow]) -> Result<()> {
     let path = dir.join("kc.csv");
     let mut s = String::from(
-        "freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s,loss_angle_deg,loss_factor,cells,steps,status\n",
+        "freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s,loss_angle_deg,loss_factor,cells,steps,K_last_change_rel,C_last_change_rel,status\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{:.9e},{:.9e},{:.9},{:.3},{:.6},{:.6e},{},{},{}\n",
+            "{},{:.9e},{:.9e},{:.9},{:.3},{:.6},{:.6e},{},{},{:.4e},{:.4e},{}\n",
             r.freq,
             r.k,
             r.c,
@@ -180,6 +197,8 @@ pub fn write_kc(dir: &Path, rows: &[SweepRow]) -> Result<()> {
             r.loss_angle_deg().to_radians().tan(),
             r.cells,
             r.steps,
+            r.last_change[0],
+            r.last_change[1],
             r.status.csv()
         ));
     }

@@ -8,7 +8,8 @@
 //! (`shaft`, `housing`, and the deformable ones by name), `B_<material>` (the first
 //! elastic material's left Cauchy-Green tensor, cell mean of its Gauss points, as a full
 //! 3 x 3 tensor; the identity where the cell holds none of it) and `von_mises` (Pa, see
-//! [`Frame::von_mises`]). Point data: `velocity` (m/s, three components). Field data:
+//! [`Frame::von_mises`]). Point data: `velocity` (m/s, three components; central
+//! differences keep it at half steps, so a frame at t holds v(t - dt/2)). Field data:
 //! `TimeValue` (s).
 
 use super::frame::{Frame, Observer};

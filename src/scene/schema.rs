@@ -11,6 +11,9 @@ fn one() -> f64 {
 fn default_periods() -> f64 {
     3.0
 }
+fn default_skip() -> u32 {
+    1
+}
 fn default_ramp() -> f64 {
     0.5
 }
@@ -303,6 +306,10 @@ pub struct DriveSpec {
     /// Periods over which the amplitude rises smoothly from 0 (C1 raised-cosine); 0 = impulsive start.
     #[serde(default = "default_ramp")]
     pub ramp_periods: f64,
+    /// Whole periods left out of the K/C fit at the start (default 1: the fit is over the
+    /// whole periods after the first). A hydro bush's fluid takes longer to settle.
+    #[serde(default = "default_skip")]
+    pub skip_periods: u32,
 }
 
 /// Run length and time-step control.
