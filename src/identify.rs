@@ -4,7 +4,7 @@
 use serde::Serialize;
 
 /// Running sums of a time-weighted least-squares fit of y = K x + C v, y = -F.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FitSums {
     w: f64,
     xx: f64,
@@ -39,6 +39,39 @@ impl FitSums {
         self.vy += w * v * y;
         self.y += w * y;
         self.yy += w * y * y;
+    }
+
+    /// Multiplies every sum by `factor` (exponential forgetting: the older samples weigh
+    /// less).
+    pub fn decay(&mut self, factor: f64) {
+        for s in [
+            &mut self.w,
+            &mut self.xx,
+            &mut self.xv,
+            &mut self.vv,
+            &mut self.xy,
+            &mut self.vy,
+            &mut self.y,
+            &mut self.yy,
+        ] {
+            *s *= factor;
+        }
+    }
+
+    /// Total weight (time) of the samples.
+    pub fn weight(&self) -> f64 {
+        self.w
+    }
+
+    /// How far x and v are from collinear: 1 - (x.v)^2 / (|x|^2 |v|^2), 0 when the data
+    /// cannot tell K from C (no motion, or a motion along one line of the x-v plane).
+    pub fn independence(&self) -> f64 {
+        let d = self.xx * self.vv;
+        if d > 0.0 {
+            1.0 - self.xv * self.xv / d
+        } else {
+            0.0
+        }
     }
 
     /// Solves the normal equations; None if there is no data or the design is singular.
@@ -117,6 +150,20 @@ pub fn fit(x: &[f64], v: &[f64], f: &[f64], w: &[f64]) -> Option<Fit> {
         s.add(x[i], v[i], f[i], w[i]);
     }
     s.solve()
+}
+
+/// Which deformable materials of a run changed their number of face-connected regions,
+/// as `name a->b` joined by `; ` (None if none did).
+pub fn regions_changed(o: &crate::Outputs) -> Option<String> {
+    let changed: Vec<String> = o
+        .regions_initial
+        .iter()
+        .zip(&o.regions)
+        .zip(&o.material_names)
+        .filter(|((a, b), _)| a != b)
+        .map(|((a, b), name)| format!("{name} {a}->{b}"))
+        .collect();
+    (!changed.is_empty()).then(|| changed.join("; "))
 }
 
 /// What a frequency sweep runs: every scene at every frequency.
@@ -284,6 +331,8 @@ pub fn sweep(
                         last_change: ch.map_or([f64::NAN; 2], |(a, b)| [a, b]),
                         status: if !fit.trusted() {
                             RowStatus::PoorFit
+                        } else if let Some(m) = regions_changed(o) {
+                            RowStatus::RegionsChanged(m)
                         } else if unsettled {
                             RowStatus::Unsettled
                         } else {

@@ -774,6 +774,10 @@ impl<const D: usize> Sim<D> {
     ) -> Result<Outputs> {
         let t_end = self.scene.end_time();
         let volumes_initial = self.material_volumes();
+        let regions = |fr: &crate::output::frame::Frame, mats: &[Material]| -> Vec<usize> {
+            mats.iter().map(|m| fr.regions(&m.name)).collect()
+        };
+        let regions_initial = regions(&self.frame(), &self.mats);
         let wall0 = Instant::now();
         let freq = self.scene.drive.as_ref().map(|d| d.frequency);
         let period = freq.map(|f| 1.0 / f);
@@ -876,6 +880,9 @@ impl<const D: usize> Sim<D> {
             material_dt: self.dt_material,
             volumes: self.material_volumes(),
             volumes_initial,
+            regions: regions(&self.frame(), &self.mats),
+            regions_initial,
+            material_names: self.mats.iter().map(|m| m.name.clone()).collect(),
             multigrid_levels: self.poisson.depth(),
         })
     }
@@ -1056,6 +1063,13 @@ pub struct Outputs {
     pub volumes: Vec<f64>,
     /// Volume of each deformable material at the start of the run.
     pub volumes_initial: Vec<f64>,
+    /// Face-connected regions of each deformable material at the end (cells more than
+    /// half full; [`crate::output::frame::Frame::regions`]).
+    pub regions: Vec<usize>,
+    /// The same at the start: a change says a duct broke or a pocket split.
+    pub regions_initial: Vec<usize>,
+    /// Names of the deformable materials, in the order of `volumes` and `regions`.
+    pub material_names: Vec<String>,
     /// Multigrid levels.
     pub multigrid_levels: usize,
 }

@@ -291,6 +291,9 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                                 RowStatus::Unsettled => {
                                     " (UNSETTLED: the last two periods' K or C differ; not yet periodic)"
                                 }
+                                RowStatus::RegionsChanged(_) => {
+                                    " (REGIONS CHANGED: a duct broke or a pocket split; see kc.csv)"
+                                }
                                 _ => "",
                             },
                             row.cells,
@@ -327,6 +330,17 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                 .flat_map(|s| s.2.iter())
                 .filter(|r| r.status == RowStatus::Unsettled)
                 .count();
+            let split: usize = report
+                .scenes
+                .iter()
+                .flat_map(|s| s.2.iter())
+                .filter(|r| matches!(r.status, RowStatus::RegionsChanged(_)))
+                .count();
+            if split > 0 {
+                println!(
+                    "warning: {split} run(s) ended with a material in a different number of connected regions (status regions-changed in kc.csv): a duct under about two cells wide breaks; refine the grid"
+                );
+            }
             if unsettled > 0 {
                 println!(
                     "warning: {unsettled} run(s) not yet periodic (status unsettled in kc.csv): more --periods, or --set drive.skip_periods=N"

@@ -60,6 +60,24 @@ pub struct Message {
     pub text: String,
 }
 
+/// Forgetting time (s) of the running fit behind the tangent stiffness
+/// (fmi2GetDirectionalDerivative): samples older than this weigh e^-1 and less.
+pub const TANGENT_WINDOW: f64 = 0.01;
+
+/// What the coupling with the master keeps between steps: the last input received (to
+/// reconstruct the input's derivative when the master gives none), the force's time
+/// derivative (output derivatives) and the running fit of the tangent stiffness.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Coupling {
+    /// Time and value of the inputs at the start of the last successful fmi2DoStep.
+    pub last_input: Option<(f64, [f64; 2])>,
+    /// d force / dt at the end of the last step (N/s), from its last two core forces.
+    pub dforce: [f64; 2],
+    /// Per axis, exponentially forgetting least-squares sums of F_k = -(K x_k + C v_k)
+    /// over the core steps (forgetting time [`TANGENT_WINDOW`]).
+    pub tangent: [crate::identify::FitSums; 2],
+}
+
 /// The part of an instance that an FMU state captures.
 #[derive(Debug, Clone)]
 pub struct Dynamic {
@@ -87,6 +105,8 @@ pub struct Dynamic {
     pub terminated: bool,
     /// Size of the last successful communication step (0 before the first).
     pub h_prev: f64,
+    /// Input history, force derivative and tangent fit.
+    pub coupling: Coupling,
     /// The simulation (after initialization).
     pub sim: Option<Simulation>,
 }
@@ -106,6 +126,7 @@ impl Dynamic {
             last_successful_time: 0.0,
             terminated: false,
             h_prev: 0.0,
+            coupling: Coupling::default(),
             sim: None,
         }
     }
@@ -674,16 +695,35 @@ impl Instance {
         Status::Ok
     }
 
-    /// The shaft's motion over [t, t + h]: continuous in position (and in velocity when input
-    /// derivatives are given), reaching the master's input reconstruction by the end.
-    ///
-    /// With derivatives d1, d2: x_in(tau) = x + d1 tau + d2 tau^2 / 2, plus a cubic Hermite
-    /// correction that starts at the shaft's actual position and velocity and vanishes with
-    /// its slope at tau = h. Without: towards the input value at the rate that reaches it
-    /// over max(h, previous h), i.e. the shaft follows the input with a delay of about one
-    /// communication step; a jump in the input becomes a finite velocity over one step, and
-    /// a short step (say the last one before a stop time) does not turn the delay it
-    /// catches up into a velocity spike.
+    /// The input's reconstruction over the coming step: the master's derivatives when it
+    /// gave them, else the first derivative estimated from the last two inputs received,
+    /// d1 = (x_n - x_n-1) / (t_n - t_n-1) (no second derivative). The latter makes the
+    /// reconstruction x_n + d1 tau second-order accurate in h: the shaft reaches the
+    /// master's displacement at t_n + h up to O(h^2), instead of lagging one step behind
+    /// it. Before the second input there is nothing to estimate from, and d1 = 0.
+    pub fn input_derivatives(&self) -> [[f64; 2]; 2] {
+        if self.dy.have_derivs {
+            return self.dy.derivs;
+        }
+        let mut d = [[0.0; 2]; 2];
+        if let Some((t1, x1)) = self.dy.coupling.last_input {
+            let dt = self.dy.time - t1;
+            if dt > 0.0 {
+                for k in 0..2 {
+                    d[0][k] = (self.dy.inputs[k] - x1[k]) / dt;
+                }
+            }
+        }
+        d
+    }
+
+    /// The shaft's motion over [t, t + h]: continuous in position and velocity, reaching
+    /// the input's reconstruction (see [`Instance::input_derivatives`]) by the end:
+    /// x_in(tau) = x + d1 tau + d2 tau^2 / 2, plus a cubic Hermite correction that starts
+    /// at the shaft's actual position and velocity and vanishes with its slope at tau = h.
+    /// A jump in the input becomes a finite velocity: without derivatives, a jump of J
+    /// estimates d1 = J / h_prev, the shaft overshoots by about J h / h_prev over the step
+    /// and comes back over the next, at speeds of order J / h.
     pub fn motion_for_step(&self, h: f64) -> Motion {
         let kin = self
             .dy
@@ -691,22 +731,19 @@ impl Instance {
             .as_ref()
             .map(|s| s.kinematics())
             .unwrap_or_default();
+        let d = self.input_derivatives();
         let mut c = [[0.0; 4]; 2];
         for k in 0..2 {
             let (xs, vs, x) = (kin.x[k], kin.v[k], self.dy.inputs[k]);
-            if self.dy.have_derivs {
-                let (d1, d2) = (self.dy.derivs[0][k], self.dy.derivs[1][k]);
-                let e0 = xs - x;
-                let e1 = vs - d1;
-                c[k] = [
-                    xs,
-                    vs,
-                    0.5 * d2 - 3.0 * e0 / (h * h) - 2.0 * e1 / h,
-                    2.0 * e0 / (h * h * h) + e1 / (h * h),
-                ];
-            } else {
-                c[k] = [xs, (x - xs) / h.max(self.dy.h_prev), 0.0, 0.0];
-            }
+            let (d1, d2) = (d[0][k], d[1][k]);
+            let e0 = xs - x;
+            let e1 = vs - d1;
+            c[k] = [
+                xs,
+                vs,
+                0.5 * d2 - 3.0 * e0 / (h * h) - 2.0 * e1 / h,
+                2.0 * e0 / (h * h * h) + e1 / (h * h),
+            ];
         }
         Motion::Polynomial {
             t0: self.dy.time,
@@ -754,17 +791,25 @@ impl Instance {
         let mut last: Option<(f64, [f64; 2])> = None;
         let eps = 1e-12 * h;
         let mut failure = None;
+        let mut tangent = self.dy.coupling.tangent;
         let mut steps = || {
             while sim.time() < t_end - eps {
                 let dt = crate::simulation::substep(sim.stable_dt(), t_end - sim.time());
                 let ts = sim.time();
+                let k0 = sim.kinematics();
                 if let Err(e) = sim.step_dt(dt) {
                     failure = Some(e.to_string());
                     break;
                 }
                 n += 1;
                 prev = last;
-                last = Some((ts, sim.force()));
+                let f = sim.force();
+                last = Some((ts, f));
+                // the force of a step belongs to the kinematics at its start
+                for k in 0..2 {
+                    tangent[k].decay((-dt / TANGENT_WINDOW).exp());
+                    tangent[k].add(k0.x[k], k0.v[k], f[k], dt);
+                }
             }
             if failure.is_none() && !sim.all_finite() {
                 failure = Some(format!("non-finite state at t = {t_end}"));
@@ -787,15 +832,22 @@ impl Instance {
             );
             return Status::Discard;
         }
-        // force at t_end, extrapolated linearly from the last two core steps
-        self.dy.force = match (prev, last) {
+        // force at t_end, extrapolated linearly from the last two core steps; its slope is
+        // the output derivative
+        (self.dy.force, self.dy.coupling.dforce) = match (prev, last) {
             (Some((t1, f1)), Some((t2, f2))) if t2 > t1 => {
                 let s = (t_end - t2) / (t2 - t1);
-                [f2[0] + s * (f2[0] - f1[0]), f2[1] + s * (f2[1] - f1[1])]
+                let slope = [(f2[0] - f1[0]) / (t2 - t1), (f2[1] - f1[1]) / (t2 - t1)];
+                (
+                    [f2[0] + s * (f2[0] - f1[0]), f2[1] + s * (f2[1] - f1[1])],
+                    slope,
+                )
             }
-            (_, Some((_, f))) => f,
-            _ => self.dy.force,
+            (_, Some((_, f))) => (f, [0.0; 2]),
+            _ => (self.dy.force, [0.0; 2]),
         };
+        self.dy.coupling.tangent = tangent;
+        self.dy.coupling.last_input = Some((t0, self.dy.inputs));
         let rep = sim.last();
         self.dy.dt = rep.dt;
         self.dy.div_max = rep.div_max;
@@ -805,6 +857,108 @@ impl Instance {
         self.dy.h_prev = h;
         self.dy.have_derivs = false;
         self.dy.derivs = [[0.0; 2]; 2];
+        Status::Ok
+    }
+
+    /// fmi2GetRealOutputDerivatives: order 1 of `force.x`, `force.y`, the slope of the
+    /// force over the last core step of the last fmi2DoStep (N/s).
+    pub fn output_derivatives(&mut self, vrs: &[u32], orders: &[i32], out: &mut [f64]) -> Status {
+        if let Err(s) = self.gettable("fmi2GetRealOutputDerivatives") {
+            return s;
+        }
+        for i in 0..vrs.len() {
+            let var = match self.var(Ty::Real, vrs[i], "fmi2GetRealOutputDerivatives") {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            let Binding::Force(k) = var.binding else {
+                return self.error(format!(
+                    "fmi2GetRealOutputDerivatives: `{}` has no derivative; only force.x and force.y do",
+                    var.name
+                ));
+            };
+            if orders[i] != 1 {
+                return self.error(format!(
+                    "fmi2GetRealOutputDerivatives: order {} for `{}`: only order 1 is provided (maxOutputDerivativeOrder=\"1\")",
+                    orders[i], var.name
+                ));
+            }
+            out[i] = self.dy.coupling.dforce[k];
+        }
+        Status::Ok
+    }
+
+    /// The tangent stiffness d force_k / d shaft_k (N/m, negative: the bush pulls back) per
+    /// axis, and whether it comes from the running fit. The fit is F_k = -(K x_k + C v_k)
+    /// over the core steps with forgetting time [`TANGENT_WINDOW`]: once the shaft has
+    /// moved along axis k for half a window with x and v far from collinear, it gives -K of
+    /// the motion the bush is in (the dynamic stiffness at the frequency it moves at; the
+    /// damping C stays out). Before that, the static stiffness of a bonded incompressible
+    /// annulus with the scene's shaft and housing radii and background shear modulus,
+    /// 4 pi G L / (ln(b/a) - (b^2 - a^2) / (b^2 + a^2)). Cross terms are taken as 0.
+    pub fn tangent_stiffness(&self) -> [(f64, bool); 2] {
+        let fallback = self
+            .dy
+            .sim
+            .as_ref()
+            .map_or(0.0, |s| -static_stiffness(s.scene()));
+        std::array::from_fn(|k| {
+            let t = &self.dy.coupling.tangent[k];
+            match t.solve() {
+                Some(f)
+                    if t.weight() > 0.5 * TANGENT_WINDOW
+                        && t.independence() > 0.1
+                        && f.k.is_finite() =>
+                {
+                    (-f.k, true)
+                }
+                _ => (fallback, false),
+            }
+        })
+    }
+
+    /// fmi2GetDirectionalDerivative: d(force) = J d(shaft) with J the diagonal tangent
+    /// stiffness of [`Instance::tangent_stiffness`]; unknowns must be outputs `force.*`,
+    /// knowns inputs `shaft.*`.
+    pub fn directional_derivative(
+        &mut self,
+        unknowns: &[u32],
+        knowns: &[u32],
+        dv: &[f64],
+        out: &mut [f64],
+    ) -> Status {
+        if !matches!(
+            self.dy.phase,
+            Phase::StepComplete | Phase::StepFailed | Phase::Terminated
+        ) || self.dy.sim.is_none()
+        {
+            return self.bad_state("fmi2GetDirectionalDerivative");
+        }
+        let mut axes_in = vec![];
+        for &vr in knowns {
+            match variables::lookup(Ty::Real, vr).map(|v| v.binding) {
+                Some(Binding::ShaftInput(k)) => axes_in.push(k),
+                _ => {
+                    return self.error(format!(
+                        "fmi2GetDirectionalDerivative: known {vr} is not an input (shaft.x = 0, shaft.y = 1)"
+                    ))
+                }
+            }
+        }
+        let j = self.tangent_stiffness();
+        for (i, &vr) in unknowns.iter().enumerate() {
+            let Some(Binding::Force(k)) = variables::lookup(Ty::Real, vr).map(|v| v.binding) else {
+                return self.error(format!(
+                    "fmi2GetDirectionalDerivative: unknown {vr} is not force.x or force.y"
+                ));
+            };
+            out[i] = axes_in
+                .iter()
+                .zip(dv)
+                .filter(|(&a, _)| a == k)
+                .map(|(_, d)| j[k].0 * d)
+                .sum();
+        }
         Status::Ok
     }
 
@@ -839,4 +993,25 @@ impl Instance {
     pub fn state_ops_allowed(&self) -> bool {
         !matches!(self.dy.phase, Phase::Error)
     }
+}
+
+/// The static stiffness (N/m, > 0) of a bonded incompressible plane-strain annulus with the
+/// scene's shaft radius a, housing radius b, axial length L and the shear modulus G of its
+/// background material: 4 pi G L / (ln(b/a) - (b^2 - a^2) / (b^2 + a^2)). 0 when the scene
+/// has no shaft, housing or elastic background.
+pub fn static_stiffness(sc: &Scene) -> f64 {
+    let (Some(sh), Some(ho)) = (&sc.shaft, &sc.housing) else {
+        return 0.0;
+    };
+    let g = sc
+        .materials
+        .get(&sc.background)
+        .and_then(|m| m.shear_modulus)
+        .unwrap_or(0.0);
+    let (a, b) = (sh.radius, ho.radius);
+    if !(a > 0.0 && b > a && g > 0.0) {
+        return 0.0;
+    }
+    let d = (b / a).ln() - (b * b - a * a) / (b * b + a * a);
+    4.0 * std::f64::consts::PI * g * sc.axial_length / d
 }

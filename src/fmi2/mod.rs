@@ -636,17 +636,23 @@ pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     c: fmi2Component,
-    _vUnknown_ref: *const fmi2ValueReference,
-    _nUnknown: usize,
-    _vKnown_ref: *const fmi2ValueReference,
-    _nKnown: usize,
-    _dvKnown: *const fmi2Real,
-    _dvUnknown: *mut fmi2Real,
+    vUnknown_ref: *const fmi2ValueReference,
+    nUnknown: usize,
+    vKnown_ref: *const fmi2ValueReference,
+    nKnown: usize,
+    dvKnown: *const fmi2Real,
+    dvUnknown: *mut fmi2Real,
 ) -> fmi2Status {
     with(c, "fmi2GetDirectionalDerivative", |comp| {
-        comp.inst.error(
-            "fmi2GetDirectionalDerivative: not provided (providesDirectionalDerivative=\"false\")",
-        )
+        let (Some(u), Some(k), Some(dv), Some(out)) = (
+            slice(vUnknown_ref, nUnknown),
+            slice(vKnown_ref, nKnown),
+            slice(dvKnown, nKnown),
+            slice_mut(dvUnknown, nUnknown),
+        ) else {
+            null_arg!(comp, "fmi2GetDirectionalDerivative")
+        };
+        comp.inst.directional_derivative(u, k, dv, out)
     })
 }
 
@@ -672,14 +678,18 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
     c: fmi2Component,
-    _vr: *const fmi2ValueReference,
-    _nvr: usize,
-    _order: *const fmi2Integer,
-    _value: *mut fmi2Real,
+    vr: *const fmi2ValueReference,
+    nvr: usize,
+    order: *const fmi2Integer,
+    value: *mut fmi2Real,
 ) -> fmi2Status {
     with(c, "fmi2GetRealOutputDerivatives", |comp| {
-        comp.inst
-            .error("fmi2GetRealOutputDerivatives: not provided (maxOutputDerivativeOrder=\"0\")")
+        let (Some(v), Some(o), Some(x)) =
+            (slice(vr, nvr), slice(order, nvr), slice_mut(value, nvr))
+        else {
+            null_arg!(comp, "fmi2GetRealOutputDerivatives")
+        };
+        comp.inst.output_derivatives(v, o, x)
     })
 }
 

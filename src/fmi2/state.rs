@@ -10,7 +10,7 @@ use crate::{Scene, Simulation};
 /// Magic bytes at the start of a serialized state.
 pub const MAGIC: &[u8; 8] = b"EBFMUST\0";
 /// Format version of serialized states.
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 const HEADER: usize = 8 + 4 + 8;
 
 /// A captured FMU state (what fmi2FMUstate points to).
@@ -42,6 +42,7 @@ struct Payload {
     last_successful_time: f64,
     terminated: bool,
     h_prev: f64,
+    coupling: super::instance::Coupling,
     scene_name: String,
     real_params: Vec<(u32, f64)>,
     cells: Option<i32>,
@@ -87,6 +88,7 @@ impl StateCopy {
             last_successful_time: d.last_successful_time,
             terminated: d.terminated,
             h_prev: d.h_prev,
+            coupling: d.coupling.clone(),
             scene_name: self.scene_name.clone(),
             real_params: self.real_params.clone(),
             cells: self.cells,
@@ -162,6 +164,7 @@ impl StateCopy {
                 last_successful_time: p.last_successful_time,
                 terminated: p.terminated,
                 h_prev: p.h_prev,
+                coupling: p.coupling,
                 sim,
             },
             scene_name: p.scene_name,

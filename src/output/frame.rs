@@ -90,6 +90,58 @@ impl Frame {
         Some([v(0), v(1)])
     }
 
+    /// Number of face-connected regions of the cells where material `name` fills more
+    /// than half the cell (periodic axes wrap). A sealed pocket is one region, two chambers
+    /// joined by a duct one; a duct that has broken (a thin channel of fluid a VOF method
+    /// does not keep once it is under about two cells wide) makes more. 0 if the material
+    /// is absent.
+    pub fn regions(&self, name: &str) -> usize {
+        let Some(f) = self.fraction(name) else {
+            return 0;
+        };
+        let n = [self.n[0], self.n[1], self.n[2].max(1)];
+        let inside: Vec<bool> = f.iter().map(|&v| v > 0.5).collect();
+        let mut label = vec![false; inside.len()];
+        let mut count = 0;
+        let mut stack = vec![];
+        for start in 0..inside.len() {
+            if !inside[start] || label[start] {
+                continue;
+            }
+            count += 1;
+            label[start] = true;
+            stack.push(start);
+            while let Some(c) = stack.pop() {
+                let ijk = [c % n[0], (c / n[0]) % n[1], c / (n[0] * n[1])];
+                for k in 0..3 {
+                    if n[k] == 1 {
+                        continue;
+                    }
+                    // periodic only along z (the slab); x and y end at walls
+                    let wrap = k == 2;
+                    for d in [-1isize, 1] {
+                        let mut m = ijk;
+                        let i = ijk[k] as isize + d;
+                        if i < 0 || i >= n[k] as isize {
+                            if !wrap {
+                                continue;
+                            }
+                            m[k] = i.rem_euclid(n[k] as isize) as usize;
+                        } else {
+                            m[k] = i as usize;
+                        }
+                        let q = m[0] + n[0] * (m[1] + n[1] * m[2]);
+                        if inside[q] && !label[q] {
+                            label[q] = true;
+                            stack.push(q);
+                        }
+                    }
+                }
+            }
+        }
+        count
+    }
+
     /// The cell of the first layer holding (x, y), if inside.
     pub fn cell_at(&self, p: [f64; 2]) -> Option<usize> {
         let fx = (p[0] - self.min[0]) / self.h[0];
@@ -386,6 +438,22 @@ mod tests {
             "{v:?}"
         );
         assert!(fr.velocity_at([1.0, 0.0]).is_none());
+    }
+
+    #[test]
+    fn regions_count_a_duct_that_joins_two_chambers_once() {
+        // bush-model1: both chambers, connectors and track are one region; without the
+        // track and connectors (the first two regions alone) the chambers are two
+        let sc = Scene::load("bush-model1", &["grid.cells=64".into()]).unwrap();
+        let sim = Sim::<2>::new(&sc).unwrap();
+        let fr = sim.frame();
+        assert_eq!(fr.regions("fluid"), 1);
+        assert_eq!(fr.regions("rubber"), 1);
+        assert_eq!(fr.regions("steel"), 0);
+        let mut sealed = sc.clone();
+        sealed.regions.truncate(2);
+        let sim = Sim::<2>::new(&sealed).unwrap();
+        assert_eq!(sim.frame().regions("fluid"), 2);
     }
 
     #[test]

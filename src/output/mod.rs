@@ -86,6 +86,11 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         "period_fits": out.period_fits.iter().map(|(p, f)| json!({
             "period": p, "K_N_per_m": f.k, "C_Ns_per_m": f.c, "r2": f.r2
         })).collect::<Vec<_>>(),
+        "material_regions": {
+            "materials": out.material_names,
+            "initial": out.regions_initial,
+            "final": out.regions,
+        },
         "material_volumes_m3": out.volumes,
         "material_volumes_initial_m3": out.volumes_initial,
         "transport": {
@@ -116,6 +121,10 @@ pub enum RowStatus {
     Ok,
     /// Finished, but r2 < [`crate::identify::POOR_FIT_R2`].
     PoorFit,
+    /// Finished with a good fit, but a material's face-connected regions changed in number
+    /// (this text names which, e.g. `fluid 1->3`): a duct broke or a pocket split, so the
+    /// bush at the end is not the one designed.
+    RegionsChanged(String),
     /// Finished with a good fit, but the last two periods' fits differ by more than
     /// [`crate::identify::UNSETTLED_K`] in K or [`crate::identify::UNSETTLED_C`] in C: not
     /// yet periodic (run more periods, or skip more with `drive.skip_periods`).
@@ -130,6 +139,7 @@ impl RowStatus {
         match self {
             RowStatus::Ok => "ok".into(),
             RowStatus::PoorFit => format!("poor-fit(r2<{})", crate::identify::POOR_FIT_R2),
+            RowStatus::RegionsChanged(m) => format!("regions-changed({m})"),
             RowStatus::Unsettled => format!(
                 "unsettled(last-period change K>{}|C>{})",
                 crate::identify::UNSETTLED_K,

@@ -136,9 +136,11 @@ import ctypes
 s = started()
 from fmpy.fmi2 import fmi2ValueReference, fmi2Integer, fmi2Real
 for name, call in (
-    ("output derivatives", lambda: s.getRealOutputDerivatives([2], [1])),
+    ("output derivative of order 2", lambda: s.getRealOutputDerivatives([2], [2])),
+    ("output derivative of an input", lambda: s.getRealOutputDerivatives([0], [1])),
     ("cancel", lambda: s.fmi2CancelStep(s.component)),
-    ("directional", lambda: s.getDirectionalDerivative([2], [0], [1.0])),
+    ("directional derivative of the time step", lambda: s.getDirectionalDerivative([4], [0], [1.0])),
+    ("directional derivative by a parameter", lambda: s.getDirectionalDerivative([2], [6], [1.0])),
 ):
     try:
         r = call()
