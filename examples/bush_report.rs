@@ -169,8 +169,8 @@ fn main() {
                 "\nError estimate from {} / {} / {} cells (Richardson where the three are monotone; otherwise the change between the two finest):\n",
                 n[0], n[1], n[2]
             );
-            println!("| f (Hz) | K finest | K error | C finest | C error |");
-            println!("|---|---|---|---|---|");
+            println!("| f (Hz) | K finest | K error | K first-order fit | C finest | C error | C first-order fit |");
+            println!("|---|---|---|---|---|---|---|");
             for (i, r) in last3[2].1.iter().enumerate() {
                 let est = |pick: fn(&Row) -> f64| {
                     let v = [
@@ -191,13 +191,39 @@ fn main() {
                         ),
                     }
                 };
+                // least squares v = v_inf + a / N through all three: v_inf, the finest's
+                // error against it, and the largest residual (how well first order fits)
+                let first = |pick: fn(&Row) -> f64| {
+                    let v = [
+                        pick(&last3[0].1[i]),
+                        pick(&last3[1].1[i]),
+                        pick(&last3[2].1[i]),
+                    ];
+                    let h = n.map(|x| 1.0 / x);
+                    let (mh, mv) = (h.iter().sum::<f64>() / 3.0, v.iter().sum::<f64>() / 3.0);
+                    let sxy: f64 = (0..3).map(|j| (h[j] - mh) * (v[j] - mv)).sum();
+                    let sxx: f64 = (0..3).map(|j| (h[j] - mh).powi(2)).sum();
+                    let a = sxy / sxx;
+                    let inf = mv - a * mh;
+                    let res = (0..3)
+                        .map(|j| (v[j] - inf - a * h[j]).abs() / v[2].abs())
+                        .fold(0.0, f64::max);
+                    format!(
+                        "{:.4e}: finest {:+.1} %, residual {:.1} %",
+                        inf,
+                        100.0 * (v[2] - inf) / inf,
+                        100.0 * res
+                    )
+                };
                 println!(
-                    "| {} | {:.4e} | {} | {:.4e} | {} |",
+                    "| {} | {:.4e} | {} | {} | {:.4e} | {} | {} |",
                     r.f,
                     r.k,
                     est(|r| r.k),
+                    first(|r| r.k),
                     r.c,
-                    est(|r| r.c)
+                    est(|r| r.c),
+                    first(|r| r.c)
                 );
             }
         }

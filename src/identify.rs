@@ -166,6 +166,16 @@ pub fn regions_changed(o: &crate::Outputs) -> Option<String> {
     (!changed.is_empty()).then(|| changed.join("; "))
 }
 
+/// Each deformable material's regions at the start and the end, `rubber 1->1; fluid 9->9`.
+pub fn regions_text(o: &crate::Outputs) -> String {
+    o.material_names
+        .iter()
+        .zip(o.regions_initial.iter().zip(&o.regions))
+        .map(|(n, (a, b))| format!("{n} {a}->{b}"))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
 /// What a frequency sweep runs: every scene at every frequency.
 #[derive(Debug, Clone)]
 pub struct SweepSpec {
@@ -329,6 +339,7 @@ pub fn sweep(
                         cells: o.cells,
                         steps: o.steps,
                         last_change: ch.map_or([f64::NAN; 2], |(a, b)| [a, b]),
+                        regions: regions_text(o),
                         status: if !fit.trusted() {
                             RowStatus::PoorFit
                         } else if let Some(m) = regions_changed(o) {
@@ -349,6 +360,7 @@ pub fn sweep(
                     cells: o.cells,
                     steps: o.steps,
                     last_change: [f64::NAN; 2],
+                    regions: regions_text(o),
                     status: RowStatus::Failed(
                         "no K/C fit (needs at least 2 periods of drive)".into(),
                     ),
@@ -363,6 +375,7 @@ pub fn sweep(
                 cells: 0,
                 steps: 0,
                 last_change: [f64::NAN; 2],
+                regions: String::new(),
                 status: RowStatus::Failed(e.to_string()),
             },
         };
@@ -398,7 +411,12 @@ pub fn sweep(
             for (j, (row, res)) in mine.iter().enumerate() {
                 let Some((o, frames)) = res else { continue };
                 let f = spec.freqs[j];
-                let t_fit = 1.0 / f;
+                let skip = jobs[si * spec.freqs.len() + j]
+                    .2
+                    .drive
+                    .as_ref()
+                    .map_or(1, |d| d.skip_periods);
+                let t_fit = f64::from(skip) / f;
                 loops.push(plot::Loop {
                     label: format!(
                         "{f} Hz: K = {:.3e} N/m, C = {:.3e} N s/m, r2 = {:.3}",
@@ -446,7 +464,7 @@ pub fn sweep(
                 let p = dir.join("loops.png");
                 plot::loops(
                     &p,
-                    &format!("{name}: force-displacement loops (periods after the first)"),
+                    &format!("{name}: force-displacement loops (the fitted periods)"),
                     "bush force K x + C v = -force (kN)",
                     &loops,
                 )?;

@@ -145,6 +145,7 @@ fn kc_csv_flags_a_poor_fit_and_keeps_a_failed_run() {
         cells: 16,
         steps: 10,
         last_change: [0.01, 0.2],
+        regions: "rubber 1->1, fluid 1->2".into(),
         status,
     };
     eulerbush::output::write_kc(
@@ -165,6 +166,8 @@ fn kc_csv_flags_a_poor_fit_and_keeps_a_failed_run() {
     assert_eq!(rows.len(), 4);
     assert!(rows.iter().all(|r| r.len() == head.len()), "{rows:?}");
     let st = head.iter().position(|h| h == "status").unwrap();
+    let rg = head.iter().position(|h| h == "regions").unwrap();
+    assert_eq!(rows[0][rg], "rubber 1->1; fluid 1->2");
     assert_eq!(rows[0][st], "ok");
     assert!(rows[1][st].starts_with("poor-fit"));
     assert!(rows[2][st].starts_with("unsettled"));

@@ -278,7 +278,7 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                     let line = match &row.status {
                         RowStatus::Failed(m) => format!("{} Hz: FAILED: {m}", row.freq),
                         st => format!(
-                            "{} Hz: K = {:.4e} N/m, C = {:.4e} N s/m, loss angle {:.2} deg, r2 = {:.4}{}, {} cells, {:.1} s",
+                            "{} Hz: K = {:.4e} N/m, C = {:.4e} N s/m, loss angle {:.2} deg, r2 = {:.4}{}, {} cells, regions {}, {:.1} s",
                             row.freq,
                             row.k,
                             row.c,
@@ -297,6 +297,7 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                                 _ => "",
                             },
                             row.cells,
+                            row.regions,
                             row.wall_s
                         ),
                     };

@@ -696,34 +696,39 @@ impl Instance {
     }
 
     /// The input's reconstruction over the coming step: the master's derivatives when it
-    /// gave them, else the first derivative estimated from the last two inputs received,
-    /// d1 = (x_n - x_n-1) / (t_n - t_n-1) (no second derivative). The latter makes the
-    /// reconstruction x_n + d1 tau second-order accurate in h: the shaft reaches the
-    /// master's displacement at t_n + h up to O(h^2), instead of lagging one step behind
-    /// it. Before the second input there is nothing to estimate from, and d1 = 0.
+    /// gave them, else the slope of the last two inputs received,
+    /// d1 = (x_n - x_n-1) / (t_n - t_n-1), and d2 = 0. The reconstruction x_n + d1 tau is
+    /// then second-order accurate in h: the shaft reaches the master's displacement at
+    /// t_n + h up to O(h^2) (an error in phase with the displacement, so no damping at
+    /// leading order) instead of lagging one step behind it. (The parabola through three
+    /// inputs would be third order, but turns a jump J into an excursion to 3 J and back
+    /// through 0.) Before the second input d1 = 0.
     pub fn input_derivatives(&self) -> [[f64; 2]; 2] {
         if self.dy.have_derivs {
             return self.dy.derivs;
         }
         let mut d = [[0.0; 2]; 2];
         if let Some((t1, x1)) = self.dy.coupling.last_input {
-            let dt = self.dy.time - t1;
-            if dt > 0.0 {
+            let h1 = self.dy.time - t1;
+            if h1 > 0.0 {
                 for k in 0..2 {
-                    d[0][k] = (self.dy.inputs[k] - x1[k]) / dt;
+                    d[0][k] = (self.dy.inputs[k] - x1[k]) / h1;
                 }
             }
         }
         d
     }
 
-    /// The shaft's motion over [t, t + h]: continuous in position and velocity, reaching
-    /// the input's reconstruction (see [`Instance::input_derivatives`]) by the end:
-    /// x_in(tau) = x + d1 tau + d2 tau^2 / 2, plus a cubic Hermite correction that starts
-    /// at the shaft's actual position and velocity and vanishes with its slope at tau = h.
-    /// A jump in the input becomes a finite velocity: without derivatives, a jump of J
-    /// estimates d1 = J / h_prev, the shaft overshoots by about J h / h_prev over the step
-    /// and comes back over the next, at speeds of order J / h.
+    /// The shaft's motion over [t, t + h]: continuous in position and velocity, following
+    /// the input's reconstruction (see [`Instance::input_derivatives`])
+    /// x_in(tau) = x + d1 tau + d2 tau^2 / 2 plus a cubic Hermite correction that starts at
+    /// the shaft's actual position and velocity and vanishes with its slope at
+    /// tau = H = max(h, previous h). With equal steps H = h and the shaft is on the
+    /// reconstruction at the end; a step shorter than the last (say the one before a stop
+    /// time) corrects only part of the mismatch, so that it never turns into a velocity
+    /// spike. A jump in the input becomes a finite velocity: without derivatives, a jump J
+    /// after steady inputs is extrapolated to 2 J over the step, and the next step brings
+    /// the shaft back to J, at speeds of order J / h.
     pub fn motion_for_step(&self, h: f64) -> Motion {
         let kin = self
             .dy
@@ -732,6 +737,7 @@ impl Instance {
             .map(|s| s.kinematics())
             .unwrap_or_default();
         let d = self.input_derivatives();
+        let hw = h.max(self.dy.h_prev);
         let mut c = [[0.0; 4]; 2];
         for k in 0..2 {
             let (xs, vs, x) = (kin.x[k], kin.v[k], self.dy.inputs[k]);
@@ -741,8 +747,8 @@ impl Instance {
             c[k] = [
                 xs,
                 vs,
-                0.5 * d2 - 3.0 * e0 / (h * h) - 2.0 * e1 / h,
-                2.0 * e0 / (h * h * h) + e1 / (h * h),
+                0.5 * d2 - 3.0 * e0 / (hw * hw) - 2.0 * e1 / hw,
+                2.0 * e0 / (hw * hw * hw) + e1 / (hw * hw),
             ];
         }
         Motion::Polynomial {

@@ -170,6 +170,9 @@ pub struct SweepRow {
     /// Relative change of K and of C between the fits of the last two periods (NaN with
     /// fewer than two periods in the fit).
     pub last_change: [f64; 2],
+    /// Face-connected regions of each deformable material at the start and the end, as
+    /// `rubber 1->1; fluid 1->1` (empty for a failed run).
+    pub regions: String,
     /// How it ended.
     pub status: RowStatus,
 }
@@ -188,16 +191,16 @@ impl SweepRow {
 
 /// Writes DIR/kc.csv: `freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s` (the contract's columns,
 /// in order), then `loss_angle_deg,loss_factor,cells,steps,K_last_change_rel,
-/// C_last_change_rel,status`; `status` is `ok`, `poor-fit(r2<0.9)`, `unsettled(...)` or
+/// C_last_change_rel,regions,status`; `status` is `ok`, `poor-fit(r2<0.9)`, `unsettled(...)` or
 /// `error: MESSAGE` (then K, C, r2 are NaN).
 pub fn write_kc(dir: &Path, rows: &[SweepRow]) -> Result<()> {
     let path = dir.join("kc.csv");
     let mut s = String::from(
-        "freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s,loss_angle_deg,loss_factor,cells,steps,K_last_change_rel,C_last_change_rel,status\n",
+        "freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s,loss_angle_deg,loss_factor,cells,steps,K_last_change_rel,C_last_change_rel,regions,status\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{:.9e},{:.9e},{:.9},{:.3},{:.6},{:.6e},{},{},{:.4e},{:.4e},{}\n",
+            "{},{:.9e},{:.9e},{:.9},{:.3},{:.6},{:.6e},{},{},{:.4e},{:.4e},{},{}\n",
             r.freq,
             r.k,
             r.c,
@@ -209,6 +212,7 @@ pub fn write_kc(dir: &Path, rows: &[SweepRow]) -> Result<()> {
             r.steps,
             r.last_change[0],
             r.last_change[1],
+            r.regions.replace([',', '\n'], ";"),
             r.status.csv()
         ));
     }

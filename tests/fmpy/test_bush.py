@@ -30,10 +30,10 @@ def test_bush_model1_through_the_fmu_gives_the_command_lines_k_and_c(fmu_path, t
     (per-period K still swings by 5 % at this grid, docs/bush.md), so the command line
     starts the same way as the FMU, which gets the sine from rest: impulsively
     (`drive.ramp_periods = 0`), and with the FMU's time step (h = 4 us in two sub-steps:
-    the numerical part of C depends on the step). Then K agrees within 2 %. Without input
-    derivatives the FMU follows the input one communication step h late,
-    x(t - h) = x - h v, which moves K h from C into the fit's C: C + K h within 3 % of the
-    command line's C."""
+    the numerical part of C depends on the step). Then K agrees within 2 % and C within 3 %:
+    without input derivatives the FMU reconstructs the input's rate from the last two
+    inputs, so the shaft is not one communication step h late (which would take K h,
+    7 % of C here, off the fitted C)."""
     cli = tmp_path / "cli"
     p = subprocess.run([EXE, "run", "bush-model1", "--set", "grid.cells=24", "--set", "drive.periods=4",
                         "--set", "drive.skip_periods=2", "--set", "drive.ramp_periods=0", "--set", "time.dt_max=2e-6", "--quiet", "--out", str(cli)],
@@ -52,7 +52,7 @@ def test_bush_model1_through_the_fmu_gives_the_command_lines_k_and_c(fmu_path, t
     assert np.all(np.isfinite(r["force.x"]))
     k, c = fit_kc(tt, A * np.sin(W * tt), A * W * np.cos(W * tt), r["force.x"], 2 / F)
     assert abs(k / k_cli - 1) < 0.02, (k, k_cli)
-    assert abs((c + k * h) / c_cli - 1) < 0.03, (c, k * h, c_cli)
+    assert abs(c / c_cli - 1) < 0.03, (c, k * h, c_cli)
 
 
 def test_standalone_bush_model2_fmu(tmp_path):

@@ -7,8 +7,8 @@ What the coupling must not do is add or remove energy: the amplitude after 20 pe
 must be what the bush's own loss factor eta (from the open-loop C) explains,
 exp(-pi eta 20), within 3 % (and inside the issue's x0.85 to x1.02 band), and the
 frequency that of the open-loop K within 2 %. Without input derivatives the FMU
-reconstructs the input's rate from the last two inputs; before that reconstruction a
-Jacobi master at these steps grew the amplitude by x1.6 (10 us) and x3.5 (50 us)."""
+reconstructs the input's rate from the last inputs; with the one-step lag it had before,
+the Jacobi master here grew the amplitude by x1.9 (10 us) and x6.9 (50 us)."""
 import json
 import math
 import os

@@ -22,9 +22,7 @@ def fit_kc(t, x, v, f, t0):
 
 def test_sinusoidal_input_gives_the_exact_stiffness(fmu_path):
     """annulus-elastic at 64 cells through simulate_fmu: K within 8 % of the exact
-    plane-strain value (4.2070e9 N/m per m). Without input derivatives the FMU follows the
-    input one communication step late, which shifts the phase by w h (0.013 rad here): it
-    shows up in C, not in K."""
+    plane-strain value (4.2070e9 N/m per m)."""
     stop = 2 / F
     r = fmpy.simulate_fmu(fmu_path, start_time=0, stop_time=stop, step_size=1e-5, output_interval=1e-5,
                           input=sine_input(stop), start_values={"grid.cells": 64},
@@ -79,9 +77,14 @@ def test_step_input_stays_bounded_and_finite(fmu_path):
 
 def test_odd_output_intervals(fmu_path):
     """Communication steps that do not divide the stop time and vary: the FMU reaches each
-    communication point exactly and the force agrees with a run on a regular grid."""
+    communication point exactly and the force agrees with a run on a regular grid. The
+    input A (1 - cos w t) starts at rest, so that the comparison is of the input's
+    reconstruction, not of the ringing an impulsive start leaves in the rubber. (With a
+    reconstruction that lags one step, the two runs differed by K A w (h1 - h2), 10 times
+    the bound below.)"""
     stop = 1e-3
-    sig = sine_input(stop)
+    t = np.linspace(0, stop, 4001)
+    sig = np.array(list(zip(t, A * (1 - np.cos(W * t)))), dtype=[("time", float), ("shaft.x", float)])
     r1 = fmpy.simulate_fmu(fmu_path, start_time=0, stop_time=stop, output_interval=3.7e-5,
                            input=sig, start_values={"grid.cells": 24}, output=["force.x"])
     assert abs(r1["time"][-1] - stop) < 1e-12
@@ -90,6 +93,9 @@ def test_odd_output_intervals(fmu_path):
                            input=sig, start_values={"grid.cells": 24}, output=["force.x"])
     f2 = np.interp(r1["time"], r2["time"], r2["force.x"])
     scale = np.max(np.abs(r2["force.x"]))
-    # the ZOH delay differs by the step sizes: K * A * w * (h1 - h2) bounds the difference
-    bound = 4.2e9 * A * W * (3.7e-5 - 1e-5) * 1.5
+    # the input's reconstruction from the last two inputs is second order: its error
+    # x'' h^2 ~ A (w h)^2 at the coarser interval, through K, sets the scale of the
+    # difference; the force's own linear extrapolation to the communication point and the
+    # short last step add errors of the same order (1.8 times that scale was measured)
+    bound = 4.2e9 * A * (W * 3.7e-5) ** 2 * 2.5
     assert np.max(np.abs(r1["force.x"] - f2)[r1["time"] > 2e-4]) < bound, (scale, bound)

@@ -135,10 +135,12 @@ print("OK")
 """)
 
 
-def test_input_derivatives_remove_the_one_step_delay():
-    """With input derivatives the shaft follows the master's polynomial, so the force at a
-    communication point pairs with the input there (no delay) and the fitted C is small;
-    without them the one-step delay F(t) = -K x(t - h) shows up as C = -K h."""
+def test_no_one_step_delay_with_or_without_input_derivatives():
+    """With input derivatives the shaft follows the master's polynomial; without them it
+    follows the rate reconstructed from the last two inputs. Either way the force at a
+    communication point pairs with the input there, and the fitted C stays far from the
+    C = -K h of a one-step delay F(t) = -K x(t - h) (what the FMU gave before the
+    reconstruction)."""
     out = check("""
 import numpy as np
 A, W, h = 1e-4, 2 * math.pi * 200, 2e-5
@@ -159,7 +161,7 @@ kd, cd = run(True)
 k0, c0 = run(False)
 print("K C with", kd, cd, "without", k0, c0)
 assert abs(kd / k0 - 1) < 0.05
-assert abs(c0 + k0 * h) < 0.3 * k0 * h, (c0, -k0 * h)
+assert abs(c0) < 0.2 * k0 * h, (c0, -k0 * h)
 assert abs(cd) < 0.2 * k0 * h, (cd, k0 * h)
 print("OK")
 """)
