@@ -362,7 +362,8 @@ pub fn sweep(
                     last_change: [f64::NAN; 2],
                     regions: regions_text(o),
                     status: RowStatus::Failed(
-                        "no K/C fit (needs at least 2 periods of drive)".into(),
+                        "no K/C fit (needs a whole period after the drive.skip_periods left out)"
+                            .into(),
                     ),
                 },
             },

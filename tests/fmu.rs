@@ -57,8 +57,11 @@ fn calling_sequence_is_enforced() {
     assert!(i.log.iter().any(|m| m.text.starts_with("fmi2DoStep")));
 }
 
-/// A jump of the input becomes a finite shaft velocity spread over one step, and the core
-/// takes more sub-steps while the shaft moves fast (advective limit).
+/// A jump of the input becomes a finite shaft velocity: without input derivatives the
+/// rate is the slope of the last two inputs, J / h, so over the jump's step the shaft goes
+/// to the extrapolated 2 J with that speed, and over the next (input steady, rate 0) back
+/// to J at rest; the core takes more sub-steps while the shaft moves fast (advective
+/// limit).
 #[test]
 fn input_jump_is_a_finite_velocity() {
     let mut i = Instance::new("jump", None, false).unwrap();
@@ -66,15 +69,57 @@ fn input_jump_is_a_finite_velocity() {
     i.enter_initialization();
     i.exit_initialization();
     let h = 1e-5;
+    let j = 2e-3;
     i.do_step(0.0, h);
     let calm = i.dy.substeps;
-    i.set_real(&[0], &[5e-3]);
+    i.set_real(&[0], &[j]);
     assert_eq!(i.do_step(h, h), Status::Ok);
     let kin = i.dy.sim.as_ref().unwrap().kinematics();
-    assert!((kin.x[0] - 5e-3).abs() < 1e-15);
-    assert!((kin.v[0] - 5e-3 / h).abs() < 1e-6, "{:?}", kin);
+    assert!((kin.x[0] - 2.0 * j).abs() < 1e-15, "{:?}", kin);
+    assert!((kin.v[0] - j / h).abs() < 1e-6, "{:?}", kin);
     assert!(i.dy.substeps > calm, "{} vs {calm}", i.dy.substeps);
     assert!(i.dy.force[0].is_finite());
+    assert_eq!(i.do_step(2.0 * h, h), Status::Ok);
+    let kin = i.dy.sim.as_ref().unwrap().kinematics();
+    assert!(
+        (kin.x[0] - j).abs() < 1e-15 && kin.v[0].abs() < 1e-9,
+        "{:?}",
+        kin
+    );
+}
+
+/// Without input derivatives the shaft does not lag: fed a ramp x = s t sampled at the
+/// communication points, it is on the ramp at every point after the first two (the
+/// reconstruction from the last two inputs is exact for a straight line), where the old
+/// rule (head for the input over one step) left it one step, s h, behind.
+#[test]
+fn a_ramp_input_is_followed_without_lag() {
+    let mut i = Instance::new("ramp", None, false).unwrap();
+    i.set_integer(&[0], &[20]);
+    i.enter_initialization();
+    i.exit_initialization();
+    let (h, s) = (1e-5, 0.3);
+    for n in 0..6 {
+        let t = n as f64 * h;
+        i.set_real(&[0], &[s * t]);
+        assert_eq!(i.do_step(t, h), Status::Ok);
+        if n >= 1 {
+            let kin = i.dy.sim.as_ref().unwrap().kinematics();
+            let exact = s * (t + h);
+            assert!(
+                (kin.x[0] - exact).abs() < 1e-12 * s * h.max(exact),
+                "{n}: {kin:?}"
+            );
+            assert!((kin.v[0] - s).abs() < 1e-9, "{n}: {kin:?}");
+        }
+    }
+    // the force's slope over the step is the output derivative; the tangent comes from
+    // the static estimate until the fit has seen half a window of motion
+    let mut d = [0.0];
+    assert_eq!(i.output_derivatives(&[2], &[1], &mut d), Status::Ok);
+    assert!(d[0].is_finite() && d[0] < 0.0, "{d:?}");
+    let t = i.tangent_stiffness();
+    assert!(!t[0].1 && t[0].0 < 0.0, "{t:?}");
 }
 
 /// An input beyond the clearance between shaft and housing is refused at fmi2DoStep.

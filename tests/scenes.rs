@@ -269,12 +269,13 @@ fn sweep_writes_kc_csv() {
     assert_eq!(code, 0, "{err}");
     let kc = std::fs::read_to_string(dir.join("kc.csv")).unwrap();
     let mut lines = kc.lines();
-    assert_eq!(
-        lines.next().unwrap(),
-        "freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s"
-    );
+    // the contract's columns first, in order; more follow
+    assert!(lines
+        .next()
+        .unwrap()
+        .starts_with("freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s,"));
     let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .map(|l| l.split(',').take(5).map(|x| x.parse().unwrap()).collect())
         .collect();
     assert_eq!(rows.len(), 2);
     assert_eq!(rows[0][0], 100.0);

@@ -190,7 +190,12 @@ pub fn kc_curves(path: &Path, title: &str, series: &[KcSeries]) -> Result<()> {
         ("stiffness K (MN/m)", k0, k1, 1e-6),
         ("damping C (kN s/m)", c0, c1, 1e-3),
     ];
-    for (p, (name, lo, hi, scale)) in panels.iter().zip(axes) {
+    // K is flat or rising with frequency, C falling: their legends go where the lines are not
+    let corners = [
+        SeriesLabelPosition::LowerRight,
+        SeriesLabelPosition::UpperRight,
+    ];
+    for ((p, (name, lo, hi, scale)), corner) in panels.iter().zip(axes).zip(corners) {
         let mut chart = ChartBuilder::on(p)
             .margin(20)
             .x_label_area_size(50)
@@ -230,7 +235,7 @@ pub fn kc_curves(path: &Path, title: &str, series: &[KcSeries]) -> Result<()> {
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerRight)
+            .position(corner)
             .draw()
             .map_err(&e)?;
     }

@@ -370,16 +370,6 @@ pub fn validate(source: &str, s: &Scene) -> Result<()> {
                 ),
             ));
         }
-        if f64::from(d.skip_periods) + 1.0 > d.periods {
-            return Err(Error::scene(
-                source,
-                "drive.skip_periods",
-                format!(
-                    "{} periods left out of the fit leave no whole period of the {} run",
-                    d.skip_periods, d.periods
-                ),
-            ));
-        }
         let n = (d.direction[0].powi(2) + d.direction[1].powi(2)).sqrt();
         if n == 0.0 {
             return Err(Error::scene(
