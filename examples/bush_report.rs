@@ -11,7 +11,7 @@ use eulerbush::output::plot::{kc_curves, KcSeries};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct Row {
     f: f64,
     k: f64,
@@ -20,6 +20,7 @@ struct Row {
     wall: f64,
     dk: f64,
     dc: f64,
+    status: String,
 }
 
 fn read(path: &Path) -> Option<Vec<Row>> {
@@ -28,6 +29,7 @@ fn read(path: &Path) -> Option<Vec<Row>> {
     let head: Vec<&str> = lines.next()?.split(',').collect();
     let col = |n: &str| head.iter().position(|h| *h == n);
     let (kc, cc) = (col("K_last_change_rel"), col("C_last_change_rel"));
+    let st = col("status");
     Some(
         lines
             .map(|l| {
@@ -41,6 +43,9 @@ fn read(path: &Path) -> Option<Vec<Row>> {
                     wall: num(4),
                     dk: kc.map_or(f64::NAN, num),
                     dc: cc.map_or(f64::NAN, num),
+                    status: st.and_then(|i| v.get(i)).map_or(String::new(), |x| {
+                        x.split('(').next().unwrap_or("").to_string()
+                    }),
                 }
             })
             .collect(),
@@ -140,13 +145,13 @@ fn main() {
             continue;
         }
         println!("\n### {tag}\n");
-        println!("| cells | f (Hz) | K (N/m) | C (N s/m) | loss factor | r2 | K, C change, last period | wall (s) |");
-        println!("|---|---|---|---|---|---|---|---|");
+        println!("| cells | f (Hz) | K (N/m) | C (N s/m) | loss factor | r2 | K, C change, last period | status | wall (s) |");
+        println!("|---|---|---|---|---|---|---|---|---|");
         for (cells, rows) in &runs {
             for r in rows.iter() {
                 let eta = r.c * 2.0 * std::f64::consts::PI * r.f / r.k;
                 println!(
-                    "| {cells} | {} | {:.4e} | {:.4e} | {:.4} | {:.4} | {:.1} %, {:.1} % | {:.0} |",
+                    "| {cells} | {} | {:.4e} | {:.4e} | {:.4} | {:.4} | {:.1} %, {:.1} % | {} | {:.0} |",
                     r.f,
                     r.k,
                     r.c,
@@ -154,6 +159,7 @@ fn main() {
                     r.r2,
                     100.0 * r.dk,
                     100.0 * r.dc,
+                    r.status,
                     r.wall
                 );
             }

@@ -3,12 +3,15 @@
     body (m_b) --[ bush FMU: shaft on the wheel, housing in the body ]-- wheel (m_w)
     wheel --[ tyre spring k_t ]-- road bump
 
-The bush is `annulus-elastic` with a road-vehicle rubber (G = 1 MPa, 50 mm long), so the
-body-wheel mode sits near 40 Hz and the wheel-hop mode near 10 Hz. The master is a
-Gauss-Seidel loop in fmpy: the bush steps first with the relative displacement and its
-rate (input derivative), then both masses step with its force (symplectic Euler). A
-Kelvin-Voigt spring with the bush's exact static stiffness, integrated in the same loop,
-is drawn beside it for comparison.
+The bush is `annulus-elastic` with a road-vehicle rubber (G = 1 MPa, 50 mm long,
+K = 2.1e6 N/m), so the car's two modes are near 4 Hz (body and wheel together on the tyre)
+and 41 Hz (body against wheel through the bush). The master is a Gauss-Seidel loop in
+fmpy: the masses move first by velocity Verlet's position update (with the forces at
+t_n), the bush steps from t_n with the relative displacement and its rate (input
+derivative) and returns its force at t_n + h, and the velocities are updated with the mean
+of the forces at t_n and t_n + h. The same car with an ideal spring of the bush's exact
+static stiffness in place of the FMU, integrated by the same scheme (its force taken at the
+new positions), is drawn beside it.
 
     .venv/bin/python examples/quarter_car.py [--fmu target/fmu/EulerBush.fmu] [--out out/quarter-car]
 
@@ -41,22 +44,28 @@ def road(t, t0=0.02, length=0.04, height=0.01):
 
 
 def simulate(bush_step, stop, h):
-    """The quarter car, Gauss-Seidel: at each communication point t the bush gets the
-    relative displacement and velocity (wheel - body) and steps to t + h, returning its
-    force on the wheel there; then both masses step with it (symplectic Euler)."""
+    """The quarter car by velocity Verlet. `bush_step(t, h, rel, relv, rel_new)` steps the
+    bush from t with the relative displacement and velocity (wheel - body) there and
+    returns its force on the wheel at t + h (`rel_new` is the relative displacement at
+    t + h, which an ideal spring may use and the FMU does not need)."""
     n = int(round(stop / h))
     out = np.zeros((n + 1, 7))
     xb = vb = xw = vw = 0.0
+    f = 0.0                                   # the bush's force on the wheel at t_n
+    ft = 0.0                                  # the tyre's
     for i in range(n):
         t = i * h
         rel, relv = xw - xb, vw - vb
-        f = bush_step(t, h, rel, relv)          # on the wheel; the body gets -f
-        ft = K_TYRE * (road(t) - xw)
-        vw += h * (f + ft) / M_WHEEL
-        vb += h * (-f) / M_BODY
-        xw += h * vw
-        xb += h * vb
-        out[i + 1] = [t + h, xb, xw, road(t + h), rel, f, ft]
+        # positions with the forces at t_n
+        xw_new = xw + h * vw + 0.5 * h * h * (f + ft) / M_WHEEL
+        xb_new = xb + h * vb + 0.5 * h * h * (-f) / M_BODY
+        # the bush from t_n to t_n + h, the tyre at the new position
+        f_new = bush_step(t, h, rel, relv, xw_new - xb_new)
+        ft_new = K_TYRE * (road(t + h) - xw_new)
+        vw += 0.5 * h * (f + ft + f_new + ft_new) / M_WHEEL
+        vb += 0.5 * h * (-f - f_new) / M_BODY
+        xw, xb, f, ft = xw_new, xb_new, f_new, ft_new
+        out[i + 1] = [t + h, xb, xw, road(t + h), xw - xb, f, ft]
     return out
 
 
@@ -76,7 +85,7 @@ def fmu_bush(fmu, cells):
     s.enterInitializationMode()
     s.exitInitializationMode()
 
-    def step(t, h, rel, relv):
+    def step(t, h, rel, relv, _rel_new):
         s.setReal([vr["shaft.x"]], [rel])
         s.setRealInputDerivatives([vr["shaft.x"]], [1], [relv])
         s.doStep(t, h)
@@ -86,14 +95,14 @@ def fmu_bush(fmu, cells):
 
 
 def run(fmu, stop=0.3, h=2e-4, cells=24):
-    """The quarter car with the bush FMU, and with a spring of the bush's static stiffness
-    given the same input reconstruction (force at t + h = -K (x + v h))."""
+    """The quarter car with the bush FMU, and with an ideal spring of the bush's exact
+    static stiffness (force at t + h = -K times the relative displacement there)."""
     k = bush_static_k()
     s, step = fmu_bush(fmu, cells)
     co = simulate(step, stop, h)
     s.terminate()
     s.freeInstance()
-    kv = simulate(lambda t, h_, rel, relv: -k * (rel + relv * h_), stop, h)
+    kv = simulate(lambda t, h_, rel, relv, rel_new: -k * rel_new, stop, h)
     return co, kv, k
 
 
@@ -117,12 +126,12 @@ def main():
     ax[0].plot(t, co[:, 3] * 1e3, "k:", label="road")
     ax[0].plot(t, co[:, 1] * 1e3, label="body (bush FMU)")
     ax[0].plot(t, co[:, 2] * 1e3, label="wheel (bush FMU)")
-    ax[0].plot(t, kv[:, 1] * 1e3, "--", label="body (spring, static K)")
-    ax[0].plot(t, kv[:, 2] * 1e3, "--", label="wheel (spring, static K)")
+    ax[0].plot(t, kv[:, 1] * 1e3, "--", label="body (ideal spring, static K)")
+    ax[0].plot(t, kv[:, 2] * 1e3, "--", label="wheel (ideal spring, static K)")
     ax[0].set_ylabel("displacement (mm)")
     ax[0].legend(fontsize=8)
     ax[1].plot(t, co[:, 4] * 1e3, label="bush FMU")
-    ax[1].plot(t, (kv[:, 2] - kv[:, 1]) * 1e3, "--", label="spring")
+    ax[1].plot(t, (kv[:, 2] - kv[:, 1]) * 1e3, "--", label="ideal spring")
     ax[1].set_ylabel("bush deflection (mm)")
     ax[1].legend(fontsize=8)
     ax[2].plot(t, co[:, 5], label="bush force on the wheel")

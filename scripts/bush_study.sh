@@ -5,7 +5,7 @@
 # ${1:-out/bush-study}/<tag>-<cells>/kc.csv. The hydro bushes run 6 periods and fit the
 # last 4 (their fluid takes two periods to settle, docs/bush.md); the all-rubber bush
 # settles within the first period and runs the presets' 3. Two streams side by side, about
-# 50 minutes on the 2-core machine.
+# an hour on the 2-core machine (the longer stream, model 2, took 58 minutes).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-out/bush-study}

@@ -157,3 +157,109 @@ fn nonzero_start_time() {
     assert_eq!(n0, n1);
     assert!((f1 / f0 - 1.0).abs() < 1e-6, "{f0} vs {f1}");
 }
+
+/// A communication step of one core step still gives the force at its end (extrapolated
+/// from the previous step's last core force) and a force slope; a master's derivative for
+/// one axis leaves the other axis reconstructed (a ramp in y followed without lag).
+#[test]
+fn single_core_step_and_per_axis_derivatives() {
+    let mut i = Instance::new("one", None, false).unwrap();
+    i.set_integer(&[0], &[20]);
+    i.enter_initialization();
+    i.exit_initialization();
+    let h = 0.5 * i.dy.sim.as_ref().unwrap().stable_dt();
+    let s = 0.2;
+    for n in 0..5 {
+        let t = n as f64 * h;
+        i.set_real(&[0, 1], &[s * t, s * t]);
+        // the x rate from the master, y left to the FMU
+        i.set_input_derivatives(&[0], &[1], &[s]);
+        assert_eq!(i.do_step(t, h), Status::Ok);
+        assert_eq!(i.dy.substeps, 1);
+    }
+    let kin = i.dy.sim.as_ref().unwrap().kinematics();
+    let exact = s * 5.0 * h;
+    for k in 0..2 {
+        assert!((kin.x[k] - exact).abs() < 1e-9 * exact, "{k}: {kin:?}");
+        assert!((kin.v[k] - s).abs() < 1e-9, "{k}: {kin:?}");
+    }
+    let mut d = [0.0; 2];
+    assert_eq!(i.output_derivatives(&[2, 3], &[1, 1], &mut d), Status::Ok);
+    assert!(d.iter().all(|x| x.is_finite() && *x < 0.0), "{d:?}");
+    // the output is the force extrapolated to the step's end, not the core force at its start
+    let core = i.dy.sim.as_ref().unwrap().force();
+    assert!((i.dy.force[0] - core[0]).abs() > 0.0);
+}
+
+/// An input jump to within the clearance whose extrapolated path would leave it: the step
+/// is taken heading for the input without the rate, returns fmi2Warning with the reason
+/// logged, and the shaft stays inside.
+#[test]
+fn an_extrapolated_path_past_the_clearance_falls_back_to_the_input() {
+    let mut i = Instance::new("edge", None, true).unwrap();
+    i.set_integer(&[0], &[20]);
+    i.enter_initialization();
+    i.exit_initialization();
+    let h = 1e-5;
+    i.do_step(0.0, h);
+    // annulus-elastic: 30 - 10 mm less two cells of 3.1 mm: limit 13.8 mm
+    i.set_real(&[0], &[0.012]);
+    assert_eq!(i.do_step(h, h), Status::Warning);
+    let kin = i.dy.sim.as_ref().unwrap().kinematics();
+    assert!((kin.x[0] - 0.012).abs() < 1e-15, "{kin:?}");
+    assert!(
+        i.log.iter().any(|m| m.text.contains("past the clearance")),
+        "{:?}",
+        i.log
+    );
+}
+
+/// The directional derivative d force / d shaft: in Initialization Mode the static
+/// stiffness of the bonded annulus, 4 pi G L / (ln 3 - 0.8) for annulus-elastic; after the
+/// shaft has oscillated at 200 Hz for 15 ms, the running fit's K, within 5 % of the K
+/// that a `run` of the same scene fits (and no longer the static estimate).
+#[test]
+fn directional_derivative_is_the_static_then_the_fitted_stiffness() {
+    let mut i = Instance::new("tangent", None, false).unwrap();
+    i.set_integer(&[0], &[24]);
+    i.enter_initialization();
+    let mut out = [0.0; 2];
+    assert_eq!(
+        i.directional_derivative(&[2, 3], &[0], &[1.0], &mut out),
+        Status::Ok,
+        "{:?}",
+        i.log
+    );
+    let ks = 4.0 * std::f64::consts::PI * 1e8 * 1.0 / (3f64.ln() - 0.8);
+    assert!((out[0] + ks).abs() < 1e-9 * ks && out[1] == 0.0, "{out:?}");
+    i.exit_initialization();
+    let (a, w, h) = (1e-4, 2.0 * std::f64::consts::PI * 200.0, 2e-5);
+    for n in 0..750 {
+        let t = n as f64 * h;
+        i.set_real(&[0], &[a * (w * t).sin()]);
+        i.set_input_derivatives(&[0], &[1], &[a * w * (w * t).cos()]);
+        assert_eq!(i.do_step(t, h), Status::Ok);
+    }
+    let tan = i.tangent_stiffness();
+    assert!(tan[0].1 && !tan[1].1, "{tan:?}");
+    let sc = eulerbush::Scene::load("annulus-elastic", &["grid.cells=24".into()]).unwrap();
+    let k = eulerbush::Simulation::new(&sc)
+        .unwrap()
+        .run(&mut |_, _| {})
+        .unwrap()
+        .fit
+        .unwrap()
+        .k;
+    assert!((-tan[0].0 / k - 1.0).abs() < 0.05, "{} vs {k}", -tan[0].0);
+    // solver diagnostics: 0; a parameter as unknown: refused
+    let mut o = [1.0];
+    assert_eq!(
+        i.directional_derivative(&[4], &[0], &[1.0], &mut o),
+        Status::Ok
+    );
+    assert_eq!(o[0], 0.0);
+    assert_eq!(
+        i.directional_derivative(&[6], &[0], &[1.0], &mut o),
+        Status::Error
+    );
+}

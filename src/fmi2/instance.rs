@@ -71,6 +71,12 @@ pub const TANGENT_WINDOW: f64 = 0.01;
 pub struct Coupling {
     /// Time and value of the inputs at the start of the last successful fmi2DoStep.
     pub last_input: Option<(f64, [f64; 2])>,
+    /// Axes whose first derivative the master set for the coming step (the others are
+    /// reconstructed from the inputs).
+    pub deriv_axes: [bool; 2],
+    /// The last core step of the last fmi2DoStep: its start time and force, so that a
+    /// communication step of a single core step still extrapolates to its end.
+    pub last_core: Option<(f64, [f64; 2])>,
     /// d force / dt at the end of the last step (N/s), from its last two core forces.
     pub dforce: [f64; 2],
     /// Per axis, exponentially forgetting least-squares sums of F_k = -(K x_k + C v_k)
@@ -691,6 +697,9 @@ impl Instance {
             }
             self.dy.derivs[order as usize - 1][k] = v;
             self.dy.have_derivs = true;
+            if order == 1 {
+                self.dy.coupling.deriv_axes[k] = true;
+            }
         }
         Status::Ok
     }
@@ -704,14 +713,16 @@ impl Instance {
     /// inputs would be third order, but turns a jump J into an excursion to 3 J and back
     /// through 0.) Before the second input d1 = 0.
     pub fn input_derivatives(&self) -> [[f64; 2]; 2] {
-        if self.dy.have_derivs {
-            return self.dy.derivs;
-        }
         let mut d = [[0.0; 2]; 2];
-        if let Some((t1, x1)) = self.dy.coupling.last_input {
-            let h1 = self.dy.time - t1;
-            if h1 > 0.0 {
-                for k in 0..2 {
+        let last = self.dy.coupling.last_input;
+        for k in 0..2 {
+            if self.dy.coupling.deriv_axes[k] {
+                // the master's, per axis (a second derivative only with a first)
+                d[0][k] = self.dy.derivs[0][k];
+                d[1][k] = self.dy.derivs[1][k];
+            } else if let Some((t1, x1)) = last {
+                let h1 = self.dy.time - t1;
+                if h1 > 0.0 {
                     d[0][k] = (self.dy.inputs[k] - x1[k]) / h1;
                 }
             }
@@ -730,13 +741,16 @@ impl Instance {
     /// after steady inputs is extrapolated to 2 J over the step, and the next step brings
     /// the shaft back to J, at speeds of order J / h.
     pub fn motion_for_step(&self, h: f64) -> Motion {
+        self.motion_with(h, self.input_derivatives())
+    }
+
+    fn motion_with(&self, h: f64, d: [[f64; 2]; 2]) -> Motion {
         let kin = self
             .dy
             .sim
             .as_ref()
             .map(|s| s.kinematics())
             .unwrap_or_default();
-        let d = self.input_derivatives();
         let hw = h.max(self.dy.h_prev);
         let mut c = [[0.0; 4]; 2];
         for k in 0..2 {
@@ -784,7 +798,22 @@ impl Instance {
                 "fmi2DoStep: shaft displacement ({x}, {y}) m reaches the clearance: it must stay below {limit:.4e} m (housing bore less shaft radius less two cells)"
             ));
         }
-        let motion = self.motion_for_step(h);
+        let mut motion = self.motion_for_step(h);
+        // the rate extrapolates: a jump of the input to within the clearance may carry the
+        // path beyond it; then this step heads for the input at rest instead, and returns
+        // fmi2Warning saying so
+        let mut status = Status::Ok;
+        if path_reach(&motion, h) >= limit {
+            motion = self.motion_with(h, [[0.0; 2]; 2]);
+            status = Status::Warning;
+            self.say(
+                Status::Warning,
+                "logStatusWarning",
+                format!(
+                    "fmi2DoStep at t = {t}: the input's extrapolated rate would carry the shaft past the clearance ({limit:.4e} m); this step heads for the input ({x}, {y}) m without it"
+                ),
+            );
+        }
         let Some(sim) = self.dy.sim.as_mut() else {
             return self.error("fmi2DoStep: no simulation (initialization did not complete)");
         };
@@ -794,7 +823,7 @@ impl Instance {
         let t_end = t0 + h;
         let mut n = 0;
         let mut prev: Option<(f64, [f64; 2])> = None;
-        let mut last: Option<(f64, [f64; 2])> = None;
+        let mut last: Option<(f64, [f64; 2])> = self.dy.coupling.last_core;
         let eps = 1e-12 * h;
         let mut failure = None;
         let mut tangent = self.dy.coupling.tangent;
@@ -854,6 +883,8 @@ impl Instance {
         };
         self.dy.coupling.tangent = tangent;
         self.dy.coupling.last_input = Some((t0, self.dy.inputs));
+        self.dy.coupling.last_core = last;
+        self.dy.coupling.deriv_axes = [false; 2];
         let rep = sim.last();
         self.dy.dt = rep.dt;
         self.dy.div_max = rep.div_max;
@@ -863,7 +894,7 @@ impl Instance {
         self.dy.h_prev = h;
         self.dy.have_derivs = false;
         self.dy.derivs = [[0.0; 2]; 2];
-        Status::Ok
+        status
     }
 
     /// fmi2GetRealOutputDerivatives: order 1 of `force.x`, `force.y`, the slope of the
@@ -896,10 +927,13 @@ impl Instance {
 
     /// The tangent stiffness d force_k / d shaft_k (N/m, negative: the bush pulls back) per
     /// axis, and whether it comes from the running fit. The fit is F_k = -(K x_k + C v_k)
-    /// over the core steps with forgetting time [`TANGENT_WINDOW`]: once the shaft has
-    /// moved along axis k for half a window with x and v far from collinear, it gives -K of
-    /// the motion the bush is in (the dynamic stiffness at the frequency it moves at; the
-    /// damping C stays out). Before that, the static stiffness of a bonded incompressible
+    /// over the core steps with forgetting time [`TANGENT_WINDOW`]: once the samples weigh
+    /// half a window (after tau ln 2 = 6.9 ms of motion) and x and v are far from collinear
+    /// over it, it gives -K of the motion the bush is in (the in-phase, dynamic stiffness at
+    /// the frequency it moves at, for motions faster than about 1 / TANGENT_WINDOW; the
+    /// damping C stays out). It is d force / d shaft displacement of the bush; the
+    /// sensitivity of the next output to an input without derivatives is larger, because
+    /// the reconstruction uses that input twice (its value and the rate from it). Before that, the static stiffness of a bonded incompressible
     /// annulus with the scene's shaft and housing radii and background shear modulus,
     /// 4 pi G L / (ln(b/a) - (b^2 - a^2) / (b^2 + a^2)). Cross terms are taken as 0.
     pub fn tangent_stiffness(&self) -> [(f64, bool); 2] {
@@ -935,9 +969,8 @@ impl Instance {
     ) -> Status {
         if !matches!(
             self.dy.phase,
-            Phase::StepComplete | Phase::StepFailed | Phase::Terminated
-        ) || self.dy.sim.is_none()
-        {
+            Phase::Initialization | Phase::StepComplete | Phase::StepFailed | Phase::Terminated
+        ) {
             return self.bad_state("fmi2GetDirectionalDerivative");
         }
         let mut axes_in = vec![];
@@ -951,12 +984,30 @@ impl Instance {
                 }
             }
         }
-        let j = self.tangent_stiffness();
+        // in Initialization Mode there is no simulation yet: the static estimate of the
+        // scene being set up
+        let j = if self.dy.sim.is_some() {
+            self.tangent_stiffness()
+        } else {
+            match self.build_scene() {
+                Ok(sc) => [(-static_stiffness(&sc), false); 2],
+                Err(e) => return self.error(format!("fmi2GetDirectionalDerivative: {e}")),
+            }
+        };
         for (i, &vr) in unknowns.iter().enumerate() {
-            let Some(Binding::Force(k)) = variables::lookup(Ty::Real, vr).map(|v| v.binding) else {
-                return self.error(format!(
-                    "fmi2GetDirectionalDerivative: unknown {vr} is not force.x or force.y"
-                ));
+            let binding = variables::lookup(Ty::Real, vr).map(|v| v.binding);
+            let k = match binding {
+                Some(Binding::Force(k)) => k,
+                // the solver's diagnostics do not depend on the input in any usable way
+                Some(Binding::TimeStep | Binding::DivMax) => {
+                    out[i] = 0.0;
+                    continue;
+                }
+                _ => {
+                    return self.error(format!(
+                        "fmi2GetDirectionalDerivative: unknown {vr} is not an output (force.x = 2, force.y = 3, solver.time_step = 4, solver.div_max = 5)"
+                    ))
+                }
             };
             out[i] = axes_in
                 .iter()
@@ -1020,4 +1071,19 @@ pub fn static_stiffness(sc: &Scene) -> f64 {
     }
     let d = (b / a).ln() - (b * b - a * a) / (b * b + a * a);
     4.0 * std::f64::consts::PI * g * sc.axial_length / d
+}
+
+/// The largest distance from rest the shaft reaches on `m` over [0, h] (sampled finely
+/// enough for a cubic: 64 points and the ends).
+fn path_reach(m: &Motion, h: f64) -> f64 {
+    let Motion::Polynomial { c, .. } = m else {
+        return 0.0;
+    };
+    (0..=64)
+        .map(|i| {
+            let tau = h * i as f64 / 64.0;
+            let p = |k: usize| c[k][0] + tau * (c[k][1] + tau * (c[k][2] + tau * c[k][3]));
+            p(0).hypot(p(1))
+        })
+        .fold(0.0, f64::max)
 }

@@ -139,7 +139,7 @@ for name, call in (
     ("output derivative of order 2", lambda: s.getRealOutputDerivatives([2], [2])),
     ("output derivative of an input", lambda: s.getRealOutputDerivatives([0], [1])),
     ("cancel", lambda: s.fmi2CancelStep(s.component)),
-    ("directional derivative of the time step", lambda: s.getDirectionalDerivative([4], [0], [1.0])),
+    ("directional derivative of a parameter", lambda: s.getDirectionalDerivative([6], [0], [1.0])),
     ("directional derivative by a parameter", lambda: s.getDirectionalDerivative([2], [6], [1.0])),
 ):
     try:
