@@ -108,3 +108,35 @@ if __name__ == "__main__":
     with Pool(2) as p:
         for r in p.map(run_case, cases):
             print(r)
+
+
+def mass_on_bush_libcosim(fmu, h, mass, v0, periods, f0, cells=32, axial=0.05):
+    """The Jacobi loop of `mass_on_bush` with libcosim (libcosimpy) stepping the FMU: the
+    mass's displacement goes in through an override manipulator, the force comes back
+    through a last-value observer."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+    ex = CosimExecution.from_step_size(step_size=int(round(h * 1e9)))
+    i = ex.add_local_slave(CosimLocalSlave(fmu_path=fmu, instance_name="bush"))
+    ex.integer_initial_value(i, VR_CELLS, cells)
+    ex.real_initial_value(i, VR_AXIAL, axial)
+    man = CosimManipulator.create_override()
+    ex.add_manipulator(man)
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    n = int(round(periods / f0 / h))
+    t = np.zeros(n + 1)
+    xs = np.zeros(n + 1)
+    x, v, f = 0.0, v0, 0.0
+    for k in range(n):
+        man.slave_real_values(i, [VR_X], [x])
+        if k > 0:
+            f = obs.last_real_values(i, [VR_F])[0]
+        if not ex.step():
+            raise RuntimeError(f"libcosim step {k} failed")
+        v += h * f / mass
+        x += h * v
+        t[k + 1], xs[k + 1] = (k + 1) * h, x
+    return t, xs

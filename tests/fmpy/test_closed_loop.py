@@ -69,3 +69,16 @@ def test_quarter_car_example(fmu_path, tmp_path):
     peak_f, peak_s = np.max(np.abs(fmu_defl)), np.max(np.abs(spring_defl))
     assert abs(peak_f / peak_s - 1) < 0.10, (peak_f, peak_s)
     assert (tmp_path / "quarter_car.png").stat().st_size > 10000
+
+
+def test_the_same_loop_through_libcosim(fmu_path, tmp_path):
+    """The Jacobi loop with libcosim stepping the bush FMU (closed_loop.py), h = 50 us, no
+    input derivatives (libcosim's override sets values only): the same frequency and decay
+    bounds as under fmpy."""
+    k, c = open_loop(tmp_path)
+    w = 2 * math.pi * F0
+    expected = math.exp(-math.pi * (c * w / k) * PERIODS)
+    t, x = cl.mass_on_bush_libcosim(fmu_path, 5e-5, k / w ** 2, w * 1e-4, PERIODS, F0)
+    freq, growth = cl.frequency_and_growth(t, x, F0)
+    assert abs(freq / F0 - 1) < 0.02, freq
+    assert abs(growth / expected - 1) < 0.03 and 0.85 <= growth <= 1.02, (growth, expected)
