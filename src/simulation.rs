@@ -396,6 +396,14 @@ impl<const D: usize> Sim<D> {
         }
         let dt_adv = if adv > 0.0 { 1.0 / adv } else { f64::INFINITY };
         let mut dt = self.scene.time.safety * self.dt_material.min(dt_adv);
+        // resolve a sinusoidal drive: the material and advective limits of a thin, light
+        // fluid at a small amplitude can exceed the period
+        if let Some(Motion::Sine { omega, .. }) = self.shaft.as_ref().map(|s| &s.motion) {
+            if *omega > 0.0 {
+                let n = f64::from(self.scene.time.steps_per_period.max(1));
+                dt = dt.min(2.0 * std::f64::consts::PI / omega / n);
+            }
+        }
         if let Some(m) = self.scene.time.dt_max {
             dt = dt.min(m);
         }
@@ -972,6 +980,8 @@ impl<const D: usize> Sim<D> {
             && s.phi_shaft.as_ref().map(|v| v.len())
                 == self.fields.phi_shaft.as_ref().map(|v| v.len())
             && s.kind.len() == self.grid.nnodes
+            // a node is free, on the shaft, fixed, or on one of the 2 D moving walls
+            && s.kind.iter().all(|&k| (k as usize) < MOVING as usize + 2 * D)
             && s.raw_force.len() == D
             && s.motion.is_some() == self.shaft.is_some();
         if !ok {

@@ -263,3 +263,19 @@ fn directional_derivative_is_the_static_then_the_fitted_stiffness() {
         Status::Error
     );
 }
+
+/// A state whose node kinds are out of range (a corrupt serialized FMU state) is refused
+/// by restore with an error, instead of indexing past the walls when the next step
+/// applies the constraints.
+#[test]
+fn a_snapshot_with_corrupt_node_kinds_is_refused() {
+    let sc = eulerbush::Scene::load("annulus-elastic", &["grid.cells=16".into()]).unwrap();
+    let mut sim = eulerbush::Simulation::new(&sc).unwrap();
+    let mut snap = sim.snapshot();
+    assert!(sim.restore(&snap).is_ok());
+    snap.kind[3] = 200;
+    assert!(sim.restore(&snap).is_err());
+    // the simulation still steps
+    let dt = sim.stable_dt();
+    assert!(sim.step_dt(dt).is_ok());
+}

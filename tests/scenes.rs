@@ -287,3 +287,32 @@ fn sweep_writes_kc_csv() {
     assert_eq!(code, 2, "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The time step resolves the drive: the paper's thin, light fluid (500 kg/m^3,
+/// 7.7 mPa s) in the annulus at 300 Hz and 0.01 mm has material and advective limits far
+/// above the period (before, 3 periods took 2 steps of 5 ms and gave r2 = 0). With
+/// `time.steps_per_period` (100) it takes 100 steps a period, the fit describes the force
+/// (r2 > 0.999), and K is within 5 % of the exact -7.164e5 N/m per m (REFERENCE.md; C, the
+/// Stokes layer of 0.13 mm, is not resolved at 64 cells and not checked here).
+#[test]
+fn the_time_step_resolves_the_drive() {
+    let sets = [
+        "grid.cells=64",
+        "drive.amplitude=1e-5",
+        "materials.fluid.viscosity=7.7e-3",
+        "materials.fluid.density=500",
+        "drive.frequency=300",
+    ]
+    .map(String::from);
+    let sc = Scene::load("annulus-fluid", &sets).unwrap();
+    let mut sim = Sim::<2>::new(&sc).unwrap();
+    let o = sim.run(&mut |_, _| {}).unwrap();
+    assert!(o.steps >= 300, "{} steps", o.steps);
+    assert!(o.stats.dt_max <= 1.0 / 300.0 / 100.0 * (1.0 + 1e-12));
+    let f = o.fit.unwrap();
+    assert!(f.r2 > 0.999, "{f:?}");
+    assert!((f.k / -7.164e5 - 1.0).abs() < 0.05, "{f:?}");
+    let (code, _, err) = cli(&["run", "annulus-fluid", "--set", "time.steps_per_period=2"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("time.steps_per_period"), "{err}");
+}

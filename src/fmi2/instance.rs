@@ -302,6 +302,13 @@ impl Instance {
         }
     }
 
+    /// Answers fmi2Discard (what the standard gives for a status the FMU does not
+    /// provide): queues the message and returns `Status::Discard`.
+    pub fn discard(&mut self, text: impl Into<String>) -> Status {
+        self.say(Status::Discard, "logStatusDiscard", text);
+        Status::Discard
+    }
+
     /// Reports an error: queues the message and returns `Status::Error`.
     pub fn error(&mut self, text: impl Into<String>) -> Status {
         self.say(Status::Error, "logStatusError", text);

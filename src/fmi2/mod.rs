@@ -42,7 +42,7 @@ struct Component {
     name: CString,
     /// Strings returned by fmi2GetString (valid until the next call).
     strings: Vec<CString>,
-    /// Set after a panic: only fmi2FreeInstance is accepted.
+    /// Set after a panic: only fmi2FreeInstance and fmi2FreeFMUstate are accepted.
     fatal: bool,
 }
 
@@ -110,7 +110,9 @@ unsafe fn with(
         return fmi2Status_fmi2Error;
     }
     let comp = &mut *(c as *mut Component);
-    if comp.fatal {
+    // after a fatal error only freeing is allowed: the instance and its states, which
+    // would otherwise leak
+    if comp.fatal && call != "fmi2FreeFMUstate" {
         log_raw(
             comp.logger,
             comp.env,
@@ -720,7 +722,7 @@ pub unsafe extern "C" fn fmi2GetStatus(
     _value: *mut fmi2Status,
 ) -> fmi2Status {
     with(c, "fmi2GetStatus", |comp| {
-        comp.inst.error(
+        comp.inst.discard(
             "fmi2GetStatus: no asynchronous step is pending (canRunAsynchronuously=\"false\")",
         )
     })
@@ -740,8 +742,8 @@ pub unsafe extern "C" fn fmi2GetRealStatus(
             *value = comp.inst.dy.last_successful_time;
             Status::Ok
         } else {
-            comp.inst.error(format!(
-                "fmi2GetRealStatus: status kind {s} is not a Real status"
+            comp.inst.discard(format!(
+                "fmi2GetRealStatus: status kind {s} is not a Real status this FMU provides"
             ))
         }
     })
@@ -754,7 +756,7 @@ pub unsafe extern "C" fn fmi2GetIntegerStatus(
     _value: *mut fmi2Integer,
 ) -> fmi2Status {
     with(c, "fmi2GetIntegerStatus", |comp| {
-        comp.inst.error(format!(
+        comp.inst.discard(format!(
             "fmi2GetIntegerStatus: status kind {s}: there are no Integer statuses"
         ))
     })
@@ -774,8 +776,8 @@ pub unsafe extern "C" fn fmi2GetBooleanStatus(
             *value = comp.inst.dy.terminated as fmi2Boolean;
             Status::Ok
         } else {
-            comp.inst.error(format!(
-                "fmi2GetBooleanStatus: status kind {s} is not a Boolean status"
+            comp.inst.discard(format!(
+                "fmi2GetBooleanStatus: status kind {s} is not a Boolean status this FMU provides"
             ))
         }
     })
@@ -788,7 +790,7 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
     _value: *mut fmi2String,
 ) -> fmi2Status {
     with(c, "fmi2GetStringStatus", |comp| {
-        comp.inst.error(format!(
+        comp.inst.discard(format!(
             "fmi2GetStringStatus: status kind {s}: there are no String statuses"
         ))
     })
@@ -839,6 +841,43 @@ const _: () = {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// After a fatal error the instance refuses everything but freeing: its FMU states
+    /// can still be freed (they would leak otherwise); status kinds the FMU does not
+    /// provide answer fmi2Discard, as the standard says.
+    #[test]
+    fn states_can_be_freed_after_a_fatal_error_and_absent_statuses_discard() {
+        let inst = Instance::new("t", None, false).unwrap();
+        let c = Box::into_raw(Box::new(Component {
+            inst,
+            logger: None,
+            env: std::ptr::null_mut(),
+            name: cstring("t"),
+            strings: vec![],
+            fatal: false,
+        })) as fmi2Component;
+        unsafe {
+            let mut st: fmi2FMUstate = std::ptr::null_mut();
+            assert_eq!(fmi2GetFMUstate(c, &mut st), fmi2Status_fmi2OK);
+            assert!(!st.is_null());
+            let mut v: fmi2Integer = 0;
+            assert_eq!(
+                fmi2GetIntegerStatus(c, fmi2StatusKind_fmi2LastSuccessfulTime, &mut v),
+                fmi2Status_fmi2Discard
+            );
+            let mut r: fmi2Real = 0.0;
+            assert_eq!(
+                fmi2GetRealStatus(c, fmi2StatusKind_fmi2Terminated, &mut r),
+                fmi2Status_fmi2Discard
+            );
+            (*(c as *mut Component)).fatal = true;
+            let mut st2: fmi2FMUstate = std::ptr::null_mut();
+            assert_eq!(fmi2GetFMUstate(c, &mut st2), fmi2Status_fmi2Error);
+            assert_eq!(fmi2FreeFMUstate(c, &mut st), fmi2Status_fmi2OK);
+            assert!(st.is_null());
+            fmi2FreeInstance(c);
+        }
+    }
 
     #[test]
     fn resource_uris() {

@@ -328,6 +328,14 @@ pub struct TimeSpec {
     /// Floor below which a time step is a solver failure (s).
     #[serde(default = "default_dt_floor")]
     pub dt_floor: f64,
+    /// At least this many steps per period of a sinusoidal drive (the stable step of a
+    /// thin, light fluid can exceed the period itself).
+    #[serde(default = "default_steps_per_period")]
+    pub steps_per_period: u32,
+}
+
+fn default_steps_per_period() -> u32 {
+    100
 }
 
 impl Default for TimeSpec {
@@ -337,6 +345,7 @@ impl Default for TimeSpec {
             safety: default_safety(),
             dt_max: None,
             dt_floor: default_dt_floor(),
+            steps_per_period: default_steps_per_period(),
         }
     }
 }

@@ -354,6 +354,17 @@ pub fn validate(source: &str, s: &Scene) -> Result<()> {
         ));
     }
 
+    if s.time.steps_per_period < 4 {
+        return Err(Error::scene(
+            source,
+            "time.steps_per_period",
+            format!(
+                "expected at least 4 steps per drive period, got {}",
+                s.time.steps_per_period
+            ),
+        ));
+    }
+
     // drive
     if let Some(d) = &s.drive {
         nonneg(source, "drive.amplitude", d.amplitude)?;
