@@ -279,3 +279,55 @@ fn a_snapshot_with_corrupt_node_kinds_is_refused() {
     let dt = sim.stable_dt();
     assert!(sim.step_dt(dt).is_ok());
 }
+
+/// A master that writes every parameter at its declared start value (the default scene's)
+/// before initialization, as Simulink, Dymola and OMSimulator do, after choosing another
+/// scene: the chosen scene keeps its own values, and fmi2GetReal / fmi2GetInteger report
+/// them, not the default scene's. A value that differs from the start value still applies.
+#[test]
+fn parameters_at_their_start_values_do_not_override_the_chosen_scene() {
+    let mut i = Instance::new("all", None, false).unwrap();
+    assert_eq!(i.set_string(&[0], &["bush-model1".to_string()]), Status::Ok);
+    // every Real parameter at its start value (the default scene, annulus-elastic)
+    let reals: Vec<(u32, f64)> = eulerbush::fmi2::variables::VARIABLES
+        .iter()
+        .filter(|v| {
+            v.ty == eulerbush::fmi2::variables::Ty::Real
+                && v.causality == eulerbush::fmi2::variables::Causality::Parameter
+        })
+        .map(|v| {
+            let eulerbush::fmi2::variables::Binding::SceneKey(k) = v.binding else {
+                unreachable!()
+            };
+            (
+                v.vr,
+                eulerbush::fmi2::variables::real_start(&i.default_scene, k),
+            )
+        })
+        .collect();
+    for &(vr, x) in &reals {
+        assert_eq!(i.set_real(&[vr], &[x]), Status::Ok);
+    }
+    let cells0 = eulerbush::fmi2::variables::cells_start(&i.default_scene);
+    assert_eq!(i.set_integer(&[0], &[cells0]), Status::Ok);
+    // a changed one applies: the shaft density
+    let rho_vr = eulerbush::fmi2::variables::VARIABLES
+        .iter()
+        .find(|v| v.name == "materials.shaft.density")
+        .unwrap()
+        .vr;
+    assert_eq!(i.set_real(&[rho_vr], &[6000.0]), Status::Ok);
+    assert_eq!(i.enter_initialization(), Status::Ok);
+    let mut n = [0];
+    assert_eq!(i.get_integer(&[0], &mut n), Status::Ok);
+    assert_eq!(n[0], 96, "bush-model1's own grid");
+    let mut axial = [0.0];
+    assert_eq!(i.get_real(&[6], &mut axial), Status::Ok);
+    assert_eq!(axial[0], 0.05, "bush-model1's own axial length");
+    assert_eq!(i.exit_initialization(), Status::Ok);
+    let sc = i.dy.sim.as_ref().unwrap().scene().clone();
+    assert_eq!(sc.name, "bush-model1");
+    assert_eq!(sc.axial_length, 0.05);
+    assert_eq!(sc.materials["fluid"].viscosity, Some(7.7e-3));
+    assert_eq!(sc.materials["shaft"].density, 6000.0);
+}

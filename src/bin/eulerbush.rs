@@ -379,9 +379,11 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                 let xml = match &scene {
                     Some(p) => {
                         let sc = Scene::load(&p.display().to_string(), &[])?;
+                        let text = std::fs::read_to_string(p).map_err(|e| Error::io(p, e))?;
                         eulerbush::fmi2::model_description::xml(
                             &sc,
                             eulerbush::fmi2::instance::DEFAULT_SCENE_FILE,
+                            &eulerbush::fmi2::guid_for(Some(&text)),
                         )
                     }
                     None => eulerbush::fmi2::model_description::default_xml(),

@@ -392,12 +392,20 @@ impl Instance {
             ))
         })?;
         let base = Scene::load(&src, &[])?;
+        // a parameter written at its declared start value (the default scene's) is no
+        // request when another scene is chosen: masters write every parameter at its start
+        // value before initialization, and that must not turn the chosen scene's values
+        // into the default scene's
+        let other = base != self.default_scene;
         let mut sets = vec![];
         for &(vr, v) in &self.real_params {
             let var = variables::lookup(Ty::Real, vr).expect("set only for known parameters");
             let Binding::SceneKey(key) = var.binding else {
                 continue;
             };
+            if other && v == variables::real_start(&self.default_scene, key) {
+                continue;
+            }
             if !variables::scene_has(&base, key) {
                 // the declared start value for a material the scene lacks is no request
                 if v == variables::real_start(&self.default_scene, key) {
@@ -412,7 +420,9 @@ impl Instance {
             sets.push(format!("{key}={v:?}"));
         }
         if let Some(c) = self.cells {
-            sets.push(format!("grid.cells={c}"));
+            if !(other && c == variables::cells_start(&self.default_scene)) {
+                sets.push(format!("grid.cells={c}"));
+            }
         }
         let scene = Scene::load(&src, &sets)?;
         if scene.shaft.is_none() {
@@ -505,16 +515,23 @@ impl Instance {
                 Binding::Force(k) => self.dy.force[k],
                 Binding::TimeStep => self.dy.dt,
                 Binding::DivMax => self.dy.div_max,
-                Binding::SceneKey(key) => match self.real_params.iter().find(|(r, _)| *r == vr) {
-                    Some((_, v)) => *v,
-                    None => {
-                        let sc = self.dy.sim.as_ref().map(|s| s.scene().clone());
-                        match sc {
-                            Some(sc) => variables::real_start(&sc, key),
-                            None => variables::real_start(&self.default_scene, key),
+                // the value in effect: the simulation's scene, or before it exists the scene
+                // as parameterised now (a parameter at its start value may not apply, see
+                // build_scene); what was set if that scene does not load
+                Binding::SceneKey(key) => {
+                    let sc = match self.dy.sim.as_ref() {
+                        Some(s) => Some(s.scene().clone()),
+                        None => self.build_scene().ok(),
+                    };
+                    match (sc, self.real_params.iter().find(|(r, _)| *r == vr)) {
+                        (Some(sc), _) if variables::scene_has(&sc, key) => {
+                            variables::real_start(&sc, key)
                         }
+                        (_, Some((_, v))) => *v,
+                        (Some(sc), None) => variables::real_start(&sc, key),
+                        (None, None) => variables::real_start(&self.default_scene, key),
                     }
-                },
+                }
                 _ => 0.0,
             };
         }
@@ -564,9 +581,17 @@ impl Instance {
             out[i] = match var.binding {
                 Binding::Substeps => self.dy.substeps,
                 Binding::Threads => self.threads,
-                _ => self
-                    .cells
-                    .unwrap_or_else(|| variables::cells_start(&self.default_scene)),
+                _ => match self.dy.sim.as_ref() {
+                    Some(sim) => variables::cells_start(sim.scene()),
+                    // before the simulation exists: the scene as parameterised now
+                    None => self.build_scene().map_or_else(
+                        |_| {
+                            self.cells
+                                .unwrap_or_else(|| variables::cells_start(&self.default_scene))
+                        },
+                        |sc| variables::cells_start(&sc),
+                    ),
+                },
             };
         }
         Status::Ok

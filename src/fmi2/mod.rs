@@ -19,8 +19,28 @@ use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::PathBuf;
 
-/// The GUID in modelDescription.xml; change it whenever the variable table changes.
+/// The GUID in modelDescription.xml of the general FMU (the presets); change it whenever
+/// the variable table changes. A standalone FMU (`eulerbush fmu --scene FILE`) gets its
+/// own, [`guid_for`] its scene.
 pub const GUID: &str = "{7f3b2c9e-4a1d-4e58-9b6f-eb2f0a1c5d02}";
+
+/// The GUID of an FMU whose resources hold `scene_text` as its default scene: the general
+/// GUID with its last group replaced by 48 bits of the text's FNV-1a hash, so that packs of
+/// different scenes never share a GUID (a master caching by GUID would mix them up), and
+/// the binary can check it against the resources it is given. None: the general GUID.
+pub fn guid_for(scene_text: Option<&str>) -> String {
+    match scene_text {
+        None => GUID.to_string(),
+        Some(t) => {
+            let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+            for b in t.as_bytes() {
+                h ^= u64::from(*b);
+                h = h.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+            format!("{}{:012x}}}", &GUID[..25], h & 0xffff_ffff_ffff)
+        }
+    }
+}
 /// modelIdentifier (and the binary's name).
 pub const MODEL_IDENTIFIER: &str = "EulerBush";
 
@@ -270,15 +290,6 @@ pub unsafe extern "C" fn fmi2Instantiate(
         if fmuType != fmi2Type_fmi2CoSimulation {
             return fail("fmi2Instantiate: this FMU implements Co-Simulation only; Model Exchange was requested");
         }
-        match opt_str(fmuGUID) {
-            Some(g) if g == GUID => {}
-            Some(g) => {
-                return fail(&format!(
-                    "fmi2Instantiate: GUID `{g}` does not match this FMU's `{GUID}` (modelDescription.xml and binary differ)"
-                ))
-            }
-            None => return fail("fmi2Instantiate: fmuGUID is NULL"),
-        }
         let resources = match opt_str(fmuResourceLocation) {
             None => None,
             Some(u) => match uri_to_path(&u) {
@@ -290,6 +301,20 @@ pub unsafe extern "C" fn fmi2Instantiate(
                 }
             },
         };
+        // a standalone FMU's GUID belongs to the scene in its resources
+        let own_scene = resources
+            .as_ref()
+            .and_then(|r| std::fs::read_to_string(r.join(instance::DEFAULT_SCENE_FILE)).ok());
+        let expected = guid_for(own_scene.as_deref());
+        match opt_str(fmuGUID) {
+            Some(g) if g == expected => {}
+            Some(g) => {
+                return fail(&format!(
+                    "fmi2Instantiate: GUID `{g}` does not match this FMU's `{expected}` (modelDescription.xml and binary or resources differ)"
+                ))
+            }
+            None => return fail("fmi2Instantiate: fmuGUID is NULL"),
+        }
         match Instance::new(&name_s, resources, loggingOn != 0) {
             Ok(inst) => Box::into_raw(Box::new(Component {
                 inst,
@@ -877,6 +902,20 @@ mod tests {
             assert!(st.is_null());
             fmi2FreeInstance(c);
         }
+    }
+
+    #[test]
+    fn standalone_guids_belong_to_their_scene() {
+        let a = guid_for(Some("name = \"a\""));
+        let b = guid_for(Some("name = \"b\""));
+        assert_eq!(guid_for(None), GUID);
+        assert_ne!(a, b);
+        assert_ne!(a, GUID);
+        assert_eq!(a, guid_for(Some("name = \"a\"")));
+        assert_eq!(
+            (a.len(), &a[..25], a.ends_with('}')),
+            (GUID.len(), &GUID[..25], true)
+        );
     }
 
     #[test]

@@ -3,7 +3,7 @@
 
 use super::instance::CATEGORIES;
 use super::variables::{self, Binding, Causality, Ty, VARIABLES};
-use super::{GUID, MODEL_IDENTIFIER};
+use super::MODEL_IDENTIFIER;
 use crate::Scene;
 use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, Event};
 use quick_xml::Writer;
@@ -24,7 +24,7 @@ fn start_value(scene: &Scene, scene_name: &str, v: &variables::Var) -> Option<St
 }
 
 /// The XML text for a default scene (`scene_name` is the `scene` parameter's start value).
-pub fn xml(scene: &Scene, scene_name: &str) -> String {
+pub fn xml(scene: &Scene, scene_name: &str, guid: &str) -> String {
     let mut w = Writer::new_with_indent(Vec::new(), b' ', 2);
     let ev = |w: &mut Writer<Vec<u8>>, e: Event| {
         w.write_event(e).expect("writing XML to memory");
@@ -43,7 +43,7 @@ pub fn xml(scene: &Scene, scene_name: &str) -> String {
     root.extend_attributes([
         ("fmiVersion", "2.0"),
         ("modelName", MODEL_IDENTIFIER),
-        ("guid", GUID),
+        ("guid", guid),
         ("description", desc.as_str()),
         ("generationTool", tool.as_str()),
         ("version", version),
@@ -162,5 +162,5 @@ pub fn xml(scene: &Scene, scene_name: &str) -> String {
 /// The XML of the general FMU (default scene annulus-elastic).
 pub fn default_xml() -> String {
     let sc = Scene::load(crate::scene::DEFAULT_SCENE, &[]).expect("the default preset loads");
-    xml(&sc, crate::scene::DEFAULT_SCENE)
+    xml(&sc, crate::scene::DEFAULT_SCENE, super::GUID)
 }

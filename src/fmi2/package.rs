@@ -93,7 +93,8 @@ pub fn pack(out_dir: &Path, scene_file: Option<&Path>, library: &Path) -> Result
                 (sc, name.to_string(), text, res)
             }
         };
-    let md = model_description::xml(&scene, &scene_name);
+    let guid = super::guid_for(scene_file.map(|_| scene_text.as_str()));
+    let md = model_description::xml(&scene, &scene_name, &guid);
     let doc = documentation(&scene, &scene_name, &scene_text);
     crate::output::ensure_dir(out_dir)?;
     let path = out_dir.join(format!("{MODEL_IDENTIFIER}.fmu"));

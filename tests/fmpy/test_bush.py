@@ -55,9 +55,11 @@ def test_bush_model1_through_the_fmu_gives_the_command_lines_k_and_c(fmu_path, t
     assert abs(c / c_cli - 1) < 0.03, (c, k * h, c_cli)
 
 
-def test_standalone_bush_model2_fmu(tmp_path):
+def test_standalone_bush_model2_fmu(fmu_path, tmp_path):
     """`eulerbush show bush-model2` saved and packed with `eulerbush fmu --scene`: the FMU
-    validates, its start values are the scene's, and it runs the bush with its fluid."""
+    validates, has a GUID of its own (the general FMU's differs, and so does a pack of
+    another scene), its start values are the scene's, and it runs the bush with its
+    fluid."""
     scene = tmp_path / "model2.toml"
     p = subprocess.run([EXE, "show", "bush-model2"], capture_output=True, text=True)
     assert p.returncode == 0
@@ -69,6 +71,14 @@ def test_standalone_bush_model2_fmu(tmp_path):
     with zipfile.ZipFile(fmu) as z:
         assert "resources/default_scene.toml" in z.namelist()
     md = read_model_description(fmu)
+    assert md.guid != read_model_description(fmu_path).guid
+    other = tmp_path / "m1"
+    p = subprocess.run([EXE, "show", "bush-model1"], capture_output=True, text=True)
+    (tmp_path / "model1.toml").write_text(p.stdout)
+    p = subprocess.run([EXE, "fmu", "--scene", str(tmp_path / "model1.toml"), "--out", str(other)],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert read_model_description(str(other / "EulerBush.fmu")).guid not in (md.guid, read_model_description(fmu_path).guid)
     start = {v.name: v.start for v in md.modelVariables}
     assert int(start["grid.cells"]) == 160
     assert float(start["materials.fluid.viscosity"]) == 7.7e-3
