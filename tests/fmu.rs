@@ -331,3 +331,24 @@ fn parameters_at_their_start_values_do_not_override_the_chosen_scene() {
     assert_eq!(sc.materials["fluid"].viscosity, Some(7.7e-3));
     assert_eq!(sc.materials["shaft"].density, 6000.0);
 }
+
+/// fmi2Reset drops the instance's thread pool; a state applied afterwards is in Step
+/// mode without initialization, and its fmi2DoStep still runs on a pool of the instance's
+/// own (never on rayon's global one), with the same result as before the reset.
+#[test]
+fn a_state_applied_after_reset_steps_on_the_instances_own_pool() {
+    let mut i = Instance::new("reset", None, false).unwrap();
+    i.set_integer(&[0], &[16]);
+    i.enter_initialization();
+    i.exit_initialization();
+    i.set_real(&[0], &[1e-5]);
+    let st = eulerbush::fmi2::state::StateCopy::capture(&i);
+    assert_eq!(i.do_step(0.0, 1e-5), Status::Ok);
+    let f = i.dy.force;
+    assert_eq!(i.reset(), Status::Ok);
+    assert!(i.pool.is_none());
+    st.apply(&mut i);
+    assert_eq!(i.do_step(0.0, 1e-5), Status::Ok);
+    assert!(i.pool.is_some());
+    assert_eq!(i.dy.force, f);
+}

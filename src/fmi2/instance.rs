@@ -830,6 +830,19 @@ impl Instance {
                 "fmi2DoStep: shaft displacement ({x}, {y}) m reaches the clearance: it must stay below {limit:.4e} m (housing bore less shaft radius less two cells)"
             ));
         }
+        // the kernels run on the instance's own pool: one applied state (after fmi2Reset,
+        // or into an instance never initialised) has none yet
+        if self.pool.is_none() {
+            match InstancePool::new(self.threads as usize) {
+                Ok(p) => self.pool = Some(p),
+                Err(e) => {
+                    return self.error(format!(
+                        "fmi2DoStep: cannot start {} threads: {e}",
+                        self.threads
+                    ))
+                }
+            }
+        }
         let mut motion = self.motion_for_step(h);
         // the rate extrapolates: a jump of the input to within the clearance may carry the
         // path beyond it; then this step heads for the input at rest instead, and returns
@@ -859,7 +872,7 @@ impl Instance {
         let eps = 1e-12 * h;
         let mut failure = None;
         let mut tangent = self.dy.coupling.tangent;
-        let mut steps = || {
+        let steps = || {
             while sim.time() < t_end - eps {
                 let dt = crate::simulation::substep(sim.stable_dt(), t_end - sim.time());
                 let ts = sim.time();
@@ -883,9 +896,8 @@ impl Instance {
             }
         };
         // the kernels run on this instance's own pool, never on a global one
-        match &self.pool {
-            Some(pool) => pool.install(steps),
-            None => steps(),
+        if let Some(pool) = &self.pool {
+            pool.install(steps);
         }
         if let Some(msg) = failure {
             *sim = backup;
