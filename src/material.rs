@@ -133,16 +133,22 @@ pub fn neo_hookean_dev<const D: usize>(g: f64, b: &[f64], out: &mut [f64]) {
     }
 }
 
-/// Scales B so that det B = 1 (incompressibility of the rubber).
+/// Scales B so that det B = 1 (incompressibility of the rubber). Returns false, leaving B
+/// as it is, when det B <= 0 (or is not finite): no deformation has that B, and the
+/// caller counts it.
 #[inline]
-pub fn normalise_det<const D: usize>(b: &mut [f64]) {
+#[must_use]
+pub fn normalise_det<const D: usize>(b: &mut [f64]) -> bool {
     let d = det::<D>(&sym_to_full::<D>(b));
-    if d > 0.0 {
+    if d > 0.0 && d.is_finite() {
         let s = if D == 2 { d.sqrt() } else { d.cbrt() };
         let inv = 1.0 / s;
         for x in b.iter_mut().take(D * (D + 1) / 2) {
             *x *= inv;
         }
+        true
+    } else {
+        false
     }
 }
 
@@ -153,7 +159,7 @@ mod tests {
     #[test]
     fn dev_is_traceless_and_det_normalised() {
         let mut b = [1.3, 0.9, 1.1, 0.2, -0.1, 0.05];
-        normalise_det::<3>(&mut b);
+        assert!(normalise_det::<3>(&mut b));
         assert!((det::<3>(&sym_to_full::<3>(&b)) - 1.0).abs() < 1e-14);
         let mut s = [0.0; 6];
         neo_hookean_dev::<3>(2.0, &b, &mut s);

@@ -82,6 +82,9 @@ pub struct RunStats {
     pub b_fallbacks: u64,
     /// Cell sweeps where B could not be updated positive definite and was kept.
     pub b_kept: u64,
+    /// Gauss-point B tensors found with det B <= 0 (not a deformation; left as they were
+    /// and counted, by the B source and after the transport).
+    pub b_det_nonpositive: u64,
     /// Largest face Courant number of the material transport.
     pub max_courant: f64,
     /// Volume added by clipping negative fractions after transport (m^3 per m in 2D).
@@ -510,7 +513,7 @@ impl<const D: usize> Sim<D> {
         let t_d = Instant::now();
 
         // 3. B source with the new velocity
-        momentum::update_b(
+        self.stats.b_det_nonpositive += momentum::update_b(
             &self.grid,
             &self.mats,
             momentum::CutCellRule::from_spec(&self.scene.solver),
@@ -673,7 +676,9 @@ impl<const D: usize> Sim<D> {
         drop(al);
         for b in self.fields.b.iter_mut() {
             for blk in b.chunks_mut(Grid::<D>::SYM) {
-                crate::material::normalise_det::<D>(blk);
+                if !crate::material::normalise_det::<D>(blk) {
+                    self.stats.b_det_nonpositive += 1;
+                }
             }
         }
         self.work.qtmp = single;

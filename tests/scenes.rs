@@ -316,3 +316,30 @@ fn the_time_step_resolves_the_drive() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("time.steps_per_period"), "{err}");
 }
+
+/// A Gauss-point B with det B <= 0 is no deformation: normalising it is impossible, and it
+/// is counted (`transport.b_det_nonpositive` in summary.json) instead of skipped without a
+/// word. A healthy run counts none.
+#[test]
+fn a_b_with_nonpositive_determinant_is_counted() {
+    let sc = Scene::load(
+        "annulus-elastic",
+        &["grid.cells=16".into(), "time.end=2e-5".into()],
+    )
+    .unwrap();
+    let mut sim = Sim::<2>::new(&sc).unwrap();
+    let o = sim.run(&mut |_, _| {}).unwrap();
+    assert_eq!(o.stats.b_det_nonpositive, 0);
+    let mut sim = Sim::<2>::new(&sc).unwrap();
+    // one cell's B mirrored (det -1) in the middle of the rubber
+    sim.set_b(0, |x| {
+        if (x[0] - 0.02).abs() < 1.5e-3 && x[1].abs() < 1.5e-3 {
+            vec![-1.0, 1.0, 0.0]
+        } else {
+            vec![1.0, 1.0, 0.0]
+        }
+    });
+    let dt = sim.stable_dt();
+    let _ = sim.step_dt(dt);
+    assert!(sim.stats.b_det_nonpositive > 0);
+}

@@ -201,6 +201,12 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                 ));
             }
             let o = run_one(&sc, &out, quiet, vtk)?;
+            if o.stats.b_det_nonpositive > 0 {
+                eprintln!(
+                    "warning: {} Gauss-point B tensors had det B <= 0 (no deformation has them; counted as transport.b_det_nonpositive in summary.json)",
+                    o.stats.b_det_nonpositive
+                );
+            }
             match o.fit {
                 Some(f) => println!(
                     "{}: K = {:.6e} N/m, C = {:.6e} N s/m, r2 = {:.6}, {} steps, {:.1} s wall, {:.0} ns/cell/step -> {}",

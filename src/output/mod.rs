@@ -47,6 +47,17 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         Some(f) => (json!(f.k), json!(f.c), json!(f.r2)),
         None => (json!(null), json!(null), json!(null)),
     };
+    let transport = json!({
+        "b_fallbacks": st.b_fallbacks,
+        "b_kept": st.b_kept,
+        "b_det_nonpositive": st.b_det_nonpositive,
+        "max_courant": st.max_courant,
+        "clip_volume_m3": st.clip_volume,
+        "fill_passes_max": st.reconcile_passes_max,
+        "fill_residual_max": st.reconcile_residual_max,
+        "fill_defect_m3": st.fill_defect,
+        "fill_moved_m3": st.fill_moved,
+    });
     json!({
         "scene": scene.name,
         "dimension": scene.dimension,
@@ -93,16 +104,7 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         },
         "material_volumes_m3": out.volumes,
         "material_volumes_initial_m3": out.volumes_initial,
-        "transport": {
-            "b_fallbacks": st.b_fallbacks,
-            "b_kept": st.b_kept,
-            "max_courant": st.max_courant,
-            "clip_volume_m3": st.clip_volume,
-            "fill_passes_max": st.reconcile_passes_max,
-            "fill_residual_max": st.reconcile_residual_max,
-            "fill_defect_m3": st.fill_defect,
-            "fill_moved_m3": st.fill_moved,
-        },
+        "transport": transport,
         "axial_length_m": scene.axial_length,
     })
 }

@@ -271,7 +271,8 @@ pub fn update_b<const D: usize>(
     rule: CutCellRule,
     fields: &mut Fields<D>,
     dt: f64,
-) {
+) -> u64 {
+    let bad = std::sync::atomic::AtomicU64::new(0);
     let nn = Grid::<D>::NODES;
     let ng = Grid::<D>::GPS;
     let nsym = Grid::<D>::SYM;
@@ -340,10 +341,13 @@ pub fn update_b<const D: usize>(
                             b[crate::material::sym_index::<D>(i, j)] = s;
                         }
                     }
-                    normalise_det::<D>(b);
+                    if !normalise_det::<D>(b) {
+                        bad.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    }
                 }
             }
         });
         fields.b[bi] = b_all;
     }
+    bad.into_inner()
 }
