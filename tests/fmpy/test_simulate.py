@@ -22,11 +22,12 @@ def fit_kc(t, x, v, f, t0):
 
 def test_sinusoidal_input_gives_the_exact_stiffness(fmu_path):
     """annulus-elastic at 64 cells through simulate_fmu: K within 8 % of the exact
-    plane-strain value (4.2070e9 N/m per m)."""
+    plane-strain value (4.2070e9 N/m per m), and every communication step of 10 us cut
+    into equal core steps (more than one: the stable step is 1.5 us) that end on it."""
     stop = 2 / F
     r = fmpy.simulate_fmu(fmu_path, start_time=0, stop_time=stop, step_size=1e-5, output_interval=1e-5,
                           input=sine_input(stop), start_values={"grid.cells": 64},
-                          output=["force.x", "shaft.x", "solver.substeps"])
+                          output=["force.x", "shaft.x", "solver.substeps", "solver.time_step"])
     t = r["time"]
     x = A * np.sin(W * t)
     v = A * W * np.cos(W * t)
@@ -34,7 +35,9 @@ def test_sinusoidal_input_gives_the_exact_stiffness(fmu_path):
     ke = exact_annulus_k()
     assert abs(k / ke - 1) < 0.08, (k, ke)
     assert np.all(np.isfinite(r["force.x"]))
-    assert r["solver.substeps"][-1] >= 1
+    # each communication step is cut into equal core steps that land on its end exactly
+    n, dt = r["solver.substeps"][1:], r["solver.time_step"][1:]
+    assert np.all(n >= 2) and np.allclose(n * dt, 1e-5, rtol=1e-9, atol=0), (n[:5], dt[:5])
 
 
 def step_or_ramp(fmu_path, signal, stop):

@@ -86,6 +86,14 @@ def test_standalone_fmu_for_one_scene(tmp_path):
     assert float(start["materials.fluid.viscosity"]) == 50.0
     assert int(start["grid.cells"]) == 20
     assert start["scene"] == "default_scene.toml"
-    r = fmpy.simulate_fmu(fmu, stop_time=2e-3, output_interval=1e-4, output=["force.x"])
+    # the shaft pushed at a steady 5 mm/s through the viscous fluid: the bush resists,
+    # F = -C v with C proportional to the viscosity (the same push at mu = 100, the
+    # preset's, resists twice as hard)
+    sig = np.array([(0.0, 0.0), (2e-3, 1e-5)], dtype=[("time", float), ("shaft.x", float)])
+    r = fmpy.simulate_fmu(fmu, stop_time=2e-3, output_interval=1e-4, input=sig, output=["force.x"])
     assert len(r) > 10 and np.all(np.isfinite(r["force.x"]))
+    r100 = fmpy.simulate_fmu(fmu, stop_time=2e-3, output_interval=1e-4, input=sig, output=["force.x"],
+                             start_values={"materials.fluid.viscosity": 100.0})
+    f50, f100 = r["force.x"][-1], r100["force.x"][-1]
+    assert f50 < 0 and abs(f100 / f50 - 2) < 0.1, (f50, f100)
 
