@@ -221,13 +221,14 @@ fn run_writes_history_and_summary() {
         .unwrap()
         .starts_with("time_s,shaft_x_m,shaft_y_m,shaft_vx_m_s,shaft_vy_m_s,force_x_N,force_y_N"));
     let (amp, w) = (1e-4, 2.0 * std::f64::consts::PI * 200.0);
-    let mut n = 0;
+    let mut rows: Vec<Vec<f64>> = vec![];
     for l in lines {
         let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
         assert!((v[1] - amp * (w * v[0]).sin()).abs() < 1e-12);
         assert!((v[3] - amp * w * (w * v[0]).cos()).abs() < 1e-9);
-        n += 1;
+        rows.push(v);
     }
+    let n = rows.len();
     assert!(n >= 2 * 256 - 2, "{n} rows");
     let s: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
@@ -246,7 +247,29 @@ fn run_writes_history_and_summary() {
         assert!(s.get(key).is_some(), "summary lacks {key}");
     }
     assert_eq!(s["cells"].as_u64(), Some(16));
-    assert!(s["K_N_per_m"].as_f64().unwrap() > 0.0);
+    // the force column is at its row's instant: K and C fitted from the history's rows of
+    // the second period match the summary's (fitted from every step at its own instant).
+    // A force one step late would move K dt (four times this C at 16 cells) into C.
+    let (k, c, dt) = (
+        s["K_N_per_m"].as_f64().unwrap(),
+        s["C_Ns_per_m"].as_f64().unwrap(),
+        s["dt_s"].as_f64().unwrap(),
+    );
+    // K against the exact 4.207e9 N/m per m (REFERENCE.md): 9 % low at this coarse grid;
+    // tests/verification.rs checks its convergence
+    assert!((k / 4.207e9 - 1.0).abs() < 0.15, "K = {k}");
+    let mut fit = eulerbush::identify::FitSums::default();
+    for r in rows.windows(2).filter(|r| r[0][0] >= 1.0 / 200.0 - 1e-12) {
+        fit.add(r[0][1], r[0][3], r[0][5], r[1][0] - r[0][0]);
+    }
+    let h = fit.solve().unwrap();
+    assert!((h.k / k - 1.0).abs() < 0.01, "{} vs {k}", h.k);
+    assert!(
+        (h.c - c).abs() < 0.1 * k * dt,
+        "{} vs {c}, K dt = {}",
+        h.c,
+        k * dt
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
