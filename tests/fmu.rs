@@ -352,3 +352,25 @@ fn a_state_applied_after_reset_steps_on_the_instances_own_pool() {
     assert!(i.pool.is_some());
     assert_eq!(i.dy.force, f);
 }
+
+/// An input set before initialization cannot be the start position (the bush is painted
+/// undeformed around the shaft at rest): fmi2ExitInitializationMode says so with
+/// fmi2Warning instead of starting at rest without a word; the first step then moves the
+/// shaft there. Without such an input it answers fmi2OK.
+#[test]
+fn an_initial_input_is_not_silently_ignored() {
+    let mut i = Instance::new("init", None, true).unwrap();
+    i.set_integer(&[0], &[16]);
+    i.set_real(&[0], &[1e-5]);
+    i.enter_initialization();
+    assert_eq!(i.exit_initialization(), Status::Warning);
+    assert!(i.log.iter().any(|m| m.text.contains("starts undeformed")));
+    assert_eq!(i.dy.sim.as_ref().unwrap().kinematics().x, [0.0, 0.0]);
+    assert_eq!(i.do_step(0.0, 1e-5), Status::Ok);
+    let x = i.dy.sim.as_ref().unwrap().kinematics().x[0];
+    assert!((x - 1e-5).abs() < 1e-18, "{x}");
+    let mut j = Instance::new("init0", None, false).unwrap();
+    j.set_integer(&[0], &[16]);
+    j.enter_initialization();
+    assert_eq!(j.exit_initialization(), Status::Ok);
+}

@@ -685,6 +685,19 @@ impl Instance {
                 self.dy.force = [0.0; 2];
                 self.dy.last_successful_time = self.dy.time;
                 self.dy.phase = Phase::StepComplete;
+                let [x, y] = self.dy.inputs;
+                if x != 0.0 || y != 0.0 {
+                    // the scene paints the bush undeformed around the shaft at rest; a
+                    // displaced start would be another bush
+                    self.say(
+                        Status::Warning,
+                        "logStatusWarning",
+                        format!(
+                            "fmi2ExitInitializationMode: the bush starts undeformed with the shaft at rest; the input set before initialization, ({x}, {y}) m, is reached over the first step"
+                        ),
+                    );
+                    return Status::Warning;
+                }
                 Status::Ok
             }
             Err(e) => {
