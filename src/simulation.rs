@@ -82,6 +82,10 @@ pub struct RunStats {
     pub b_fallbacks: u64,
     /// Cell sweeps where B could not be updated positive definite and was kept.
     pub b_kept: u64,
+    /// Pressure solves that ended above their tolerance (iteration cap or CG breakdown).
+    pub poisson_unconverged: u64,
+    /// The largest relative residual such a solve ended with (0 when none).
+    pub poisson_residual_worst: f64,
     /// Gauss-point B tensors found with det B <= 0 (not a deformation; left as they were
     /// and counted, by the B source and after the transport).
     pub b_det_nonpositive: u64,
@@ -474,6 +478,15 @@ impl<const D: usize> Sim<D> {
             );
             its += st.iterations;
             res = st.relative_residual;
+            // a solve that stopped above its tolerance (the iteration cap, or a CG
+            // breakdown p.Ap <= 0 before convergence) is counted, not passed over
+            if !(res <= solver.poisson_tolerance) {
+                self.stats.poisson_unconverged += 1;
+                self.stats.poisson_residual_worst = self.stats.poisson_residual_worst.max(res);
+                if !res.is_finite() {
+                    self.stats.poisson_residual_worst = f64::INFINITY;
+                }
+            }
             if transport && !consistent {
                 projection::add_correction_flux(
                     &self.grid,

@@ -366,3 +366,41 @@ fn a_b_with_nonpositive_determinant_is_counted() {
     let _ = sim.step_dt(dt);
     assert!(sim.stats.b_det_nonpositive > 0);
 }
+
+/// A pressure solve that stops above its tolerance (here the iteration cap of 1 against a
+/// tolerance of 1e-12) is counted with its worst residual (summary.json
+/// `poisson_unconverged_solves`, `poisson_residual_worst`, and a warning from `run`), not
+/// passed over; a default run has none.
+#[test]
+fn unconverged_pressure_solves_are_counted() {
+    let base = ["grid.cells=16".to_string(), "time.end=2e-5".to_string()];
+    let sc = Scene::load("annulus-elastic", &base).unwrap();
+    let o = Sim::<2>::new(&sc).unwrap().run(&mut |_, _| {}).unwrap();
+    assert_eq!(
+        (o.stats.poisson_unconverged, o.stats.poisson_residual_worst),
+        (0, 0.0)
+    );
+    let mut sets = base.to_vec();
+    sets.push("solver.poisson_max_iterations=1".into());
+    sets.push("solver.poisson_tolerance=1e-12".into());
+    let sc = Scene::load("annulus-elastic", &sets).unwrap();
+    let o = Sim::<2>::new(&sc).unwrap().run(&mut |_, _| {}).unwrap();
+    assert!(o.stats.poisson_unconverged >= o.steps, "{:?}", o.stats);
+    assert!(o.stats.poisson_residual_worst > 1e-12);
+    let mut args = vec!["run", "annulus-elastic", "--quiet", "--out"];
+    let dir = std::env::temp_dir().join(format!("eulerbush-unconv-{}", std::process::id()));
+    let d = dir.to_str().unwrap().to_string();
+    args.push(&d);
+    let extra: Vec<String> = sets
+        .iter()
+        .flat_map(|s| ["--set".to_string(), s.clone()])
+        .collect();
+    args.extend(extra.iter().map(|s| s.as_str()));
+    let (code, _, err) = cli(&args);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("pressure solves ended above their tolerance"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -201,6 +201,12 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                 ));
             }
             let o = run_one(&sc, &out, quiet, vtk)?;
+            if o.stats.poisson_unconverged > 0 {
+                eprintln!(
+                    "warning: {} pressure solves ended above their tolerance (worst relative residual {:.3e}; solver.poisson_max_iterations or a CG breakdown); see summary.json",
+                    o.stats.poisson_unconverged, o.stats.poisson_residual_worst
+                );
+            }
             if o.stats.b_det_nonpositive > 0 {
                 eprintln!(
                     "warning: {} Gauss-point B tensors had det B <= 0 (no deformation has them; counted as transport.b_det_nonpositive in summary.json)",

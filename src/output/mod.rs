@@ -90,6 +90,8 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         "poisson_tolerance": scene.solver.poisson_tolerance,
         "poisson_iterations_mean": st.poisson_iterations as f64 / out.steps.max(1) as f64,
         "poisson_iterations_max": st.poisson_iterations_max,
+        "poisson_unconverged_solves": st.poisson_unconverged,
+        "poisson_residual_worst": st.poisson_residual_worst,
         "multigrid_levels": out.multigrid_levels,
         "div_max_per_s": st.div_max,
         "div_rms_mean_per_s": st.div_rms_mean / scene.end_time().max(1e-300),
