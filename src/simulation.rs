@@ -480,7 +480,7 @@ impl<const D: usize> Sim<D> {
             res = st.relative_residual;
             // a solve that stopped above its tolerance (the iteration cap, or a CG
             // breakdown p.Ap <= 0 before convergence) is counted, not passed over
-            if !(res <= solver.poisson_tolerance) {
+            if res > solver.poisson_tolerance || res.is_nan() {
                 self.stats.poisson_unconverged += 1;
                 self.stats.poisson_residual_worst = self.stats.poisson_residual_worst.max(res);
                 if !res.is_finite() {
