@@ -218,13 +218,18 @@ pub struct SweepReport {
 }
 
 impl SweepReport {
-    /// Rows that failed.
-    pub fn failures(&self) -> usize {
+    /// Rows, over all scenes, whose status satisfies `pred`.
+    pub fn count(&self, pred: impl Fn(&crate::output::RowStatus) -> bool) -> usize {
         self.scenes
             .iter()
             .flat_map(|s| s.2.iter())
-            .filter(|r| matches!(r.status, crate::output::RowStatus::Failed(_)))
+            .filter(|r| pred(&r.status))
             .count()
+    }
+
+    /// Rows that failed.
+    pub fn failures(&self) -> usize {
+        self.count(|s| matches!(s, crate::output::RowStatus::Failed(_)))
     }
 }
 

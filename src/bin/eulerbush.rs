@@ -328,27 +328,12 @@ fn command(cmd: Cmd) -> Result<(), Error> {
             for p in &report.pictures {
                 println!("picture: {}", p.display());
             }
-            let poor: usize = report
-                .scenes
-                .iter()
-                .flat_map(|s| s.2.iter())
-                .filter(|r| r.status == RowStatus::PoorFit)
-                .count();
+            let poor = report.count(|s| *s == RowStatus::PoorFit);
             if poor > 0 {
                 println!("warning: {poor} fit(s) with r2 < 0.9 (status poor-fit in kc.csv)");
             }
-            let unsettled: usize = report
-                .scenes
-                .iter()
-                .flat_map(|s| s.2.iter())
-                .filter(|r| r.status == RowStatus::Unsettled)
-                .count();
-            let split: usize = report
-                .scenes
-                .iter()
-                .flat_map(|s| s.2.iter())
-                .filter(|r| matches!(r.status, RowStatus::RegionsChanged(_)))
-                .count();
+            let unsettled = report.count(|s| *s == RowStatus::Unsettled);
+            let split = report.count(|s| matches!(s, RowStatus::RegionsChanged(_)));
             if split > 0 {
                 println!(
                     "warning: {split} run(s) ended with a material in a different number of connected regions (status regions-changed in kc.csv): a duct under about two cells wide breaks; refine the grid"

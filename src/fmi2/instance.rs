@@ -95,8 +95,6 @@ pub struct Dynamic {
     pub inputs: [f64; 2],
     /// First and second input derivatives per axis, for the next step.
     pub derivs: [[f64; 2]; 2],
-    /// Whether derivatives were set for the next step.
-    pub have_derivs: bool,
     /// Force outputs.
     pub force: [f64; 2],
     /// Last core time step.
@@ -124,7 +122,6 @@ impl Dynamic {
             time: 0.0,
             inputs: [0.0; 2],
             derivs: [[0.0; 2]; 2],
-            have_derivs: false,
             force: [0.0; 2],
             dt: 0.0,
             div_max: 0.0,
@@ -741,7 +738,6 @@ impl Instance {
                 ));
             }
             self.dy.derivs[order as usize - 1][k] = v;
-            self.dy.have_derivs = true;
             if order == 1 {
                 self.dy.coupling.deriv_axes[k] = true;
             }
@@ -899,8 +895,9 @@ impl Instance {
                 let f = sim.force();
                 last = Some((ts, f));
                 // the force of a step belongs to the kinematics at its start
+                let forget = (-dt / TANGENT_WINDOW).exp();
                 for k in 0..2 {
-                    tangent[k].decay((-dt / TANGENT_WINDOW).exp());
+                    tangent[k].decay(forget);
                     tangent[k].add(k0.x[k], k0.v[k], f[k], dt);
                 }
             }
@@ -949,7 +946,6 @@ impl Instance {
         self.dy.time = t_end;
         self.dy.last_successful_time = t_end;
         self.dy.h_prev = h;
-        self.dy.have_derivs = false;
         self.dy.derivs = [[0.0; 2]; 2];
         status
     }

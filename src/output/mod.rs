@@ -182,14 +182,18 @@ pub struct SweepRow {
 }
 
 impl SweepRow {
-    /// Loss angle (degrees), atan(C w / K).
-    pub fn loss_angle_deg(&self) -> f64 {
+    /// The row's K, C and r2 as a fit.
+    pub fn fit(&self) -> crate::identify::Fit {
         crate::identify::Fit {
             k: self.k,
             c: self.c,
             r2: self.r2,
         }
-        .loss_angle_deg(self.freq)
+    }
+
+    /// Loss angle (degrees), atan(C w / K).
+    pub fn loss_angle_deg(&self) -> f64 {
+        self.fit().loss_angle_deg(self.freq)
     }
 }
 
@@ -211,7 +215,7 @@ pub fn write_kc(dir: &Path, rows: &[SweepRow]) -> Result<()> {
             r.r2,
             r.wall_s,
             r.loss_angle_deg(),
-            r.loss_angle_deg().to_radians().tan(),
+            r.fit().loss_factor(r.freq),
             r.cells,
             r.steps,
             r.last_change[0],
