@@ -251,6 +251,30 @@ impl<const D: usize> Grid<D> {
         out
     }
 
+    /// The cells that share node `ijk` (up to 2^D; fewer on a non-periodic wall): the
+    /// indices and how many there are.
+    #[inline]
+    pub fn node_cells(&self, ijk: [usize; D]) -> ([usize; MAX_NODES], usize) {
+        let mut out = [0; MAX_NODES];
+        let mut count = 0;
+        'corner: for o in 0..Self::NODES {
+            let mut c = [0; D];
+            for k in 0..D {
+                let i = ijk[k] as isize - (o >> k & 1) as isize;
+                c[k] = if i >= 0 && (i as usize) < self.n[k] {
+                    i as usize
+                } else if self.periodic[k] {
+                    i.rem_euclid(self.n[k] as isize) as usize
+                } else {
+                    continue 'corner;
+                };
+            }
+            out[count] = self.cell_index(c);
+            count += 1;
+        }
+        (out, count)
+    }
+
     /// Neighbour of cell `ijk` along axis k in direction `dir` (+1 or -1), or None at a wall.
     #[inline]
     pub fn cell_neighbour(&self, ijk: [usize; D], k: usize, dir: isize) -> Option<usize> {

@@ -143,6 +143,9 @@ pub struct Sim<const D: usize> {
     /// of the previous and the current step, as central differences with a varying step need.
     pub dt_prev: f64,
     dt_material: f64,
+    /// The cut-cell stable step of the current geometry (before the safety factor).
+    dt_cut: f64,
+    cut_scratch: momentum::CutCellScratch,
     reach: f64,
     force_scale: f64,
 }
@@ -261,16 +264,7 @@ impl<const D: usize> Sim<D> {
         for m in &mats {
             let g = m.shear_modulus() / m.density;
             let nu = m.viscosity() / m.density;
-            let dtm = if g > 0.0 {
-                let w = (lam * g).sqrt();
-                let xi = nu * lam / (2.0 * w);
-                2.0 / w * ((1.0 + xi * xi).sqrt() - xi)
-            } else if nu > 0.0 {
-                2.0 / (nu * lam)
-            } else {
-                f64::INFINITY
-            };
-            dt_material = dt_material.min(dtm);
+            dt_material = dt_material.min(momentum::material_step(lam, g, nu));
         }
         // cells and nodes the shaft can touch or leave within one step (CFL <= 1)
         let reach = shaft
@@ -302,6 +296,8 @@ impl<const D: usize> Sim<D> {
             raw_force: [0.0; D],
             dt_prev: 0.0,
             dt_material,
+            dt_cut: f64::INFINITY,
+            cut_scratch: momentum::CutCellScratch::default(),
             reach,
             force_scale,
         };
@@ -318,6 +314,7 @@ impl<const D: usize> Sim<D> {
         }
         let v = sim.kin.v;
         sim.apply_constraints(0.0, v);
+        sim.refresh_cut_cell_dt();
         Ok(sim)
     }
 
@@ -402,7 +399,7 @@ impl<const D: usize> Sim<D> {
             }
         }
         let dt_adv = if adv > 0.0 { 1.0 / adv } else { f64::INFINITY };
-        let mut dt = self.scene.time.safety * self.dt_material.min(dt_adv);
+        let mut dt = self.scene.time.safety * self.dt_material.min(dt_adv).min(self.dt_cut);
         // resolve a sinusoidal drive: the material and advective limits of a thin, light
         // fluid at a small amplitude can exceed the period
         if let Some(Motion::Sine { omega, .. }) = self.shaft.as_ref().map(|s| &s.motion) {
@@ -415,6 +412,26 @@ impl<const D: usize> Sim<D> {
             dt = dt.min(m);
         }
         dt
+    }
+
+    /// The stable step of the free nodes next to rigid bodies before the safety factor
+    /// (see [`momentum::cut_cell_step`]), for the geometry the next step starts from.
+    pub fn cut_cell_dt(&self) -> f64 {
+        self.dt_cut
+    }
+
+    /// Recomputes [`Sim::cut_cell_dt`] after the fractions or node kinds changed.
+    fn refresh_cut_cell_dt(&mut self) {
+        self.dt_cut = momentum::cut_cell_step(
+            &self.grid,
+            &self.mats,
+            self.rigid,
+            momentum::CutCellRule::from_spec(&self.scene.solver),
+            &self.fields,
+            &self.work.kind,
+            true,
+            &mut self.cut_scratch,
+        );
     }
 
     /// The material (elastic/viscous) stable step before the safety factor.
@@ -571,6 +588,7 @@ impl<const D: usize> Sim<D> {
                 &mut self.iwork.cour,
             );
         }
+        self.refresh_cut_cell_dt();
         let t_h = Instant::now();
 
         self.dt_prev = dt;
@@ -1030,6 +1048,7 @@ impl<const D: usize> Sim<D> {
             d.copy_from_slice(src);
         }
         self.work.kind.copy_from_slice(&s.kind);
+        self.refresh_cut_cell_dt();
         Ok(())
     }
 

@@ -99,6 +99,126 @@ impl CutCellRule {
     }
 }
 
+/// The explicit stable step of a node whose stiffness per unit mass is `g` (shear
+/// modulus over density, m^2/s^2) and whose kinematic viscosity is `nu` (m^2/s), on a grid
+/// whose largest eigenvalue per unit diffusivity is `lam` (REFERENCE.md section 5): the
+/// central-difference limit of a damped oscillator, 2/w (sqrt(1 + xi^2) - xi), written
+/// as 2 / (w (sqrt(1 + xi^2) + xi)) so that it does not cancel to 0 where damping
+/// dominates (xi large).
+pub fn material_step(lam: f64, g: f64, nu: f64) -> f64 {
+    if g > 0.0 {
+        let w = (lam * g).sqrt();
+        let xi = nu * lam / (2.0 * w);
+        2.0 / (w * ((1.0 + xi * xi).sqrt() + xi))
+    } else if nu > 0.0 {
+        2.0 / (nu * lam)
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The stable step at the free nodes next to rigid bodies, where the pure materials'
+/// limit does not hold: a cut cell's stress is concentrated into its deformable part (up
+/// to `1 / floor` times the material's), while its mass mixes in the rigid body's density,
+/// which may be far lighter than the material's. At each free node of a cell that a rigid
+/// body touches, the stiffness and viscosity per unit mass are the sums over the node's
+/// cells of the effective moduli (the weights the assembly uses) over the sum of their
+/// mixture densities (a row-sum estimate that reduces to the pure material's limit on a
+/// uniform grid). `explicit_viscosity` false leaves the viscous term out (it is then
+/// integrated implicitly). Infinity where no rigid body touches a free node.
+#[allow(clippy::too_many_arguments)] // the assembly's inputs, read-only, and a scratch
+pub fn cut_cell_step<const D: usize>(
+    grid: &Grid<D>,
+    mats: &[Material],
+    rigid: RigidDensities,
+    rule: CutCellRule,
+    fields: &Fields<D>,
+    kind: &[u8],
+    explicit_viscosity: bool,
+    scratch: &mut CutCellScratch,
+) -> f64 {
+    let (sh, ho) = (&fields.phi_shaft, &fields.phi_housing);
+    if sh.is_none() && ho.is_none() {
+        return f64::INFINITY;
+    }
+    let ndef = mats.len();
+    let lam = grid.lambda_max();
+    let cell_moduli = |c: usize| {
+        let fr = fractions(fields, ndef, c);
+        let wt = stress_weights(&rule, &fr);
+        let (wel, rate) = elastic_weights(&rule, &fr);
+        let mut rho = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
+        let (mut g, mut mu) = (0.0, 0.0);
+        for (m, mat) in mats.iter().enumerate() {
+            rho += fr.def[m] * mat.density;
+            g += wel[m] * rate * mat.shear_modulus();
+            mu += wt[m] * mat.viscosity();
+        }
+        [g, mu, rho]
+    };
+    scratch.begin(grid.ncells, grid.nnodes);
+    let gen = scratch.generation;
+    let mut dt = f64::INFINITY;
+    for c in 0..grid.ncells {
+        let r = sh.as_ref().map_or(0.0, |p| p[c]) + ho.as_ref().map_or(0.0, |p| p[c]);
+        // cells wholly inside a rigid body share their free nodes (if any) with cut ones
+        if r <= 0.0 || r >= 1.0 {
+            continue;
+        }
+        let nodes = grid.cell_nodes(grid.cell_ijk(c));
+        for &a in nodes.iter().take(Grid::<D>::NODES) {
+            if kind[a] != FREE || scratch.node_seen[a] == gen {
+                continue;
+            }
+            scratch.node_seen[a] = gen;
+            let (cells, count) = grid.node_cells(grid.node_ijk(a));
+            let mut sum = [0.0; 3];
+            for &cc in cells.iter().take(count) {
+                if scratch.cell_seen[cc] != gen {
+                    scratch.cell_seen[cc] = gen;
+                    scratch.moduli[cc] = cell_moduli(cc);
+                }
+                for q in 0..3 {
+                    sum[q] += scratch.moduli[cc][q];
+                }
+            }
+            let [g, mu, rho] = sum;
+            if rho > 0.0 {
+                let nu = if explicit_viscosity { mu / rho } else { 0.0 };
+                dt = dt.min(material_step(lam, g / rho, nu));
+            }
+        }
+    }
+    dt
+}
+
+/// Scratch of [`cut_cell_step`]: per-cell moduli computed once per call, and marks of
+/// the cells and nodes already visited (by call number, so nothing is cleared per call).
+#[derive(Debug, Clone, Default)]
+pub struct CutCellScratch {
+    generation: u32,
+    cell_seen: Vec<u32>,
+    node_seen: Vec<u32>,
+    moduli: Vec<[f64; 3]>,
+}
+
+impl CutCellScratch {
+    fn begin(&mut self, ncells: usize, nnodes: usize) {
+        if self.cell_seen.len() != ncells || self.node_seen.len() != nnodes {
+            self.cell_seen = vec![0; ncells];
+            self.node_seen = vec![0; nnodes];
+            self.moduli = vec![[0.0; 3]; ncells];
+            self.generation = 0;
+        }
+        self.generation = self.generation.wrapping_add(1);
+        if self.generation == 0 {
+            self.cell_seen.fill(0);
+            self.node_seen.fill(0);
+            self.generation = 1;
+        }
+    }
+}
+
 /// Sums over the shaft's nodes gathered while assembling forces.
 #[derive(Debug, Clone, Copy)]
 pub struct ShaftSums<const D: usize> {
