@@ -38,6 +38,46 @@ pub enum Error {
     /// Invalid command-line or API argument.
     #[error("{0}")]
     Invalid(String),
+    /// A run that stopped on a solver failure (`error`), with what it had produced up to
+    /// the last good step (history, fits of the periods it finished, statistics), so that
+    /// no result is lost.
+    #[error("{error}")]
+    RunFailed {
+        /// The failure.
+        error: Box<Error>,
+        /// The run's outputs up to the failure.
+        partial: Partial,
+    },
+}
+
+/// The outputs of a run up to its failure (see [`Error::RunFailed`]); its `Debug` names
+/// what it holds instead of printing every sample.
+#[derive(Clone)]
+pub struct Partial(pub Box<crate::simulation::Outputs>);
+
+impl std::fmt::Debug for Partial {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "Partial {{ steps: {}, history samples: {}, fit: {:?} }}",
+            self.0.steps,
+            self.0.history.len(),
+            self.0.fit
+        )
+    }
+}
+
+impl std::ops::Deref for Partial {
+    type Target = crate::simulation::Outputs;
+    fn deref(&self) -> &Self::Target {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Partial {
+    fn deref_mut(&mut self) -> &mut Self::Target {
+        &mut self.0
+    }
 }
 
 impl Error {

@@ -322,10 +322,8 @@ pub fn sweep(
             let mut at = AtTimes::last_period_quarters(scene.end_time(), *f);
             let obs: Option<&mut dyn output::frame::Observer> =
                 if spec.pictures { Some(&mut at) } else { None };
-            let o = sim.run_observed(&mut |t, te| events(j, SweepEvent::Progress(t, te)), obs)?;
-            output::ensure_dir(&dir)?;
-            output::write_history(&dir, &o)?;
-            output::write_summary(&dir, scene, &o)?;
+            let r = sim.run_observed(&mut |t, te| events(j, SweepEvent::Progress(t, te)), obs);
+            let o = output::write_run(&dir, scene, r)?;
             Ok((o, at.frames))
         };
         let r = run();
@@ -378,8 +376,14 @@ pub fn sweep(
                 c: f64::NAN,
                 r2: f64::NAN,
                 wall_s: wall,
-                cells: 0,
-                steps: 0,
+                cells: match e {
+                    Error::RunFailed { partial, .. } => partial.cells,
+                    _ => 0,
+                },
+                steps: match e {
+                    Error::RunFailed { partial, .. } => partial.steps,
+                    _ => 0,
+                },
                 last_change: [f64::NAN; 2],
                 regions: String::new(),
                 status: RowStatus::Failed(e.to_string()),

@@ -133,6 +133,13 @@ pub fn neo_hookean_dev<const D: usize>(g: f64, b: &[f64], out: &mut [f64]) {
     }
 }
 
+/// Sets a symmetric tensor in Voigt-like storage (diagonal first) to the identity.
+pub fn set_identity<const D: usize>(b: &mut [f64]) {
+    for (j, x) in b.iter_mut().take(D * (D + 1) / 2).enumerate() {
+        *x = if j < D { 1.0 } else { 0.0 };
+    }
+}
+
 /// Scales B so that det B = 1 (incompressibility of the rubber). Returns false, leaving B
 /// as it is, when det B <= 0 (or is not finite): no deformation has that B, and the
 /// caller counts it.

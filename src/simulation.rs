@@ -6,12 +6,13 @@ use crate::fields::{Fields, Work, FIXED, FREE, MOVING, SHAFT};
 use crate::grid::{Boundaries, Grid, Side};
 use crate::identify::{Fit, FitSums};
 use crate::material::Material;
+use crate::scene::schema::ViscousIntegration;
 use crate::scene::validate::resolve_grid;
 use crate::scene::Scene;
 use crate::step::momentum::{self, RigidDensities};
 use crate::step::projection::{self, Poisson};
 use crate::step::shaft::{self, Kinematics, Motion, Shaft};
-use crate::step::{advection, interface};
+use crate::step::{advection, interface, viscous};
 use std::time::Instant;
 
 /// One row of the force history (all at the same instant).
@@ -84,6 +85,10 @@ pub struct RunStats {
     pub b_kept: u64,
     /// Pressure solves that ended above their tolerance (iteration cap or CG breakdown).
     pub poisson_unconverged: u64,
+    /// CG iterations of the implicit viscous solves, in all.
+    pub viscous_iterations: u64,
+    /// Most CG iterations of one implicit viscous solve.
+    pub viscous_iterations_max: u32,
     /// The largest relative residual such a solve ended with (0 when none).
     pub poisson_residual_worst: f64,
     /// Gauss-point B tensors found with det B <= 0 (not a deformation; left as they were
@@ -143,6 +148,8 @@ pub struct Sim<const D: usize> {
     /// of the previous and the current step, as central differences with a varying step need.
     pub dt_prev: f64,
     dt_material: f64,
+    /// The implicit viscous solve, where the scene integrates viscosity implicitly.
+    implicit: Option<viscous::Implicit<D>>,
     /// The cut-cell stable step of the current geometry (before the safety factor).
     dt_cut: f64,
     cut_scratch: momentum::CutCellScratch,
@@ -260,12 +267,46 @@ impl<const D: usize> Sim<D> {
 
         // stable step of the material laws (REFERENCE.md section 5)
         let lam = grid.lambda_max();
-        let mut dt_material = f64::INFINITY;
+        let (mut dt_explicit, mut dt_elastic) = (f64::INFINITY, f64::INFINITY);
         for m in &mats {
             let g = m.shear_modulus() / m.density;
             let nu = m.viscosity() / m.density;
-            dt_material = dt_material.min(momentum::material_step(lam, g, nu));
+            dt_explicit = dt_explicit.min(momentum::material_step(lam, g, nu));
+            dt_elastic = dt_elastic.min(momentum::material_step(lam, g, 0.0));
         }
+        // the viscous stress is integrated implicitly where its limit would take the step
+        // far below what every other limit allows
+        let implicit = match scene.solver.viscous {
+            ViscousIntegration::Explicit => false,
+            ViscousIntegration::Implicit => mats.iter().any(|m| m.viscosity() > 0.0),
+            ViscousIntegration::Auto => {
+                let mut other = dt_elastic;
+                if let Some(sh) = &shaft {
+                    let v = sh.motion.max_speed();
+                    if v > 0.0 {
+                        other = other.min(grid.h_min() / v);
+                    }
+                    if let Motion::Sine { omega, .. } = &sh.motion {
+                        if *omega > 0.0 {
+                            let n = f64::from(scene.time.steps_per_period.max(1));
+                            other = other.min(2.0 * std::f64::consts::PI / omega / n);
+                        }
+                    }
+                }
+                for sides in &bc.sides {
+                    for sd in sides {
+                        if sd.max_speed() > 0.0 {
+                            other = other.min(grid.h_min() / sd.max_speed());
+                        }
+                    }
+                }
+                if let Some(m) = scene.time.dt_max {
+                    other = other.min(m);
+                }
+                dt_explicit < 0.5 * other
+            }
+        };
+        let dt_material = if implicit { dt_elastic } else { dt_explicit };
         // cells and nodes the shaft can touch or leave within one step (CFL <= 1)
         let reach = shaft
             .as_ref()
@@ -296,6 +337,7 @@ impl<const D: usize> Sim<D> {
             raw_force: [0.0; D],
             dt_prev: 0.0,
             dt_material,
+            implicit: implicit.then(viscous::Implicit::default),
             dt_cut: f64::INFINITY,
             cut_scratch: momentum::CutCellScratch::default(),
             reach,
@@ -429,9 +471,14 @@ impl<const D: usize> Sim<D> {
             momentum::CutCellRule::from_spec(&self.scene.solver),
             &self.fields,
             &self.work.kind,
-            true,
+            self.implicit.is_none(),
             &mut self.cut_scratch,
         );
+    }
+
+    /// Whether the viscous stress is integrated implicitly (see `solver.viscous`).
+    pub fn viscous_implicit(&self) -> bool {
+        self.implicit.is_some()
     }
 
     /// The material (elastic/viscous) stable step before the safety factor.
@@ -450,6 +497,15 @@ impl<const D: usize> Sim<D> {
                 ),
             });
         }
+        // an explicit step above its stability limit is refused (the advective limit is
+        // left to `stable_dt`: it needs a pass over every node)
+        let limit = self.dt_material.min(self.dt_cut);
+        if dt > limit * (1.0 + 1e-9) {
+            return Err(Error::Invalid(format!(
+                "Sim::step_dt: time step {dt:.3e} s above the stable limit {limit:.3e} s of the \
+                 materials and cut cells (take Sim::stable_dt)"
+            )));
+        }
         let t0 = self.time;
         let tm = t0 + 0.5 * dt;
         let t1 = t0 + dt;
@@ -459,11 +515,53 @@ impl<const D: usize> Sim<D> {
 
         // 1. momentum without advection
         let t_a = Instant::now();
-        let sums = self.assemble();
+        let mut sums = self.assemble();
         // velocities live at half steps: the kick spans the two half intervals around t0
         let kick = 0.5 * (self.dt_prev + dt);
-        momentum::predict(&self.work, &mut self.fields.v, kick);
-        self.apply_constraints(tm, km.v);
+        if let Some(mut imp) = self.implicit.take() {
+            imp.keep_start(&self.fields.v);
+            self.apply_constraints(tm, km.v);
+            momentum::cell_viscosity(
+                &self.grid,
+                &self.mats,
+                momentum::CutCellRule::from_spec(&solver),
+                &self.fields,
+                &mut imp.mu,
+            );
+            let rep = imp.solve(
+                &self.grid,
+                &self.work.mass,
+                &self.work.kind,
+                &self.work.f,
+                &mut self.fields.v,
+                kick,
+                VISCOUS_TOLERANCE,
+                VISCOUS_MAX_ITERATIONS,
+            );
+            self.stats.viscous_iterations += u64::from(rep.iterations);
+            self.stats.viscous_iterations_max =
+                self.stats.viscous_iterations_max.max(rep.iterations);
+            if rep.relative_residual.is_nan() || rep.relative_residual > VISCOUS_FAIL_RESIDUAL {
+                return Err(Error::Solver {
+                    time: t0,
+                    message: format!(
+                        "the implicit viscous solve ended at relative residual {:.3e} after {} \
+                         iterations (solver.viscous = \"implicit\"); set solver.viscous = \
+                         \"explicit\"",
+                        rep.relative_residual, rep.iterations
+                    ),
+                });
+            }
+            for k in 0..D {
+                sums.force[k] += rep.shaft_force[k];
+            }
+            imp.div.resize(self.grid.ncells, 0.0);
+            projection::divergence(&self.grid, &self.fields.v, &mut imp.div);
+            self.implicit = Some(imp);
+        } else {
+            momentum::predict(&self.work, &mut self.fields.v, kick);
+            self.apply_constraints(tm, km.v);
+        }
         let t_b = Instant::now();
 
         // 2. SMAC projection
@@ -496,12 +594,27 @@ impl<const D: usize> Sim<D> {
             its += st.iterations;
             res = st.relative_residual;
             // a solve that stopped above its tolerance (the iteration cap, or a CG
-            // breakdown p.Ap <= 0 before convergence) is counted, not passed over
+            // breakdown p.Ap <= 0 before convergence) is counted, not passed over; far
+            // above it, the step cannot be trusted
             if res > solver.poisson_tolerance || res.is_nan() {
                 self.stats.poisson_unconverged += 1;
                 self.stats.poisson_residual_worst = self.stats.poisson_residual_worst.max(res);
                 if !res.is_finite() {
                     self.stats.poisson_residual_worst = f64::INFINITY;
+                }
+                if res.is_nan() || res > solver.poisson_fail_residual {
+                    return Err(Error::Solver {
+                        time: t0,
+                        message: format!(
+                            "the pressure solve ended at relative residual {res:.3e} after {} \
+                             iterations, above solver.poisson_fail_residual = {:.1e} (iteration \
+                             cap solver.poisson_max_iterations = {} or a CG breakdown): the \
+                             velocity is far from divergence-free",
+                            st.iterations,
+                            solver.poisson_fail_residual,
+                            solver.poisson_max_iterations
+                        ),
+                    });
                 }
             }
             if transport && !consistent {
@@ -513,6 +626,9 @@ impl<const D: usize> Sim<D> {
                     &mut self.iwork.cour,
                 );
             }
+        }
+        if let Some(imp) = &self.implicit {
+            imp.correct_pressure(&self.grid, &mut self.fields.p);
         }
         if transport && consistent {
             // the consistent projection makes the nodal Q1 velocity divergence-free
@@ -543,7 +659,7 @@ impl<const D: usize> Sim<D> {
         let t_d = Instant::now();
 
         // 3. B source with the new velocity
-        self.stats.b_det_nonpositive += momentum::update_b(
+        let mut bad_det = momentum::update_b(
             &self.grid,
             &self.mats,
             momentum::CutCellRule::from_spec(&self.scene.solver),
@@ -557,7 +673,21 @@ impl<const D: usize> Sim<D> {
         let scheme = solver.scheme;
         let mut trep = interface::TransportReport::default();
         if self.needs_transport() {
-            trep = self.transport_materials(dt, k0.x, scheme);
+            let (rep, bad) = self.transport_materials(dt, k0.x, scheme);
+            trep = rep;
+            bad_det += bad;
+        }
+        self.stats.b_det_nonpositive += bad_det;
+        if bad_det > 0 {
+            return Err(Error::Solver {
+                time: t0,
+                message: format!(
+                    "{bad_det} Gauss-point B tensors of cells holding an elastic material lost \
+                     their positive determinant (no deformation has det B <= 0): the elastic \
+                     step is unstable or the deformation beyond what the grid resolves; \
+                     reduce time.safety or refine the grid"
+                ),
+            });
         }
         let t_f = Instant::now();
         advection::advect_velocity(
@@ -662,7 +792,7 @@ impl<const D: usize> Sim<D> {
         dt: f64,
         x0: [f64; 2],
         scheme: crate::scene::schema::Scheme,
-    ) -> interface::TransportReport {
+    ) -> (interface::TransportReport, u64) {
         // face velocities of the projection (see step 2), as Courant numbers over dt
         for c in self.iwork.cour.iter_mut() {
             for x in c.iter_mut() {
@@ -705,16 +835,35 @@ impl<const D: usize> Sim<D> {
         };
         let rep = tr.run(&mut al, &mut carried, &mut self.iwork);
         drop(al);
-        for b in self.fields.b.iter_mut() {
-            for blk in b.chunks_mut(Grid::<D>::SYM) {
-                if !crate::material::normalise_det::<D>(blk) {
-                    self.stats.b_det_nonpositive += 1;
+        // B of the cells that hold the material has det 1; a cell without it carries
+        // nothing, and a B it kept that is not positive definite is reset to I
+        let mut bad = 0;
+        let mut bs = std::mem::take(&mut self.fields.b);
+        let mut bi = 0;
+        for (m, mat) in self.mats.iter().enumerate() {
+            if !mat.is_elastic() {
+                continue;
+            }
+            let per = Grid::<D>::GPS * Grid::<D>::SYM;
+            for (c, cell) in bs[bi].chunks_mut(per).enumerate() {
+                let holds =
+                    momentum::fractions(&self.fields, self.mats.len(), c).def[m] > interface::EMPTY;
+                for blk in cell.chunks_mut(Grid::<D>::SYM) {
+                    if !crate::material::normalise_det::<D>(blk) {
+                        if holds {
+                            bad += 1;
+                        } else {
+                            crate::material::set_identity::<D>(blk);
+                        }
+                    }
                 }
             }
+            bi += 1;
         }
+        self.fields.b = bs;
         self.work.qtmp = single;
         self.iwork.vol = rf;
-        rep
+        (rep, bad)
     }
 
     /// The force of the bush on the shaft at the start of the last step, in N, scaled to
@@ -742,6 +891,7 @@ impl<const D: usize> Sim<D> {
             momentum::CutCellRule::from_spec(&self.scene.solver),
             &self.fields,
             &mut self.work,
+            self.implicit.is_none(),
         )
     }
 
@@ -767,6 +917,33 @@ impl<const D: usize> Sim<D> {
                 }
             }
         }
+    }
+
+    /// The largest trace of B of elastic material `m` (its index among the elastic
+    /// materials) over every Gauss point of the cells that hold any of it, round-off
+    /// traces included.
+    pub fn max_b_trace(&self, m: usize) -> f64 {
+        let (ng, ns) = (Grid::<D>::GPS, Grid::<D>::SYM);
+        let Some(mi) = self
+            .mats
+            .iter()
+            .enumerate()
+            .filter(|(_, x)| x.is_elastic())
+            .nth(m)
+        else {
+            return 0.0;
+        };
+        let mut worst: f64 = 0.0;
+        for c in 0..self.grid.ncells {
+            if momentum::fractions(&self.fields, self.mats.len(), c).def[mi.0] <= 0.0 {
+                continue;
+            }
+            for g in 0..ng {
+                let b = &self.fields.b[m][(c * ng + g) * ns..(c * ng + g + 1) * ns];
+                worst = worst.max(b[..D].iter().sum());
+            }
+        }
+        worst
     }
 
     /// Sets B of elastic material `m` (index among elastic materials) at every Gauss point
@@ -817,12 +994,11 @@ impl<const D: usize> Sim<D> {
         mut observer: Option<&mut dyn crate::output::frame::Observer>,
     ) -> Result<Outputs> {
         let t_end = self.scene.end_time();
-        let volumes_initial = self.material_volumes();
-        let regions = |fr: &crate::output::frame::Frame, mats: &[Material]| -> Vec<usize> {
-            mats.iter().map(|m| fr.regions(&m.name)).collect()
+        let start = RunStart {
+            volumes: self.material_volumes(),
+            regions: self.region_counts(),
+            wall: Instant::now(),
         };
-        let regions_initial = regions(&self.frame(), &self.mats);
-        let wall0 = Instant::now();
         let freq = self.scene.drive.as_ref().map(|d| d.frequency);
         let period = freq.map(|f| 1.0 / f);
         let skip = self.scene.drive.as_ref().map_or(1, |d| d.skip_periods);
@@ -851,7 +1027,13 @@ impl<const D: usize> Sim<D> {
             let dt = substep(self.stable_dt(), t_end - self.time);
             let k0 = self.kin;
             let t0 = self.time;
-            self.step_dt(dt)?;
+            if let Err(e) = self.step_dt(dt) {
+                let partial = self.outputs(&fit, &per_period_sums, skip, history, &start);
+                return Err(Error::RunFailed {
+                    error: Box::new(e),
+                    partial: crate::error::Partial(Box::new(partial)),
+                });
+            }
             let f = self.force();
             let fd = f[0] * dir[0] + f[1] * dir[1];
             if t0 >= fit_start - eps {
@@ -887,16 +1069,38 @@ impl<const D: usize> Sim<D> {
             }
         }
         progress(self.time, t_end);
+        let out = self.outputs(&fit, &per_period_sums, skip, history, &start);
         if !self.fields.all_finite() {
-            return Err(Error::Solver {
-                time: self.time,
-                message: "non-finite velocity, pressure or B".into(),
+            return Err(Error::RunFailed {
+                error: Box::new(Error::Solver {
+                    time: self.time,
+                    message: "non-finite velocity, pressure or B".into(),
+                }),
+                partial: crate::error::Partial(Box::new(out)),
             });
         }
-        let wall = wall0.elapsed().as_secs_f64();
+        Ok(out)
+    }
+
+    /// Each material's number of face-connected regions now.
+    fn region_counts(&self) -> Vec<usize> {
+        let fr = self.frame();
+        self.mats.iter().map(|m| fr.regions(&m.name)).collect()
+    }
+
+    /// The outputs of a run from its sums and samples so far.
+    fn outputs(
+        &self,
+        fit: &FitSums,
+        per_period_sums: &[FitSums],
+        skip: u32,
+        history: Vec<Sample>,
+        start: &RunStart,
+    ) -> Outputs {
+        let wall = start.wall.elapsed().as_secs_f64();
         let steps = self.stats.steps;
         let (state_b, all_b) = self.bytes_per_cell();
-        Ok(Outputs {
+        Outputs {
             fit: fit.solve(),
             period_fits: per_period_sums
                 .iter()
@@ -923,13 +1127,29 @@ impl<const D: usize> Sim<D> {
             stats: self.stats,
             material_dt: self.dt_material,
             volumes: self.material_volumes(),
-            volumes_initial,
-            regions: regions(&self.frame(), &self.mats),
-            regions_initial,
+            volumes_initial: start.volumes.clone(),
+            regions: self.region_counts(),
+            regions_initial: start.regions.clone(),
             material_names: self.mats.iter().map(|m| m.name.clone()).collect(),
             multigrid_levels: self.poisson.depth(),
-        })
+            viscous_implicit: self.implicit.is_some(),
+            failure: None,
+        }
     }
+}
+
+/// Relative residual to which the implicit viscous system is solved.
+const VISCOUS_TOLERANCE: f64 = 1e-10;
+/// Iteration cap of the implicit viscous solve.
+const VISCOUS_MAX_ITERATIONS: u32 = 2000;
+/// Above this final residual the implicit viscous step fails.
+const VISCOUS_FAIL_RESIDUAL: f64 = 1e-6;
+
+/// What a run records at its start for its outputs.
+struct RunStart {
+    volumes: Vec<f64>,
+    regions: Vec<usize>,
+    wall: Instant,
 }
 
 /// The state of a [`Sim`] in plain vectors (for FMU state serialization): everything
@@ -1119,4 +1339,8 @@ pub struct Outputs {
     pub material_names: Vec<String>,
     /// Multigrid levels.
     pub multigrid_levels: usize,
+    /// Whether the viscous stress was integrated implicitly (`solver.viscous`).
+    pub viscous_implicit: bool,
+    /// Why the run stopped early, for the outputs of a failed run (None when it finished).
+    pub failure: Option<String>,
 }

@@ -258,7 +258,8 @@ pub fn sandwich(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
     let mut next = 0;
     while sim.time < period - 1e-12 {
         if sim.time >= next as f64 * period / nsamp as f64 - 1e-12 {
-            let t = sim.time;
+            // velocities live at half steps: the stored one is half the last step back
+            let t = sim.time - 0.5 * sim.last.dt;
             for a in 0..sim.grid.nnodes {
                 let ijk = sim.grid.node_ijk(a);
                 if ijk[0] != 0 {

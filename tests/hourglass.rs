@@ -5,6 +5,10 @@
 use eulerbush::{Scene, Sim};
 
 fn periodic_scene(material: &str) -> Scene {
+    periodic_scene_with(material, "explicit")
+}
+
+fn periodic_scene_with(material: &str, viscous: &str) -> Scene {
     let text = format!(
         r#"
 name = "hourglass"
@@ -19,6 +23,8 @@ x = "periodic"
 y = "periodic"
 [time]
 end = 1.0
+[solver]
+viscous = "{viscous}"
 [materials.rubber]
 model = "neo-hookean"
 density = 1.0
@@ -91,5 +97,30 @@ fn viscous_checkerboard_decays_at_the_discrete_rate() {
     assert!(a < 1e-6 * amp, "checkerboard persists: {a}");
     assert!((a / want - 1.0).abs() < 1e-3, "{a} vs {want}");
     // and the y velocity stays zero (the mode does not couple)
+    assert!(sim.fields.v[1].iter().all(|v| v.abs() < 1e-20));
+}
+
+/// Implicit (Crank-Nicolson) viscosity: the same eigenvector is multiplied by
+/// (1 - lam k / 2) / (1 + lam k / 2) per step of kick k (k = dt/2 on the first step), at a
+/// step 20 times the explicit limit 2 / lam, where the explicit update would grow by 39
+/// per step. This checks the implicit solve against the exact discrete answer.
+#[test]
+fn implicit_viscosity_damps_the_checkerboard_by_the_crank_nicolson_factor() {
+    let sc = periodic_scene_with("fluid", "implicit");
+    let mut sim = Sim::<2>::new(&sc).unwrap();
+    assert!(sim.viscous_implicit());
+    let amp = 1e-9;
+    checkerboard(&mut sim, amp);
+    let h = sim.grid.h[0];
+    let lam = 4.0 * 0.01 / (h * h);
+    let dt = 20.0 * 2.0 / lam;
+    let n = 5;
+    for _ in 0..n {
+        sim.step_dt(dt).unwrap();
+    }
+    let cn = |k: f64| (1.0 - 0.5 * lam * k) / (1.0 + 0.5 * lam * k);
+    let want = amp * cn(0.5 * dt) * cn(dt).powi(n - 1);
+    let a = sim.fields.v[0][0];
+    assert!((a / want - 1.0).abs() < 1e-6, "{a} vs {want}");
     assert!(sim.fields.v[1].iter().all(|v| v.abs() < 1e-20));
 }

@@ -340,11 +340,12 @@ fn the_time_step_resolves_the_drive() {
     assert!(err.contains("time.steps_per_period"), "{err}");
 }
 
-/// A Gauss-point B with det B <= 0 is no deformation: normalising it is impossible, and it
-/// is counted (`transport.b_det_nonpositive` in summary.json) instead of skipped without a
-/// word. A healthy run counts none.
+/// A Gauss-point B with det B <= 0 is no deformation: normalising it is impossible, so
+/// the step fails with a message that says why, and it is counted
+/// (`transport.b_det_nonpositive` in summary.json) instead of skipped without a word. A
+/// healthy run counts none.
 #[test]
-fn a_b_with_nonpositive_determinant_is_counted() {
+fn a_b_with_nonpositive_determinant_fails_the_step() {
     let sc = Scene::load(
         "annulus-elastic",
         &["grid.cells=16".into(), "time.end=2e-5".into()],
@@ -363,16 +364,40 @@ fn a_b_with_nonpositive_determinant_is_counted() {
         }
     });
     let dt = sim.stable_dt();
-    let _ = sim.step_dt(dt);
+    let e = sim.step_dt(dt).unwrap_err().to_string();
+    assert!(e.contains("lost their positive determinant"), "{e}");
     assert!(sim.stats.b_det_nonpositive > 0);
+}
+
+/// The bush's fluid cells hold round-off traces of rubber (1e-22); before B was left
+/// alone there, the fluid's shear piled up in their B without bound (1e8 after two
+/// periods) until its determinant was lost to round-off: 1755 such Gauss points in two
+/// periods at 64 cells. A cell without rubber now keeps its B, and none is lost.
+#[test]
+fn traces_of_rubber_in_the_fluid_keep_a_bounded_b() {
+    let sc = Scene::load(
+        "bush-model1",
+        &["grid.cells=48".into(), "drive.periods=1.5".into()],
+    )
+    .unwrap();
+    let mut sim = Sim::<2>::new(&sc).unwrap();
+    sim.run(&mut |_, _| {}).unwrap();
+    assert_eq!(sim.stats.b_det_nonpositive, 0);
+    // every Gauss-point B is a bounded deformation: trace well below the 1e8 of the
+    // traces' B before the fix (|B| of the rubber at 5 mm stays near 1)
+    let worst = sim.max_b_trace(0);
+    assert!(worst < 1e3, "largest trace of B {worst:e}");
 }
 
 /// A pressure solve that stops above its tolerance (here the iteration cap of 1 against a
 /// tolerance of 1e-12) is counted with its worst residual (summary.json
 /// `poisson_unconverged_solves`, `poisson_residual_worst`, and a warning from `run`), not
-/// passed over; a default run has none.
+/// passed over; a default run has none. Above `solver.poisson_fail_residual` (default
+/// 1e-2; one iteration ends near 0.16) the run stops with exit 1 and a message naming the
+/// key, and what it computed up to then is still written (history.csv, summary.json with
+/// the error).
 #[test]
-fn unconverged_pressure_solves_are_counted() {
+fn unconverged_pressure_solves_are_counted_or_fail() {
     let base = ["grid.cells=16".to_string(), "time.end=2e-5".to_string()];
     let sc = Scene::load("annulus-elastic", &base).unwrap();
     let o = Sim::<2>::new(&sc).unwrap().run(&mut |_, _| {}).unwrap();
@@ -383,24 +408,40 @@ fn unconverged_pressure_solves_are_counted() {
     let mut sets = base.to_vec();
     sets.push("solver.poisson_max_iterations=1".into());
     sets.push("solver.poisson_tolerance=1e-12".into());
-    let sc = Scene::load("annulus-elastic", &sets).unwrap();
+    let mut lenient = sets.clone();
+    lenient.push("solver.poisson_fail_residual=1".into());
+    let sc = Scene::load("annulus-elastic", &lenient).unwrap();
     let o = Sim::<2>::new(&sc).unwrap().run(&mut |_, _| {}).unwrap();
     assert!(o.stats.poisson_unconverged >= o.steps, "{:?}", o.stats);
-    assert!(o.stats.poisson_residual_worst > 1e-12);
-    let mut args = vec!["run", "annulus-elastic", "--quiet", "--out"];
+    assert!(o.stats.poisson_residual_worst > 1e-2);
     let dir = std::env::temp_dir().join(format!("eulerbush-unconv-{}", std::process::id()));
     let d = dir.to_str().unwrap().to_string();
-    args.push(&d);
-    let extra: Vec<String> = sets
-        .iter()
-        .flat_map(|s| ["--set".to_string(), s.clone()])
-        .collect();
-    args.extend(extra.iter().map(|s| s.as_str()));
-    let (code, _, err) = cli(&args);
+    let args_for = |sets: &[String]| {
+        let mut a: Vec<String> = ["run", "annulus-elastic", "--quiet", "--out", &d]
+            .map(String::from)
+            .to_vec();
+        for s in sets {
+            a.push("--set".into());
+            a.push(s.clone());
+        }
+        a
+    };
+    let a = args_for(&lenient);
+    let (code, _, err) = cli(&a.iter().map(|s| s.as_str()).collect::<Vec<_>>());
     assert_eq!(code, 0, "{err}");
     assert!(
         err.contains("pressure solves ended above their tolerance"),
         "{err}"
     );
+    // at the default fail residual the same run stops, and says why
+    let a = args_for(&sets);
+    let (code, _, err) = cli(&a.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("solver.poisson_fail_residual"), "{err}");
+    let summary = std::fs::read_to_string(dir.join("summary.json")).unwrap();
+    assert!(summary.contains("\"error\": \"solver failure"), "{summary}");
+    // the first step failed: the history has its header and no rows
+    let hist = std::fs::read_to_string(dir.join("history.csv")).unwrap();
+    assert!(hist.starts_with("time_s,shaft_x_m"), "{hist}");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -46,3 +46,20 @@ fn a_light_shaft_is_stable_at_the_stable_step() {
     let (kh, kl) = (heavy.fit.unwrap().k, light.fit.unwrap().k);
     assert!((kl / kh - 1.0).abs() < 0.02, "K light {kl:e} heavy {kh:e}");
 }
+
+/// An explicit step above the materials' stability limit is refused with a message that
+/// names the call, and the state is left as it was; the stable step itself is taken.
+#[test]
+fn a_step_above_the_stable_limit_is_refused() {
+    let sc = load("annulus-elastic", &["grid.cells=16"]);
+    let mut sim = Sim::<2>::new(&sc).unwrap();
+    let limit = sim.material_dt().min(sim.cut_cell_dt());
+    let e = sim.step_dt(1.5 * limit).unwrap_err().to_string();
+    assert!(
+        e.contains("Sim::step_dt") && e.contains("stable limit"),
+        "{e}"
+    );
+    assert_eq!((sim.time, sim.stats.steps), (0.0, 0));
+    sim.step_dt(sim.stable_dt()).unwrap();
+    assert_eq!(sim.stats.steps, 1);
+}

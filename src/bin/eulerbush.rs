@@ -157,11 +157,7 @@ fn run_one(
         );
     }
     pb.finish_and_clear();
-    let o = res?;
-    output::ensure_dir(out)?;
-    output::write_history(out, &o)?;
-    output::write_summary(out, scene, &o)?;
-    Ok(o)
+    output::write_run(out, scene, res)
 }
 
 fn real_main() -> Result<(), Error> {
@@ -205,12 +201,6 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                 eprintln!(
                     "warning: {} pressure solves ended above their tolerance (worst relative residual {:.3e}; solver.poisson_max_iterations or a CG breakdown); see summary.json",
                     o.stats.poisson_unconverged, o.stats.poisson_residual_worst
-                );
-            }
-            if o.stats.b_det_nonpositive > 0 {
-                eprintln!(
-                    "warning: {} Gauss-point B tensors had det B <= 0 (no deformation has them; counted as transport.b_det_nonpositive in summary.json)",
-                    o.stats.b_det_nonpositive
                 );
             }
             match o.fit {

@@ -91,6 +91,9 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         "poisson_iterations_mean": st.poisson_iterations as f64 / out.steps.max(1) as f64,
         "poisson_iterations_max": st.poisson_iterations_max,
         "poisson_unconverged_solves": st.poisson_unconverged,
+        "viscous_implicit": out.viscous_implicit,
+        "viscous_iterations_max": st.viscous_iterations_max,
+        "viscous_iterations_mean": st.viscous_iterations as f64 / out.steps.max(1) as f64,
         "poisson_residual_worst": st.poisson_residual_worst,
         "multigrid_levels": out.multigrid_levels,
         "div_max_per_s": st.div_max,
@@ -108,7 +111,30 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         "material_volumes_initial_m3": out.volumes_initial,
         "transport": transport,
         "axial_length_m": scene.axial_length,
+        "error": out.failure,
     })
+}
+
+/// Writes a run's history.csv and summary.json under `dir`, also for a run that failed
+/// (its outputs up to the failure, with the failure as summary.json's `error`); passes
+/// the run's result on.
+pub fn write_run(dir: &Path, scene: &Scene, run: Result<Outputs>) -> Result<Outputs> {
+    match run {
+        Ok(o) => {
+            ensure_dir(dir)?;
+            write_history(dir, &o)?;
+            write_summary(dir, scene, &o)?;
+            Ok(o)
+        }
+        Err(Error::RunFailed { error, mut partial }) => {
+            partial.failure = Some(error.to_string());
+            ensure_dir(dir)?;
+            write_history(dir, &partial)?;
+            write_summary(dir, scene, &partial)?;
+            Err(Error::RunFailed { error, partial })
+        }
+        Err(e) => Err(e),
+    }
 }
 
 /// Writes DIR/summary.json.

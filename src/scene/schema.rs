@@ -380,8 +380,27 @@ fn default_cut_min() -> f64 {
     0.25
 }
 
+fn default_fail_residual() -> f64 {
+    1e-2
+}
+
 fn default_snap() -> f64 {
     0.01
+}
+
+/// How the viscous stress is integrated in time.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ViscousIntegration {
+    /// Implicit where the explicit viscous limit would take the step below half of what
+    /// every other limit allows (elastic, drive, `time.dt_max`, the shaft's speed);
+    /// explicit otherwise.
+    #[default]
+    Auto,
+    /// With the other forces (central difference); the step obeys the viscous limit.
+    Explicit,
+    /// Crank-Nicolson, solved by conjugate gradients on the nodes; no viscous limit.
+    Implicit,
 }
 
 /// Which pressure equation the projection solves.
@@ -412,12 +431,22 @@ pub struct SolverSpec {
     /// Advection scheme for velocity and B.
     #[serde(default)]
     pub scheme: Scheme,
+    /// Time integration of the viscous stress.
+    #[serde(default)]
+    pub viscous: ViscousIntegration,
     /// Relative residual tolerance of the pressure Poisson solve.
     #[serde(default = "default_tol")]
     pub poisson_tolerance: f64,
     /// Iteration cap of the multigrid-preconditioned CG.
     #[serde(default = "default_max_iter")]
     pub poisson_max_iterations: u32,
+    /// A pressure solve that ends above this relative residual (iteration cap or CG
+    /// breakdown) stops the run: the projection has left the velocity far from
+    /// divergence-free. Between `poisson_tolerance` and this the solve is counted and
+    /// warned about. Default 1e-2: the residual at which K still agrees to 4 digits
+    /// (docs/verification.md); one CG iteration ends near 0.16 and moves K by 9 %.
+    #[serde(default = "default_fail_residual")]
+    pub poisson_fail_residual: f64,
     /// SMAC projections per step (each one solves the Poisson equation again on the residual divergence).
     #[serde(default = "default_sweeps")]
     pub projection_sweeps: u32,
@@ -438,8 +467,10 @@ impl Default for SolverSpec {
             cut_cell_min_fraction: default_cut_min(),
             node_snap: default_snap(),
             scheme: Scheme::Tvd,
+            viscous: ViscousIntegration::Auto,
             poisson_tolerance: default_tol(),
             poisson_max_iterations: default_max_iter(),
+            poisson_fail_residual: default_fail_residual(),
             projection_sweeps: default_sweeps(),
             projection: Projection::Compact,
             reconcile_passes: default_reconcile(),

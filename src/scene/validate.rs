@@ -324,6 +324,17 @@ pub fn validate(source: &str, s: &Scene) -> Result<()> {
             ),
         ));
     }
+    let fr = s.solver.poisson_fail_residual;
+    if !(fr >= s.solver.poisson_tolerance && fr.is_finite()) {
+        return Err(Error::scene(
+            source,
+            "solver.poisson_fail_residual",
+            format!(
+                "expected a finite residual >= solver.poisson_tolerance ({}), got {fr}",
+                s.solver.poisson_tolerance
+            ),
+        ));
+    }
     let f = s.solver.cut_cell_min_fraction;
     if !(f > 0.0 && f <= 1.0) {
         return Err(Error::scene(

@@ -7,3 +7,4 @@ pub mod interface;
 pub mod momentum;
 pub mod projection;
 pub mod shaft;
+pub mod viscous;

@@ -219,6 +219,27 @@ impl CutCellScratch {
     }
 }
 
+/// Each cell's mixture viscosity with the weights of the assembly (Pa s).
+pub fn cell_viscosity<const D: usize>(
+    grid: &Grid<D>,
+    mats: &[Material],
+    rule: CutCellRule,
+    fields: &Fields<D>,
+    mu: &mut Vec<f64>,
+) {
+    mu.resize(grid.ncells, 0.0);
+    let ndef = mats.len();
+    for (c, m) in mu.iter_mut().enumerate() {
+        let fr = fractions(fields, ndef, c);
+        let wt = stress_weights(&rule, &fr);
+        *m = mats
+            .iter()
+            .enumerate()
+            .map(|(k, mat)| wt[k] * mat.viscosity())
+            .sum();
+    }
+}
+
 /// Sums over the shaft's nodes gathered while assembling forces.
 #[derive(Debug, Clone, Copy)]
 pub struct ShaftSums<const D: usize> {
@@ -232,7 +253,9 @@ pub struct ShaftSums<const D: usize> {
 }
 
 /// Assembles the lumped mass, the mixture density and the nodal forces
-/// f_a = -sum_g w sigma'_g grad N_a(g) + p_c V grad N_a(centre).
+/// f_a = -sum_g w sigma'_g grad N_a(g) + p_c V grad N_a(centre); the viscous part of
+/// sigma' only with `viscous` (otherwise it is integrated implicitly, see
+/// [`crate::step::viscous`]).
 /// Returns the sums over shaft nodes (deviatoric part only; the pressure part is added
 /// after the projection).
 pub fn assemble<const D: usize>(
@@ -242,6 +265,7 @@ pub fn assemble<const D: usize>(
     rule: CutCellRule,
     fields: &Fields<D>,
     work: &mut Work<D>,
+    viscous: bool,
 ) -> ShaftSums<D> {
     let nn = Grid::<D>::NODES;
     let ng = Grid::<D>::GPS;
@@ -277,7 +301,9 @@ pub fn assemble<const D: usize>(
         let mut mu = 0.0;
         for (m, mat) in mats.iter().enumerate() {
             rho += fr.def[m] * mat.density;
-            mu += wt[m] * mat.viscosity();
+            if viscous {
+                mu += wt[m] * mat.viscosity();
+            }
         }
         work.rho[c] = rho;
         let nonshaft_mass = (rho - fr.shaft * rigid.shaft) * lumped;
@@ -421,7 +447,10 @@ pub fn update_b<const D: usize>(
                 }
                 for g in 0..ng {
                     let b = &mut bc[g * nsym..(g + 1) * nsym];
-                    if frac <= 0.0 {
+                    // a cell without the material (round-off traces of it count as none,
+                    // as in the transport) has no B to deform: strain from another
+                    // material would pile up in it without bound
+                    if frac <= crate::step::interface::EMPTY {
                         continue;
                     }
                     let mut l = [[0.0; D]; D];

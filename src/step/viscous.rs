@@ -1,0 +1,353 @@
+//! Implicit (Crank-Nicolson) integration of the viscous stress, for scenes whose explicit
+//! viscous limit is far below every other limit (a thick fluid: the explicit step of
+//! `annulus-fluid`, mu = 100 Pa s, is 4 us at 48 cells against a drive period of 0.1 s).
+//!
+//! The momentum kick with the viscous force taken at the mean of the old and new
+//! velocities, `M (v1 - v0) = dt (f_rest - K (v0 + v1) / 2)`, is the linear system
+//! `(M + dt/2 K) v1 = M v0 - dt/2 K v0 + dt f_rest` on the free nodes, with v1 given on
+//! the constrained ones. K is the Q1 matrix of `sigma = mu (L + L^T)` with the cells'
+//! mixture viscosities (the same weights the explicit assembly uses), symmetric positive
+//! semi-definite, so the system is symmetric positive definite and is solved by
+//! Jacobi-preconditioned conjugate gradients, matrix-free.
+
+use crate::fields::{FREE, SHAFT};
+use crate::grid::Grid;
+
+/// Scratch and settings of the implicit viscous solve.
+#[derive(Debug, Clone, Default)]
+pub struct Implicit<const D: usize> {
+    /// Cell viscosity (Pa s) with the cut-cell weights.
+    pub mu: Vec<f64>,
+    /// Integrated divergence of the velocity before the projection (m^2/s per cell in
+    /// 2D), for the pressure's rotational correction.
+    pub div: Vec<f64>,
+    v0: Vec<Vec<f64>>,
+    diag: Vec<Vec<f64>>,
+    r: Vec<Vec<f64>>,
+    z: Vec<Vec<f64>>,
+    p: Vec<Vec<f64>>,
+    q: Vec<Vec<f64>>,
+}
+
+/// What one solve did.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SolveReport {
+    /// CG iterations.
+    pub iterations: u32,
+    /// Final residual relative to the right-hand side.
+    pub relative_residual: f64,
+    /// Viscous force on the shaft's nodes at the mean velocity, -(K v_mean) summed over
+    /// them (N per metre in 2D).
+    pub shaft_force: [f64; 3],
+}
+
+/// out = K v: the nodal viscous forces with their sign reversed (`K` is positive
+/// semi-definite), over the cells with a viscosity.
+pub fn apply<const D: usize>(grid: &Grid<D>, mu: &[f64], v: &[Vec<f64>], out: &mut [Vec<f64>]) {
+    let nn = Grid::<D>::NODES;
+    let ng = Grid::<D>::GPS;
+    let w = grid.vol / ng as f64;
+    for o in out.iter_mut() {
+        o.fill(0.0);
+    }
+    for c in 0..grid.ncells {
+        let m = mu[c];
+        if m <= 0.0 {
+            continue;
+        }
+        let nodes = grid.cell_nodes(grid.cell_ijk(c));
+        let mut vel = [[0.0; D]; 8];
+        for a in 0..nn {
+            for k in 0..D {
+                vel[a][k] = v[k][nodes[a]];
+            }
+        }
+        let mut fa = [[0.0; D]; 8];
+        for g in 0..ng {
+            let dn = &grid.dn_gp[g];
+            let mut l = [[0.0; D]; D];
+            for a in 0..nn {
+                for i in 0..D {
+                    for j in 0..D {
+                        l[i][j] += vel[a][i] * dn[a][j];
+                    }
+                }
+            }
+            let mut s = [[0.0; D]; D];
+            for i in 0..D {
+                for j in 0..D {
+                    s[i][j] = w * m * (l[i][j] + l[j][i]);
+                }
+            }
+            for a in 0..nn {
+                for i in 0..D {
+                    let mut t = 0.0;
+                    for j in 0..D {
+                        t += s[i][j] * dn[a][j];
+                    }
+                    fa[a][i] += t;
+                }
+            }
+        }
+        for a in 0..nn {
+            for i in 0..D {
+                out[i][nodes[a]] += fa[a][i];
+            }
+        }
+    }
+}
+
+fn dot<const D: usize>(a: &[Vec<f64>], b: &[Vec<f64>], kind: &[u8]) -> f64 {
+    let mut s = 0.0;
+    for k in 0..D {
+        for n in 0..kind.len() {
+            if kind[n] == FREE {
+                s += a[k][n] * b[k][n];
+            }
+        }
+    }
+    s
+}
+
+impl<const D: usize> Implicit<D> {
+    fn ensure(&mut self, nnodes: usize) {
+        for v in [
+            &mut self.v0,
+            &mut self.diag,
+            &mut self.r,
+            &mut self.z,
+            &mut self.p,
+            &mut self.q,
+        ] {
+            if v.len() != D || v[0].len() != nnodes {
+                *v = vec![vec![0.0; nnodes]; D];
+            }
+        }
+    }
+
+    /// Keeps the velocity of the step's start (call before the constrained nodes take
+    /// their new velocity).
+    pub fn keep_start(&mut self, v: &[Vec<f64>; D]) {
+        self.ensure(v[0].len());
+        for k in 0..D {
+            self.v0[k].copy_from_slice(&v[k]);
+        }
+    }
+
+    /// Solves for the new velocity `v` (on entry: the constrained nodes' new values; the
+    /// free nodes' entries are the start guess), given the lumped mass, the node kinds,
+    /// the other forces `f` (elastic and pressure, without viscosity) and the kick `dt`.
+    #[allow(clippy::too_many_arguments)] // the momentum step's arrays, read-only
+    pub fn solve(
+        &mut self,
+        grid: &Grid<D>,
+        mass: &[f64],
+        kind: &[u8],
+        f: &[Vec<f64>; D],
+        v: &mut [Vec<f64>; D],
+        dt: f64,
+        tolerance: f64,
+        max_iterations: u32,
+    ) -> SolveReport {
+        let n = grid.nnodes;
+        self.ensure(n);
+        let th = 0.5 * dt;
+        // diagonal of M + dt/2 K
+        for k in 0..D {
+            self.diag[k].copy_from_slice(mass);
+        }
+        let nn = Grid::<D>::NODES;
+        let ng = Grid::<D>::GPS;
+        let w = grid.vol / ng as f64;
+        for c in 0..grid.ncells {
+            let m = self.mu[c];
+            if m <= 0.0 {
+                continue;
+            }
+            let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            for a in 0..nn {
+                let mut sq = 0.0;
+                let mut comp = [0.0; D];
+                for g in 0..ng {
+                    for j in 0..D {
+                        let d = grid.dn_gp[g][a][j];
+                        sq += d * d;
+                        comp[j] += d * d;
+                    }
+                }
+                for i in 0..D {
+                    self.diag[i][nodes[a]] += th * w * m * (sq + comp[i]);
+                }
+            }
+        }
+        // b = M v0 + dt f - dt/2 K v0, and r = b - A x with x = v (free: v0)
+        apply(grid, &self.mu, &self.v0, &mut self.q);
+        for k in 0..D {
+            for a in 0..n {
+                if kind[a] == FREE {
+                    v[k][a] = self.v0[k][a];
+                }
+            }
+        }
+        // z = K x
+        apply(grid, &self.mu, &v[..], &mut self.z);
+        let mut bnorm = 0.0;
+        for k in 0..D {
+            for a in 0..n {
+                if kind[a] == FREE {
+                    let b = mass[a] * self.v0[k][a] + dt * f[k][a] - th * self.q[k][a];
+                    bnorm += b * b;
+                    self.r[k][a] = b - (mass[a] * v[k][a] + th * self.z[k][a]);
+                } else {
+                    self.r[k][a] = 0.0;
+                }
+            }
+        }
+        // relative to the larger of the right-hand side and the first residual (which
+        // holds the constrained nodes' new velocities: the whole load of a step from rest)
+        let r0 = dot::<D>(&self.r, &self.r, kind).sqrt();
+        let bnorm = bnorm.sqrt().max(r0).max(1e-300);
+        let mut rep = SolveReport::default();
+        let precondition = |r: &[Vec<f64>], diag: &[Vec<f64>], z: &mut [Vec<f64>]| {
+            for k in 0..D {
+                for a in 0..n {
+                    z[k][a] = if kind[a] == FREE {
+                        r[k][a] / diag[k][a]
+                    } else {
+                        0.0
+                    };
+                }
+            }
+        };
+        precondition(&self.r, &self.diag, &mut self.z);
+        for k in 0..D {
+            self.p[k].copy_from_slice(&self.z[k]);
+        }
+        let mut rz = dot::<D>(&self.r, &self.z, kind);
+        let mut res = dot::<D>(&self.r, &self.r, kind).sqrt() / bnorm;
+        while res > tolerance && rep.iterations < max_iterations {
+            apply(grid, &self.mu, &self.p, &mut self.q);
+            for k in 0..D {
+                for a in 0..n {
+                    self.q[k][a] = if kind[a] == FREE {
+                        mass[a] * self.p[k][a] + th * self.q[k][a]
+                    } else {
+                        0.0
+                    };
+                }
+            }
+            let pq = dot::<D>(&self.p, &self.q, kind);
+            if pq <= 0.0 || !pq.is_finite() {
+                break;
+            }
+            let alpha = rz / pq;
+            for k in 0..D {
+                for a in 0..n {
+                    v[k][a] += alpha * self.p[k][a];
+                    self.r[k][a] -= alpha * self.q[k][a];
+                }
+            }
+            rep.iterations += 1;
+            res = dot::<D>(&self.r, &self.r, kind).sqrt() / bnorm;
+
+            precondition(&self.r, &self.diag, &mut self.z);
+            let rz1 = dot::<D>(&self.r, &self.z, kind);
+            let beta = rz1 / rz;
+            rz = rz1;
+            for k in 0..D {
+                for a in 0..n {
+                    self.p[k][a] = self.z[k][a] + beta * self.p[k][a];
+                }
+            }
+        }
+        rep.relative_residual = res;
+        // the shaft's viscous force at the mean velocity
+        for k in 0..D {
+            for a in 0..n {
+                self.p[k][a] = 0.5 * (v[k][a] + self.v0[k][a]);
+            }
+        }
+        apply(grid, &self.mu, &self.p, &mut self.q);
+        for a in 0..n {
+            if kind[a] == SHAFT {
+                for k in 0..D {
+                    rep.shaft_force[k] -= self.q[k][a];
+                }
+            }
+        }
+        rep
+    }
+}
+
+impl<const D: usize> Implicit<D> {
+    /// The rotational correction of the pressure after the projection: with the
+    /// viscous stress at the mean of the old and the predicted velocity, the projection's
+    /// pressure is the step's pressure less `mu/2 div v*` (Timmermans, Minev and Van De
+    /// Vosse's rotational incremental form). Without it the standard incremental form
+    /// leaves a pressure error of first order in the step at the walls, and the force on
+    /// the shaft with it.
+    pub fn correct_pressure(&self, grid: &Grid<D>, p: &mut [f64]) {
+        let inv = 1.0 / grid.vol;
+        for c in 0..p.len().min(self.div.len()) {
+            p[c] -= 0.5 * self.mu[c] * self.div[c] * inv;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// K is symmetric and positive semi-definite, and a rigid motion (translation,
+    /// rotation) costs no viscous force: v^T K u = u^T K v, v^T K v >= 0, K v_rigid = 0.
+    #[test]
+    fn the_viscous_matrix_is_symmetric_and_spares_rigid_motions() {
+        let g = Grid::<2>::new([6, 5], [0.1, 0.12], [0.0, 0.0], [false, false]);
+        let mu: Vec<f64> = (0..g.ncells).map(|c| 1.0 + (c % 3) as f64).collect();
+        let field = |s: f64| -> Vec<Vec<f64>> {
+            (0..2)
+                .map(|k| {
+                    (0..g.nnodes)
+                        .map(|a| ((a * (k + 2)) as f64 * s).sin())
+                        .collect()
+                })
+                .collect()
+        };
+        let (u, v) = (field(0.7), field(1.3));
+        let mut ku = vec![vec![0.0; g.nnodes]; 2];
+        let mut kv = ku.clone();
+        apply(&g, &mu, &u, &mut ku);
+        apply(&g, &mu, &v, &mut kv);
+        let d = |a: &[Vec<f64>], b: &[Vec<f64>]| -> f64 {
+            (0..2)
+                .map(|k| a[k].iter().zip(&b[k]).map(|(x, y)| x * y).sum::<f64>())
+                .sum()
+        };
+        let (vku, ukv) = (d(&v, &ku), d(&u, &kv));
+        assert!(
+            (vku - ukv).abs() <= 1e-12 * vku.abs().max(1.0),
+            "{vku} {ukv}"
+        );
+        assert!(d(&v, &kv) > 0.0);
+        // rotation about (0.3, 0.3) plus a translation
+        let rigid: Vec<Vec<f64>> = (0..2)
+            .map(|k| {
+                (0..g.nnodes)
+                    .map(|a| {
+                        let p = g.node_pos(g.node_ijk(a));
+                        if k == 0 {
+                            0.5 - (p[1] - 0.3)
+                        } else {
+                            -0.2 + (p[0] - 0.3)
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut kr = ku.clone();
+        apply(&g, &mu, &rigid, &mut kr);
+        let worst = kr.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+        let scale = kv.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(worst < 1e-12 * scale, "{worst:e} against {scale:e}");
+    }
+}
