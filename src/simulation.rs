@@ -552,9 +552,6 @@ impl<const D: usize> Sim<D> {
                     ),
                 });
             }
-            for k in 0..D {
-                sums.force[k] += rep.shaft_force[k];
-            }
             imp.div.resize(self.grid.ncells, 0.0);
             projection::divergence(&self.grid, &self.fields.v, &mut imp.div);
             self.implicit = Some(imp);
@@ -627,8 +624,12 @@ impl<const D: usize> Sim<D> {
                 );
             }
         }
-        if let Some(imp) = &self.implicit {
+        if let Some(imp) = self.implicit.as_mut() {
             imp.correct_pressure(&self.grid, &mut self.fields.p);
+            let f = imp.shaft_force(&self.grid, &self.work.kind, &self.fields.v);
+            for k in 0..D {
+                sums.force[k] += f[k];
+            }
         }
         if transport && consistent {
             // the consistent projection makes the nodal Q1 velocity divergence-free

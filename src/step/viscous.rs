@@ -36,9 +36,6 @@ pub struct SolveReport {
     pub iterations: u32,
     /// Final residual relative to the right-hand side.
     pub relative_residual: f64,
-    /// Viscous force on the shaft's nodes at the mean velocity, -(K v_mean) summed over
-    /// them (N per metre in 2D).
-    pub shaft_force: [f64; 3],
 }
 
 /// out = K v: the nodal viscous forces with their sign reversed (`K` is positive
@@ -261,20 +258,6 @@ impl<const D: usize> Implicit<D> {
             }
         }
         rep.relative_residual = res;
-        // the shaft's viscous force at the mean velocity
-        for k in 0..D {
-            for a in 0..n {
-                self.p[k][a] = 0.5 * (v[k][a] + self.v0[k][a]);
-            }
-        }
-        apply(grid, &self.mu, &self.p, &mut self.q);
-        for a in 0..n {
-            if kind[a] == SHAFT {
-                for k in 0..D {
-                    rep.shaft_force[k] -= self.q[k][a];
-                }
-            }
-        }
         rep
     }
 }
@@ -287,10 +270,39 @@ impl<const D: usize> Implicit<D> {
     /// leaves a pressure error of first order in the step at the walls, and the force on
     /// the shaft with it.
     pub fn correct_pressure(&self, grid: &Grid<D>, p: &mut [f64]) {
+        // (the viscous force that pairs with this pressure is the projected velocity's,
+        // see `shaft_force`)
         let inv = 1.0 / grid.vol;
         for c in 0..p.len().min(self.div.len()) {
             p[c] -= 0.5 * self.mu[c] * self.div[c] * inv;
         }
+    }
+}
+
+impl<const D: usize> Implicit<D> {
+    /// The viscous force on the shaft's nodes, -(K v_mean) summed over them (N per metre
+    /// in 2D), at the mean of the step's start velocity and the projected new velocity
+    /// `v`: the viscous stress that pairs with the rotationally corrected pressure (the
+    /// predicted velocity's would pair with the uncorrected one; mixing the two leaves a
+    /// force error of the order of the step over the viscous time h^2 / nu).
+    pub fn shaft_force(&mut self, grid: &Grid<D>, kind: &[u8], v: &[Vec<f64>; D]) -> [f64; D] {
+        let n = grid.nnodes;
+        self.ensure(n);
+        for k in 0..D {
+            for a in 0..n {
+                self.p[k][a] = 0.5 * (v[k][a] + self.v0[k][a]);
+            }
+        }
+        apply(grid, &self.mu, &self.p, &mut self.q);
+        let mut out = [0.0; D];
+        for a in 0..n {
+            if kind[a] == SHAFT {
+                for k in 0..D {
+                    out[k] -= self.q[k][a];
+                }
+            }
+        }
+        out
     }
 }
 
