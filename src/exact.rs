@@ -59,8 +59,8 @@ pub fn bessel01(z: C64) -> (C64, C64, C64, C64) {
 fn solve4(mut a: [[C64; 4]; 4], mut b: [C64; 4]) -> [C64; 4] {
     for col in 0..4 {
         let piv = (col..4)
-            .max_by(|&i, &j| a[i][col].norm().partial_cmp(&a[j][col].norm()).unwrap())
-            .unwrap();
+            .max_by(|&i, &j| a[i][col].norm().total_cmp(&a[j][col].norm()))
+            .unwrap_or(col);
         a.swap(col, piv);
         b.swap(col, piv);
         for r in col + 1..4 {
@@ -87,11 +87,16 @@ fn solve4(mut a: [[C64; 4]; 4], mut b: [C64; 4]) -> [C64; 4] {
 /// Dynamic stiffness per unit length Z = K + i w C of a bonded Kelvin-Voigt annulus
 /// (G* = G + i w mu) with inertia, the rigid shaft (radius a) oscillating along x inside
 /// a fixed housing (radius b). Returns (K, C) in N/m per m and N s/m per m.
-/// Valid while |k| b stays within the power series' range (|k| b below about 15).
+/// Valid while |k| b stays within the power series' range (|k| b below about 15); NaN
+/// beyond it (see [`annulus_potential`] for the thin-Stokes-layer limit of a fluid).
 pub fn annulus_dynamic(g: f64, mu: f64, rho: f64, freq: f64, a: f64, b: f64) -> (f64, f64) {
     let w = 2.0 * PI * freq;
     let gs = C64::new(g, w * mu);
     let k = (C64::new(rho * w * w, 0.0) / gs).sqrt();
+    let kb = k.norm() * b;
+    if kb.is_nan() || kb > 15.0 {
+        return (f64::NAN, f64::NAN);
+    }
     let row = |r: f64| {
         let z = k * r;
         let (j0, j1, y0, y1) = bessel01(z);
@@ -211,6 +216,15 @@ impl Sandwich {
         let du = c * ks * (ks * y).cosh();
         (du * C64::new(0.0, self.w * t).exp() / C64::new(0.0, self.w)).im
     }
+}
+
+/// Inviscid limit of the fluid annulus (Stokes layer thin against the gap): potential
+/// flow, whose force is the added mass rho pi a^2 (b^2 + a^2) / (b^2 - a^2) per unit
+/// length: K = -w^2 times it, C = 0 (N/m per m).
+pub fn annulus_potential(rho: f64, freq: f64, a: f64, b: f64) -> (f64, f64) {
+    let w = 2.0 * PI * freq;
+    let m = rho * PI * a * a * (b * b + a * a) / (b * b - a * a);
+    (-w * w * m, 0.0)
 }
 
 #[cfg(test)]

@@ -11,6 +11,8 @@
 // Kernels index small fixed-size tensors (i, j, k over dimensions, a over nodes) the way
 // the formulas are written; iterator chains would hide that.
 #![allow(clippy::needless_range_loop)]
+// the summary.json literal in output/ nests deeper than serde_json's default allows
+#![recursion_limit = "256"]
 
 pub mod error;
 pub mod exact;
@@ -25,6 +27,7 @@ pub mod par;
 pub mod scene;
 pub mod simulation;
 pub mod step;
+pub mod stress;
 pub mod verify;
 
 pub use error::{Error, Result};

@@ -89,6 +89,10 @@ pub struct RunStats {
     pub viscous_iterations: u64,
     /// Most CG iterations of one implicit viscous solve.
     pub viscous_iterations_max: u32,
+    /// Most Uzawa passes of one step with implicit viscosity.
+    pub viscous_passes_max: u32,
+    /// Uzawa passes in all.
+    pub viscous_passes: u64,
     /// The largest relative residual such a solve ended with (0 when none).
     pub poisson_residual_worst: f64,
     /// Gauss-point B tensors found with det B <= 0 (not a deformation; left as they were
@@ -489,11 +493,21 @@ impl<const D: usize> Sim<D> {
     /// Advances by `dt` (the caller chooses it; see [`Sim::stable_dt`]).
     pub fn step_dt(&mut self, dt: f64) -> Result<()> {
         if dt.is_nan() || dt < self.scene.time.dt_floor {
+            let vmax = (0..self.grid.nnodes)
+                .map(|a| {
+                    (0..D)
+                        .map(|k| self.fields.v[k][a].powi(2))
+                        .sum::<f64>()
+                        .sqrt()
+                })
+                .fold(0.0, f64::max);
             return Err(Error::Solver {
                 time: self.time,
                 message: format!(
-                    "time step {dt:.3e} s below the floor {:.3e} s",
-                    self.scene.time.dt_floor
+                    "time step {dt:.3e} s below the floor {:.3e} s (time.dt_floor): the \
+                     advective limit collapsed with velocities up to {vmax:.3e} m/s, so the \
+                     run went unstable (material limit {:.3e} s, cut cells {:.3e} s)",
+                    self.scene.time.dt_floor, self.dt_material, self.dt_cut
                 ),
             });
         }
@@ -518,114 +532,152 @@ impl<const D: usize> Sim<D> {
         let mut sums = self.assemble();
         // velocities live at half steps: the kick spans the two half intervals around t0
         let kick = 0.5 * (self.dt_prev + dt);
-        if let Some(mut imp) = self.implicit.take() {
-            imp.keep_start(&self.fields.v);
-            self.apply_constraints(tm, km.v);
-            momentum::cell_viscosity(
-                &self.grid,
-                &self.mats,
-                momentum::CutCellRule::from_spec(&solver),
-                &self.fields,
-                &mut imp.mu,
-            );
-            let rep = imp.solve(
-                &self.grid,
-                &self.work.mass,
-                &self.work.kind,
-                &self.work.f,
-                &mut self.fields.v,
-                kick,
-                VISCOUS_TOLERANCE,
-                VISCOUS_MAX_ITERATIONS,
-            );
-            self.stats.viscous_iterations += u64::from(rep.iterations);
-            self.stats.viscous_iterations_max =
-                self.stats.viscous_iterations_max.max(rep.iterations);
-            if rep.relative_residual.is_nan() || rep.relative_residual > VISCOUS_FAIL_RESIDUAL {
-                return Err(Error::Solver {
-                    time: t0,
-                    message: format!(
-                        "the implicit viscous solve ended at relative residual {:.3e} after {} \
-                         iterations (solver.viscous = \"implicit\"); set solver.viscous = \
-                         \"explicit\"",
-                        rep.relative_residual, rep.iterations
-                    ),
-                });
-            }
-            imp.div.resize(self.grid.ncells, 0.0);
-            projection::divergence(&self.grid, &self.fields.v, &mut imp.div);
-            self.implicit = Some(imp);
-        } else {
-            momentum::predict(&self.work, &mut self.fields.v, kick);
-            self.apply_constraints(tm, km.v);
-        }
-        let t_b = Instant::now();
-
-        // 2. SMAC projection
+        // 2. SMAC projection (with implicit viscosity, a few Uzawa passes of viscous
+        //    solve and projection: each one starts from the pressure the last one found,
+        //    so the viscous velocity and the pressure converge to the coupled step)
         self.poisson
             .set_coefficients(&self.grid, &self.work.rho, &self.work.kind);
         let mut its = 0;
         let mut res = 0.0;
         let consistent = solver.projection == crate::scene::schema::Projection::Consistent;
         let transport = self.needs_transport();
-        for _ in 0..solver.projection_sweeps {
-            if transport && !consistent {
-                // face velocities of the velocity this sweep projects; its compact
-                // correction is added below, so the last sweep's fluxes have the
-                // divergence of its Poisson residual
-                interface::face_courant(&self.grid, &self.fields.v, 1.0, &mut self.iwork.cour);
-            }
-            let st = projection::project(
-                &self.grid,
-                &mut self.poisson,
-                &self.work,
-                &mut self.fields.v,
-                &mut self.fields.p,
-                &mut self.dp,
-                &mut self.rhs,
-                kick,
-                solver.poisson_tolerance,
-                solver.poisson_max_iterations,
-                consistent,
-            );
-            its += st.iterations;
-            res = st.relative_residual;
-            // a solve that stopped above its tolerance (the iteration cap, or a CG
-            // breakdown p.Ap <= 0 before convergence) is counted, not passed over; far
-            // above it, the step cannot be trusted
-            if res > solver.poisson_tolerance || res.is_nan() {
-                self.stats.poisson_unconverged += 1;
-                self.stats.poisson_residual_worst = self.stats.poisson_residual_worst.max(res);
-                if !res.is_finite() {
-                    self.stats.poisson_residual_worst = f64::INFINITY;
+        let outer = if self.implicit.is_some() {
+            VISCOUS_PASSES
+        } else {
+            1
+        };
+        let mut t_b = None;
+        for pass in 0..outer {
+            if let Some(mut imp) = self.implicit.take() {
+                if pass == 0 {
+                    imp.keep_start(&self.fields.v);
+                    self.apply_constraints(tm, km.v);
+                    momentum::cell_viscosity(
+                        &self.grid,
+                        &self.mats,
+                        momentum::CutCellRule::from_spec(&solver),
+                        &self.fields,
+                        &mut imp.mu,
+                    );
+                    imp.p_pass.clear();
+                    imp.p_pass.extend_from_slice(&self.fields.p);
+                } else {
+                    // the other forces with the pressure of the last pass
+                    for (q, (p, p0)) in self
+                        .dp
+                        .iter_mut()
+                        .zip(self.fields.p.iter().zip(&imp.p_pass))
+                    {
+                        *q = p - p0;
+                    }
+                    projection::add_pressure_force(&self.grid, &self.dp, &mut self.work.f);
+                    imp.p_pass.copy_from_slice(&self.fields.p);
                 }
-                if res.is_nan() || res > solver.poisson_fail_residual {
+                let rep = imp.solve(
+                    &self.grid,
+                    &self.work.mass,
+                    &self.work.kind,
+                    &self.work.f,
+                    &mut self.fields.v,
+                    kick,
+                    VISCOUS_TOLERANCE,
+                    VISCOUS_MAX_ITERATIONS,
+                );
+                self.stats.viscous_iterations += u64::from(rep.iterations);
+                self.stats.viscous_iterations_max =
+                    self.stats.viscous_iterations_max.max(rep.iterations);
+                if rep.relative_residual.is_nan() || rep.relative_residual > VISCOUS_FAIL_RESIDUAL {
                     return Err(Error::Solver {
                         time: t0,
                         message: format!(
-                            "the pressure solve ended at relative residual {res:.3e} after {} \
-                             iterations, above solver.poisson_fail_residual = {:.1e} (iteration \
-                             cap solver.poisson_max_iterations = {} or a CG breakdown): the \
-                             velocity is far from divergence-free",
-                            st.iterations,
-                            solver.poisson_fail_residual,
-                            solver.poisson_max_iterations
+                            "the implicit viscous solve ended at relative residual {:.3e} after \
+                             {} iterations (solver.viscous = \"implicit\"); set solver.viscous \
+                             = \"explicit\"",
+                            rep.relative_residual, rep.iterations
                         ),
                     });
                 }
+                imp.div.resize(self.grid.ncells, 0.0);
+                projection::divergence(&self.grid, &self.fields.v, &mut imp.div);
+                self.implicit = Some(imp);
+            } else {
+                momentum::predict(&self.work, &mut self.fields.v, kick);
+                self.apply_constraints(tm, km.v);
             }
-            if transport && !consistent {
-                projection::add_correction_flux(
+            t_b.get_or_insert_with(Instant::now);
+            for _ in 0..solver.projection_sweeps {
+                if transport && !consistent {
+                    // face velocities of the velocity this sweep projects; its compact
+                    // correction is added below, so the last sweep's fluxes have the
+                    // divergence of its Poisson residual
+                    interface::face_courant(&self.grid, &self.fields.v, 1.0, &mut self.iwork.cour);
+                }
+                let st = projection::project(
                     &self.grid,
-                    &self.poisson,
-                    &self.dp,
+                    &mut self.poisson,
+                    &self.work,
+                    &mut self.fields.v,
+                    &mut self.fields.p,
+                    &mut self.dp,
+                    &mut self.rhs,
                     kick,
-                    &mut self.iwork.cour,
+                    solver.poisson_tolerance,
+                    solver.poisson_max_iterations,
+                    consistent,
                 );
+                its += st.iterations;
+                res = st.relative_residual;
+                // a solve that stopped above its tolerance (the iteration cap, or a CG
+                // breakdown p.Ap <= 0 before convergence) is counted, not passed over; far
+                // above it, the step cannot be trusted
+                if res > solver.poisson_tolerance || res.is_nan() {
+                    self.stats.poisson_unconverged += 1;
+                    self.stats.poisson_residual_worst = self.stats.poisson_residual_worst.max(res);
+                    if !res.is_finite() {
+                        self.stats.poisson_residual_worst = f64::INFINITY;
+                    }
+                    if res.is_nan() || res > solver.poisson_fail_residual {
+                        return Err(Error::Solver {
+                            time: t0,
+                            message: format!(
+                                "the pressure solve ended at relative residual {res:.3e} after {} \
+                                 iterations, above solver.poisson_fail_residual = {:.1e} (iteration \
+                                 cap solver.poisson_max_iterations = {} or a CG breakdown): the \
+                                 velocity is far from divergence-free",
+                                st.iterations,
+                                solver.poisson_fail_residual,
+                                solver.poisson_max_iterations
+                            ),
+                        });
+                    }
+                }
+                if transport && !consistent {
+                    projection::add_correction_flux(
+                        &self.grid,
+                        &self.poisson,
+                        &self.dp,
+                        kick,
+                        &mut self.iwork.cour,
+                    );
+                }
+            }
+            if let Some(imp) = self.implicit.as_ref() {
+                imp.correct_pressure(&self.grid, &mut self.fields.p);
+                // converged when a pass no longer moves the pressure
+                let (mut dp2, mut p2) = (0.0, 0.0);
+                for (p, p0) in self.fields.p.iter().zip(&imp.p_pass) {
+                    dp2 += (p - p0) * (p - p0);
+                    p2 += p * p;
+                }
+                self.stats.viscous_passes_max = self.stats.viscous_passes_max.max(pass as u32 + 1);
+                self.stats.viscous_passes += 1;
+                if dp2 <= VISCOUS_PASS_TOLERANCE * VISCOUS_PASS_TOLERANCE * p2 {
+                    break;
+                }
             }
         }
+        let t_b = t_b.unwrap_or_else(Instant::now);
         if let Some(imp) = self.implicit.as_mut() {
-            imp.correct_pressure(&self.grid, &mut self.fields.p);
             let f = imp.shaft_force(&self.grid, &self.work.kind, &self.fields.v);
             for k in 0..D {
                 sums.force[k] += f[k];
@@ -1143,6 +1195,10 @@ impl<const D: usize> Sim<D> {
 const VISCOUS_TOLERANCE: f64 = 1e-10;
 /// Iteration cap of the implicit viscous solve.
 const VISCOUS_MAX_ITERATIONS: u32 = 2000;
+/// Most Uzawa passes (viscous solve and projection) of a step with implicit viscosity.
+const VISCOUS_PASSES: usize = 8;
+/// The passes stop when one moves the pressure by less than this (relative, 2-norm).
+const VISCOUS_PASS_TOLERANCE: f64 = 1e-2;
 /// Above this final residual the implicit viscous step fails.
 const VISCOUS_FAIL_RESIDUAL: f64 = 1e-6;
 

@@ -63,3 +63,77 @@ fn a_step_above_the_stable_limit_is_refused() {
     sim.step_dt(sim.stable_dt()).unwrap();
     assert_eq!(sim.stats.steps, 1);
 }
+
+/// The quick stress suite: every case ends `ok` or with a clean error (never a panic);
+/// every case with an exact dynamic stiffness (the annuli at the extremes of stiffness,
+/// density ratio, viscosity and frequency) is `ok`, which the suite grants only within
+/// its tolerance of the exact |Z| (2 to 10 %); the 90 % stroke of the annulus at 24 cells
+/// is refused by name (its 2 mm gap needs 4 cells).
+#[test]
+fn the_quick_stress_suite_ends_ok_or_cleanly() {
+    use eulerbush::stress::{self, Check};
+    let cases = stress::cases(true);
+    let rows = stress::run(&cases, 2).unwrap();
+    assert_eq!(rows.len(), cases.len());
+    for (c, r) in cases.iter().zip(&rows) {
+        eprintln!("{} {} {:.1} s {}", r.case, r.outcome, r.wall_s, r.detail);
+        assert!(!r.panicked, "{}: {}", r.case, r.detail);
+        assert!(r.outcome == "ok" || r.outcome == "error", "{}", r.outcome);
+        assert!(
+            !r.detail.is_empty() && !r.detail.contains("NaN"),
+            "{}",
+            r.detail
+        );
+        if matches!(c.check, Check::Exact(_)) {
+            assert_eq!(r.outcome, "ok", "{}: {}", r.case, r.detail);
+        }
+    }
+    let amp = rows
+        .iter()
+        .find(|r| r.case == "amplitude-90pct-annulus")
+        .unwrap();
+    assert!(
+        amp.outcome == "error" && amp.detail.contains("grid.cells"),
+        "{}",
+        amp.detail
+    );
+}
+
+/// The command writes stress.csv with the contract's columns, and refuses an unknown case
+/// by name.
+#[test]
+fn stress_command_writes_the_csv() {
+    let dir = std::env::temp_dir().join(format!("eulerbush-stress-{}", std::process::id()));
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_eulerbush"))
+        .args([
+            "stress",
+            "--quick",
+            "--cases",
+            "frequency-5khz,amplitude-90pct-annulus",
+        ])
+        .arg("--out")
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("stress.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], "case,outcome,wall_s,detail");
+    assert!(lines[1].starts_with("frequency-5khz,ok,"), "{csv}");
+    assert!(
+        lines[2].starts_with("amplitude-90pct-annulus,error,"),
+        "{csv}"
+    );
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_eulerbush"))
+        .args(["stress", "--quick", "--cases", "nonesuch"])
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown case `nonesuch`"));
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -85,6 +85,21 @@ enum Cmd {
         #[arg(long, value_delimiter = ',')]
         cases: Vec<String>,
     },
+    /// Stiff and extreme cases, each ending ok or with a clean error (DIR/stress.csv).
+    Stress {
+        /// Small grids and few periods (about a minute).
+        #[arg(long)]
+        quick: bool,
+        /// Output directory.
+        #[arg(long, default_value = "out/stress")]
+        out: PathBuf,
+        /// Only these cases (comma-separated).
+        #[arg(long, value_delimiter = ',')]
+        cases: Vec<String>,
+        /// Cases run side by side (default: the cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
     /// Pack the FMI 2.0 Co-Simulation FMU (DIR/EulerBush.fmu).
     Fmu {
         /// Output directory.
@@ -346,6 +361,46 @@ fn command(cmd: Cmd) -> Result<(), Error> {
         }
         Cmd::Verify { quick, out, cases } => {
             eulerbush::verify::run_cli(quick, &out, &cases)?;
+        }
+        Cmd::Stress {
+            quick,
+            out,
+            cases,
+            jobs,
+        } => {
+            use eulerbush::stress;
+            let mut all = stress::cases(quick);
+            if !cases.is_empty() {
+                for c in &cases {
+                    if !all.iter().any(|k| &k.name == c) {
+                        let names: Vec<_> = all.iter().map(|k| k.name.as_str()).collect();
+                        return Err(Error::Invalid(format!(
+                            "--cases: unknown case `{c}`; the cases are {}",
+                            names.join(", ")
+                        )));
+                    }
+                }
+                all.retain(|k| cases.contains(&k.name));
+            }
+            let workers = match jobs {
+                Some(0) => return Err(Error::Invalid("--jobs: expected at least 1".into())),
+                Some(j) => j,
+                None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            };
+            let rows = stress::run(&all, workers)?;
+            for r in &rows {
+                println!(
+                    "{:<28} {:<6} {:>8.1} s  {}",
+                    r.case, r.outcome, r.wall_s, r.detail
+                );
+            }
+            stress::write_csv(&out, &rows)?;
+            println!("wrote {}", out.join("stress.csv").display());
+            if rows.iter().any(|r| r.panicked) {
+                return Err(Error::Invalid(
+                    "stress: a case panicked (a bug; see stress.csv)".into(),
+                ));
+            }
         }
         Cmd::Fmu {
             out,

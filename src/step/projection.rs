@@ -522,6 +522,23 @@ pub fn add_correction_flux<const D: usize>(
     }
 }
 
+/// Adds the nodal force of a cell pressure field `p`, sum over cells of
+/// p_c V grad N_a(centre) (the pressure part of the momentum assembly), to `f`.
+pub fn add_pressure_force<const D: usize>(grid: &Grid<D>, p: &[f64], f: &mut [Vec<f64>; D]) {
+    for (c, &pc) in p.iter().enumerate().take(grid.ncells) {
+        if pc == 0.0 {
+            continue;
+        }
+        let pv = pc * grid.vol;
+        let nodes = grid.cell_nodes(grid.cell_ijk(c));
+        for a in 0..Grid::<D>::NODES {
+            for i in 0..D {
+                f[i][nodes[a]] += pv * grid.dn_c[a][i];
+            }
+        }
+    }
+}
+
 /// Volume-integrated Q1 divergence of the nodal velocity in every cell, into `div`.
 pub fn divergence<const D: usize>(grid: &Grid<D>, v: &[Vec<f64>; D], div: &mut [f64]) {
     par::for_each_chunk(div, |ci, ds| {

@@ -13,6 +13,9 @@
 use crate::fields::{FREE, SHAFT};
 use crate::grid::Grid;
 
+/// Weight of the viscous term of the pressure update (see [`Implicit::correct_pressure`]).
+pub const UZAWA_WEIGHT: f64 = 1.5;
+
 /// Scratch and settings of the implicit viscous solve.
 #[derive(Debug, Clone, Default)]
 pub struct Implicit<const D: usize> {
@@ -21,6 +24,8 @@ pub struct Implicit<const D: usize> {
     /// Integrated divergence of the velocity before the projection (m^2/s per cell in
     /// 2D), for the pressure's rotational correction.
     pub div: Vec<f64>,
+    /// The pressure at the start of the current Uzawa pass.
+    pub p_pass: Vec<f64>,
     v0: Vec<Vec<f64>>,
     diag: Vec<Vec<f64>>,
     r: Vec<Vec<f64>>,
@@ -263,18 +268,20 @@ impl<const D: usize> Implicit<D> {
 }
 
 impl<const D: usize> Implicit<D> {
-    /// The rotational correction of the pressure after the projection: with the
-    /// viscous stress at the mean of the old and the predicted velocity, the projection's
-    /// pressure is the step's pressure less `mu/2 div v*` (Timmermans, Minev and Van De
-    /// Vosse's rotational incremental form). Without it the standard incremental form
-    /// leaves a pressure error of first order in the step at the walls, and the force on
-    /// the shaft with it.
+    /// The viscous part of the pressure update after the projection, `-w mu div v*`:
+    /// the projection alone (a Poisson solve scaled by density over the step) answers
+    /// for the inertia, and this term for the viscosity (the two halves of Cahouet and
+    /// Chabard's preconditioner of the Stokes pressure). With w = 1/2 and one pass it is
+    /// the rotational incremental form of the Crank-Nicolson step; repeated passes
+    /// (Uzawa iterations, see `Sim::step_dt`) converge to the coupled step whatever w
+    /// is, and converge fastest near w = 1.5 (measured on the viscous annulus at 1e4
+    /// Pa s: w = 2 diverges).
     pub fn correct_pressure(&self, grid: &Grid<D>, p: &mut [f64]) {
         // (the viscous force that pairs with this pressure is the projected velocity's,
         // see `shaft_force`)
         let inv = 1.0 / grid.vol;
         for c in 0..p.len().min(self.div.len()) {
-            p[c] -= 0.5 * self.mu[c] * self.div[c] * inv;
+            p[c] -= UZAWA_WEIGHT * self.mu[c] * self.div[c] * inv;
         }
     }
 }
