@@ -151,7 +151,8 @@ pub fn cases(quick: bool) -> Vec<Case> {
             &s(&[&grid, "drive.frequency=5000"]),
             Check::Exact(0.10),
         ),
-        // 90 % of the 20 mm rubber wall: the 2 mm left at full stroke needs h <= 0.5 mm
+        // 90 % of the 20 mm rubber wall: the 2 mm left at full stroke needs more than 4
+        // cells (refused by name at the quick 64 cells; 144 in the full suite)
         case(
             "amplitude-90pct-annulus",
             "annulus-elastic",
@@ -159,7 +160,7 @@ pub fn cases(quick: bool) -> Vec<Case> {
                 if quick {
                     "grid.cells=64"
                 } else {
-                    "grid.cells=128"
+                    "grid.cells=144"
                 },
                 "drive.amplitude=0.018",
                 "drive.periods=2",
