@@ -93,6 +93,8 @@ pub struct RunStats {
     pub viscous_passes_max: u32,
     /// Uzawa passes in all.
     pub viscous_passes: u64,
+    /// Steps whose Uzawa passes reached the cap before converging.
+    pub viscous_passes_unconverged: u64,
     /// The largest relative residual such a solve ended with (0 when none).
     pub poisson_residual_worst: f64,
     /// Gauss-point B tensors found with det B <= 0 (not a deformation; left as they were
@@ -307,7 +309,12 @@ impl<const D: usize> Sim<D> {
                 if let Some(m) = scene.time.dt_max {
                     other = other.min(m);
                 }
-                dt_explicit < 0.5 * other
+                // not next to an elastic material: Crank-Nicolson leaves the grid's
+                // fastest viscous modes undamped (factor -1 a step), and the explicit
+                // elastic forces keep exciting them (the couette sandwich at 64 cells:
+                // a velocity error of 1.2e-2 against 5e-5 explicit)
+                let elastic = mats.iter().any(|m| m.is_elastic());
+                !elastic && dt_explicit < 0.5 * other
             }
         };
         let dt_material = if implicit { dt_elastic } else { dt_explicit };
@@ -561,6 +568,8 @@ impl<const D: usize> Sim<D> {
                     );
                     imp.p_pass.clear();
                     imp.p_pass.extend_from_slice(&self.fields.p);
+                    imp.p_start.clear();
+                    imp.p_start.extend_from_slice(&self.fields.p);
                 } else {
                     // the other forces with the pressure of the last pass
                     for (q, (p, p0)) in self
@@ -663,16 +672,23 @@ impl<const D: usize> Sim<D> {
             }
             if let Some(imp) = self.implicit.as_ref() {
                 imp.correct_pressure(&self.grid, &mut self.fields.p);
-                // converged when a pass no longer moves the pressure
-                let (mut dp2, mut p2) = (0.0, 0.0);
-                for (p, p0) in self.fields.p.iter().zip(&imp.p_pass) {
+                // converged when a pass moves the pressure by a small part of what the
+                // whole step moved it (measured against the step's change, not against
+                // the pressure itself, which small steps barely change)
+                let (mut dp2, mut step2) = (0.0, 0.0);
+                for ((p, p0), ps) in self.fields.p.iter().zip(&imp.p_pass).zip(&imp.p_start) {
                     dp2 += (p - p0) * (p - p0);
-                    p2 += p * p;
+                    step2 += (p - ps) * (p - ps);
                 }
                 self.stats.viscous_passes_max = self.stats.viscous_passes_max.max(pass as u32 + 1);
                 self.stats.viscous_passes += 1;
-                if dp2 <= VISCOUS_PASS_TOLERANCE * VISCOUS_PASS_TOLERANCE * p2 {
+                if pass > 0 && dp2 <= VISCOUS_PASS_TOLERANCE * VISCOUS_PASS_TOLERANCE * step2 {
                     break;
+                }
+                if pass + 1 == outer {
+                    // counted and warned about: the step's velocity and pressure are not
+                    // yet the coupled step's
+                    self.stats.viscous_passes_unconverged += 1;
                 }
             }
         }
@@ -1197,8 +1213,9 @@ const VISCOUS_TOLERANCE: f64 = 1e-10;
 const VISCOUS_MAX_ITERATIONS: u32 = 2000;
 /// Most Uzawa passes (viscous solve and projection) of a step with implicit viscosity.
 const VISCOUS_PASSES: usize = 8;
-/// The passes stop when one moves the pressure by less than this (relative, 2-norm).
-const VISCOUS_PASS_TOLERANCE: f64 = 1e-2;
+/// The passes stop when one moves the pressure by less than this part of the step's
+/// whole change of pressure (2-norms).
+const VISCOUS_PASS_TOLERANCE: f64 = 0.1;
 /// Above this final residual the implicit viscous step fails.
 const VISCOUS_FAIL_RESIDUAL: f64 = 1e-6;
 

@@ -229,8 +229,8 @@ fn judge(c: &Case, sc: &Scene, o: &Outputs) -> std::result::Result<String, Strin
         .map(|(v, v0)| if *v0 > 0.0 { (v / v0 - 1.0).abs() } else { 0.0 })
         .fold(0.0, f64::max);
     let mut d = format!(
-        "K = {:.4e} N/m, C = {:.4e} N s/m, r2 = {:.4}, {} steps, dt {:.2e} s, volume drift {:.1e}, pressure solves above tolerance {}",
-        fit.k, fit.c, fit.r2, o.steps, o.dt_mean, vol, o.stats.poisson_unconverged
+        "K = {:.4e} N/m, C = {:.4e} N s/m, r2 = {:.4}, {} steps, dt {:.2e} s, volume drift {:.1e}, pressure solves above tolerance {}, implicit steps with unconverged passes {}",
+        fit.k, fit.c, fit.r2, o.steps, o.dt_mean, vol, o.stats.poisson_unconverged, o.stats.viscous_passes_unconverged
     );
     if o.viscous_implicit {
         d += &format!(

@@ -67,8 +67,9 @@ fn a_step_above_the_stable_limit_is_refused() {
 /// The quick stress suite: every case ends `ok` or with a clean error (never a panic);
 /// every case with an exact dynamic stiffness (the annuli at the extremes of stiffness,
 /// density ratio, viscosity and frequency) is `ok`, which the suite grants only within
-/// its tolerance of the exact |Z| (2 to 10 %); the 90 % stroke of the annulus at 24 cells
-/// is refused by name (its 2 mm gap needs 4 cells).
+/// its tolerance of the exact |Z| (5 or 10 %), as are the 90 % stroke of the bush and the
+/// light shaft; the 90 % stroke of the annulus at the quick 64 cells is refused by name
+/// (its 2 mm gap needs more than 4 cells).
 #[test]
 fn the_quick_stress_suite_ends_ok_or_cleanly() {
     use eulerbush::stress::{self, Check};
@@ -84,7 +85,7 @@ fn the_quick_stress_suite_ends_ok_or_cleanly() {
             "{}",
             r.detail
         );
-        if matches!(c.check, Check::Exact(_)) {
+        if matches!(c.check, Check::Exact(_)) || r.case == "amplitude-90pct-bush" {
             assert_eq!(r.outcome, "ok", "{}: {}", r.case, r.detail);
         }
     }

@@ -218,6 +218,12 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                     o.stats.poisson_unconverged, o.stats.poisson_residual_worst
                 );
             }
+            if o.stats.viscous_passes_unconverged > 0 {
+                eprintln!(
+                    "warning: {} steps ended their implicit viscous passes at the cap before the pressure converged (viscous_passes_unconverged in summary.json); a smaller time.safety or solver.viscous = \"explicit\" avoids it",
+                    o.stats.viscous_passes_unconverged
+                );
+            }
             match o.fit {
                 Some(f) => println!(
                     "{}: K = {:.6e} N/m, C = {:.6e} N s/m, r2 = {:.6}, {} steps, {:.1} s wall, {:.0} ns/cell/step -> {}",

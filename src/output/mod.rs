@@ -94,6 +94,7 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         "viscous_implicit": out.viscous_implicit,
         "viscous_iterations_max": st.viscous_iterations_max,
         "viscous_passes_max": st.viscous_passes_max,
+        "viscous_passes_unconverged": st.viscous_passes_unconverged,
         "viscous_passes_mean": st.viscous_passes as f64 / out.steps.max(1) as f64,
         "viscous_iterations_mean": st.viscous_iterations as f64 / out.steps.max(1) as f64,
         "poisson_residual_worst": st.poisson_residual_worst,

@@ -393,8 +393,8 @@ fn default_snap() -> f64 {
 #[serde(rename_all = "kebab-case")]
 pub enum ViscousIntegration {
     /// Implicit where the explicit viscous limit would take the step below half of what
-    /// every other limit allows (elastic, drive, `time.dt_max`, the shaft's speed);
-    /// explicit otherwise.
+    /// every other limit allows (drive, `time.dt_max`, the shaft's speed) and no elastic
+    /// material is present; explicit otherwise.
     #[default]
     Auto,
     /// With the other forces (central difference); the step obeys the viscous limit.

@@ -26,6 +26,8 @@ pub struct Implicit<const D: usize> {
     pub div: Vec<f64>,
     /// The pressure at the start of the current Uzawa pass.
     pub p_pass: Vec<f64>,
+    /// The pressure at the start of the step.
+    pub p_start: Vec<f64>,
     v0: Vec<Vec<f64>>,
     diag: Vec<Vec<f64>>,
     r: Vec<Vec<f64>>,
