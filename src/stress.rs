@@ -20,6 +20,10 @@ pub enum Check {
     Exact(f64),
     /// No closed form: each material's volume kept within the tolerance (relative).
     Volume(f64),
+    /// A purely elastic scene at large strain (no closed form): the volume kept to 1e-3
+    /// and a loss factor w C / K at most the tolerance (the exact one is 0: an elastic
+    /// body returns the work it receives).
+    Lossless(f64),
     /// A long run: K and C of the last period against the first fitted one (relative
     /// change of |Z| at most the tolerance), volume kept to 1e-3, B bounded.
     Steady(f64),
@@ -165,7 +169,7 @@ pub fn cases(quick: bool) -> Vec<Case> {
                 "drive.amplitude=0.018",
                 "drive.periods=2",
             ]),
-            Check::Volume(1e-3),
+            Check::Lossless(0.05),
         ),
         // 90 % of the bush's thinnest rubber wall (12 to 22 mm, shaft to chamber)
         case(
@@ -248,6 +252,18 @@ fn judge(c: &Case, sc: &Scene, o: &Outputs) -> std::result::Result<String, Strin
             );
             if err.is_nan() || err > tol {
                 return Err(format!("{d}: above the tolerance {tol}"));
+            }
+        }
+        Check::Lossless(tol) => {
+            let loss = (w * fit.c / fit.k).abs();
+            d += &format!(", loss factor w C / K = {loss:.3e} (exact 0)");
+            if vol.is_nan() || vol > 1e-3 {
+                return Err(format!("{d}: volume drift above 1e-3"));
+            }
+            if loss.is_nan() || loss > tol {
+                return Err(format!(
+                    "{d}: numerical loss factor above {tol} for a purely elastic scene"
+                ));
             }
         }
         Check::Volume(tol) => {
