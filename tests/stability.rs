@@ -42,7 +42,13 @@ fn a_light_shaft_is_stable_at_the_stable_step() {
         cut < 0.8 * bulk,
         "light shaft: cut-cell step {cut:e} vs {bulk:e}"
     );
-    assert!(light.stats.dt_max <= 0.9 * cut * (1.0 + 1e-12));
+    // the run took the shorter step throughout
+    assert!(
+        light.stats.dt_max < 0.8 * heavy.stats.dt_min,
+        "light {:e} heavy {:e}",
+        light.stats.dt_max,
+        heavy.stats.dt_min
+    );
     let (kh, kl) = (heavy.fit.unwrap().k, light.fit.unwrap().k);
     assert!((kl / kh - 1.0).abs() < 0.02, "K light {kl:e} heavy {kh:e}");
 }
