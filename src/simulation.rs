@@ -97,8 +97,8 @@ pub struct RunStats {
     pub viscous_passes_unconverged: u64,
     /// The largest relative residual such a solve ended with (0 when none).
     pub poisson_residual_worst: f64,
-    /// Gauss-point B tensors found with det B <= 0 (not a deformation; left as they were
-    /// and counted, by the B source and after the transport).
+    /// Gauss-point B tensors of cells holding their material found with det B <= 0 (not
+    /// a deformation), by the B source and after the transport; any stops the step.
     pub b_det_nonpositive: u64,
     /// Largest face Courant number of the material transport.
     pub max_courant: f64,
@@ -292,12 +292,7 @@ impl<const D: usize> Sim<D> {
                     if v > 0.0 {
                         other = other.min(grid.h_min() / v);
                     }
-                    if let Motion::Sine { omega, .. } = &sh.motion {
-                        if *omega > 0.0 {
-                            let n = f64::from(scene.time.steps_per_period.max(1));
-                            other = other.min(2.0 * std::f64::consts::PI / omega / n);
-                        }
-                    }
+                    other = other.min(sh.motion.resolving_step(scene.time.steps_per_period));
                 }
                 for sides in &bc.sides {
                     for sd in sides {
@@ -455,11 +450,8 @@ impl<const D: usize> Sim<D> {
         let mut dt = self.scene.time.safety * self.dt_material.min(dt_adv).min(self.dt_cut);
         // resolve a sinusoidal drive: the material and advective limits of a thin, light
         // fluid at a small amplitude can exceed the period
-        if let Some(Motion::Sine { omega, .. }) = self.shaft.as_ref().map(|s| &s.motion) {
-            if *omega > 0.0 {
-                let n = f64::from(self.scene.time.steps_per_period.max(1));
-                dt = dt.min(2.0 * std::f64::consts::PI / omega / n);
-            }
+        if let Some(sh) = &self.shaft {
+            dt = dt.min(sh.motion.resolving_step(self.scene.time.steps_per_period));
         }
         if let Some(m) = self.scene.time.dt_max {
             dt = dt.min(m);
@@ -556,59 +548,9 @@ impl<const D: usize> Sim<D> {
         let mut t_b = None;
         for pass in 0..outer {
             if let Some(mut imp) = self.implicit.take() {
-                if pass == 0 {
-                    imp.keep_start(&self.fields.v);
-                    self.apply_constraints(tm, km.v);
-                    momentum::cell_viscosity(
-                        &self.grid,
-                        &self.mats,
-                        momentum::CutCellRule::from_spec(&solver),
-                        &self.fields,
-                        &mut imp.mu,
-                    );
-                    imp.p_pass.clear();
-                    imp.p_pass.extend_from_slice(&self.fields.p);
-                    imp.p_start.clear();
-                    imp.p_start.extend_from_slice(&self.fields.p);
-                } else {
-                    // the other forces with the pressure of the last pass
-                    for (q, (p, p0)) in self
-                        .dp
-                        .iter_mut()
-                        .zip(self.fields.p.iter().zip(&imp.p_pass))
-                    {
-                        *q = p - p0;
-                    }
-                    projection::add_pressure_force(&self.grid, &self.dp, &mut self.work.f);
-                    imp.p_pass.copy_from_slice(&self.fields.p);
-                }
-                let rep = imp.solve(
-                    &self.grid,
-                    &self.work.mass,
-                    &self.work.kind,
-                    &self.work.f,
-                    &mut self.fields.v,
-                    kick,
-                    VISCOUS_TOLERANCE,
-                    VISCOUS_MAX_ITERATIONS,
-                );
-                self.stats.viscous_iterations += u64::from(rep.iterations);
-                self.stats.viscous_iterations_max =
-                    self.stats.viscous_iterations_max.max(rep.iterations);
-                if rep.relative_residual.is_nan() || rep.relative_residual > VISCOUS_FAIL_RESIDUAL {
-                    return Err(Error::Solver {
-                        time: t0,
-                        message: format!(
-                            "the implicit viscous solve ended at relative residual {:.3e} after \
-                             {} iterations (solver.viscous = \"implicit\"); set solver.viscous \
-                             = \"explicit\"",
-                            rep.relative_residual, rep.iterations
-                        ),
-                    });
-                }
-                imp.div.resize(self.grid.ncells, 0.0);
-                projection::divergence(&self.grid, &self.fields.v, &mut imp.div);
+                let r = self.viscous_pass(&mut imp, pass, tm, km.v, kick, t0);
                 self.implicit = Some(imp);
+                r?;
             } else {
                 momentum::predict(&self.work, &mut self.fields.v, kick);
                 self.apply_constraints(tm, km.v);
@@ -672,17 +614,9 @@ impl<const D: usize> Sim<D> {
             }
             if let Some(imp) = self.implicit.as_ref() {
                 imp.correct_pressure(&self.grid, &mut self.fields.p);
-                // converged when a pass moves the pressure by a small part of what the
-                // whole step moved it (measured against the step's change, not against
-                // the pressure itself, which small steps barely change)
-                let (mut dp2, mut step2) = (0.0, 0.0);
-                for ((p, p0), ps) in self.fields.p.iter().zip(&imp.p_pass).zip(&imp.p_start) {
-                    dp2 += (p - p0) * (p - p0);
-                    step2 += (p - ps) * (p - ps);
-                }
                 self.stats.viscous_passes_max = self.stats.viscous_passes_max.max(pass as u32 + 1);
                 self.stats.viscous_passes += 1;
-                if pass > 0 && dp2 <= VISCOUS_PASS_TOLERANCE * VISCOUS_PASS_TOLERANCE * step2 {
+                if pass > 0 && imp.converged(&self.fields.p, VISCOUS_PASS_TOLERANCE) {
                     break;
                 }
                 if pass + 1 == outer {
@@ -833,6 +767,62 @@ impl<const D: usize> Sim<D> {
         Ok(())
     }
 
+    /// One Uzawa pass's viscous solve of a step with implicit viscosity (the first pass
+    /// also keeps the step's start and sets the constrained nodes at `tm` with shaft
+    /// velocity `vm`), leaving the new velocity for the projection and its divergence in
+    /// `imp.div`.
+    fn viscous_pass(
+        &mut self,
+        imp: &mut viscous::Implicit<D>,
+        pass: usize,
+        tm: f64,
+        vm: [f64; 2],
+        kick: f64,
+        t0: f64,
+    ) -> Result<()> {
+        if pass == 0 {
+            imp.begin_step(&self.fields.v, &self.fields.p);
+            self.apply_constraints(tm, vm);
+            momentum::cell_viscosity(
+                &self.grid,
+                &self.mats,
+                momentum::CutCellRule::from_spec(&self.scene.solver),
+                &self.fields,
+                &mut imp.mu,
+            );
+        } else {
+            // the other forces with the pressure of the last pass
+            imp.next_pass(&self.fields.p, &mut self.dp);
+            projection::add_pressure_force(&self.grid, &self.dp, &mut self.work.f);
+        }
+        let rep = imp.solve(
+            &self.grid,
+            &self.work.mass,
+            &self.work.kind,
+            &self.work.f,
+            &mut self.fields.v,
+            kick,
+            VISCOUS_TOLERANCE,
+            VISCOUS_MAX_ITERATIONS,
+        );
+        self.stats.viscous_iterations += u64::from(rep.iterations);
+        self.stats.viscous_iterations_max = self.stats.viscous_iterations_max.max(rep.iterations);
+        if rep.relative_residual.is_nan() || rep.relative_residual > VISCOUS_FAIL_RESIDUAL {
+            return Err(Error::Solver {
+                time: t0,
+                message: format!(
+                    "the implicit viscous solve ended at relative residual {:.3e} after \
+                     {} iterations (solver.viscous = \"implicit\"); set solver.viscous \
+                     = \"explicit\"",
+                    rep.relative_residual, rep.iterations
+                ),
+            });
+        }
+        imp.div.resize(self.grid.ncells, 0.0);
+        projection::divergence(&self.grid, &self.fields.v, &mut imp.div);
+        Ok(())
+    }
+
     /// Whether any material quantity is transported: B of an elastic material, or the
     /// fractions of two deformable materials.
     fn needs_transport(&self) -> bool {
@@ -908,13 +898,10 @@ impl<const D: usize> Sim<D> {
         // nothing, and a B it kept that is not positive definite is reset to I
         let mut bad = 0;
         let mut bs = std::mem::take(&mut self.fields.b);
-        let mut bi = 0;
-        for (m, mat) in self.mats.iter().enumerate() {
-            if !mat.is_elastic() {
-                continue;
-            }
+        let elastic = self.mats.iter().enumerate().filter(|(_, x)| x.is_elastic());
+        for ((m, _), b) in elastic.zip(bs.iter_mut()) {
             let per = Grid::<D>::GPS * Grid::<D>::SYM;
-            for (c, cell) in bs[bi].chunks_mut(per).enumerate() {
+            for (c, cell) in b.chunks_mut(per).enumerate() {
                 let holds =
                     momentum::fractions(&self.fields, self.mats.len(), c).def[m] > interface::EMPTY;
                 for blk in cell.chunks_mut(Grid::<D>::SYM) {
@@ -927,7 +914,6 @@ impl<const D: usize> Sim<D> {
                     }
                 }
             }
-            bi += 1;
         }
         self.fields.b = bs;
         self.work.qtmp = single;

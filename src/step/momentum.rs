@@ -143,18 +143,10 @@ pub fn cut_cell_step<const D: usize>(
     }
     let ndef = mats.len();
     let lam = grid.lambda_max();
-    let cell_moduli = |c: usize| {
+    let moduli_of = |c: usize| {
         let fr = fractions(fields, ndef, c);
-        let wt = stress_weights(&rule, &fr);
-        let (wel, rate) = elastic_weights(&rule, &fr);
-        let mut rho = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
-        let (mut g, mut mu) = (0.0, 0.0);
-        for (m, mat) in mats.iter().enumerate() {
-            rho += fr.def[m] * mat.density;
-            g += wel[m] * rate * mat.shear_modulus();
-            mu += wt[m] * mat.viscosity();
-        }
-        [g, mu, rho]
+        let rho = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
+        cell_moduli(&rule, mats, &fr, rho)
     };
     scratch.begin(grid.ncells, grid.nnodes);
     let gen = scratch.generation;
@@ -176,7 +168,7 @@ pub fn cut_cell_step<const D: usize>(
             for &cc in cells.iter().take(count) {
                 if scratch.cell_seen[cc] != gen {
                     scratch.cell_seen[cc] = gen;
-                    scratch.moduli[cc] = cell_moduli(cc);
+                    scratch.moduli[cc] = moduli_of(cc);
                 }
                 for q in 0..3 {
                     sum[q] += scratch.moduli[cc][q];
@@ -230,14 +222,24 @@ pub fn cell_viscosity<const D: usize>(
     mu.resize(grid.ncells, 0.0);
     let ndef = mats.len();
     for (c, m) in mu.iter_mut().enumerate() {
-        let fr = fractions(fields, ndef, c);
-        let wt = stress_weights(&rule, &fr);
-        *m = mats
-            .iter()
-            .enumerate()
-            .map(|(k, mat)| wt[k] * mat.viscosity())
-            .sum();
+        *m = cell_moduli(&rule, mats, &fractions(fields, ndef, c), 0.0)[1];
     }
+}
+
+/// A cell's effective shear modulus (elastic weights times the strain-rate factor), its
+/// viscosity (viscous weights) and its density, `rho0` plus the deformable materials'
+/// share: `[g, mu, rho]`, with the weights the assembly uses.
+#[inline]
+fn cell_moduli(rule: &CutCellRule, mats: &[Material], fr: &CellFractions, rho0: f64) -> [f64; 3] {
+    let wt = stress_weights(rule, fr);
+    let (wel, rate) = elastic_weights(rule, fr);
+    let (mut g, mut mu, mut rho) = (0.0, 0.0, rho0);
+    for (m, mat) in mats.iter().enumerate() {
+        rho += fr.def[m] * mat.density;
+        g += wel[m] * rate * mat.shear_modulus();
+        mu += wt[m] * mat.viscosity();
+    }
+    [g, mu, rho]
 }
 
 /// Sums over the shaft's nodes gathered while assembling forces.

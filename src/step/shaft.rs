@@ -43,6 +43,17 @@ pub struct Kinematics {
 }
 
 impl Motion {
+    /// The step that resolves a sinusoidal drive with `steps_per_period` steps a period
+    /// (infinity for other motions).
+    pub fn resolving_step(&self, steps_per_period: u32) -> f64 {
+        match *self {
+            Motion::Sine { omega, .. } if omega > 0.0 => {
+                2.0 * std::f64::consts::PI / omega / f64::from(steps_per_period.max(1))
+            }
+            _ => f64::INFINITY,
+        }
+    }
+
     /// Kinematics at time t.
     pub fn at(&self, t: f64) -> Kinematics {
         match *self {

@@ -25,9 +25,9 @@ pub struct Implicit<const D: usize> {
     /// 2D), for the pressure's rotational correction.
     pub div: Vec<f64>,
     /// The pressure at the start of the current Uzawa pass.
-    pub p_pass: Vec<f64>,
+    p_pass: Vec<f64>,
     /// The pressure at the start of the step.
-    pub p_start: Vec<f64>,
+    p_start: Vec<f64>,
     v0: Vec<Vec<f64>>,
     diag: Vec<Vec<f64>>,
     r: Vec<Vec<f64>>,
@@ -129,13 +129,38 @@ impl<const D: usize> Implicit<D> {
         }
     }
 
-    /// Keeps the velocity of the step's start (call before the constrained nodes take
-    /// their new velocity).
-    pub fn keep_start(&mut self, v: &[Vec<f64>; D]) {
+    /// Keeps the velocity and the pressure of the step's start (call before the
+    /// constrained nodes take their new velocity).
+    pub fn begin_step(&mut self, v: &[Vec<f64>; D], p: &[f64]) {
         self.ensure(v[0].len());
         for k in 0..D {
             self.v0[k].copy_from_slice(&v[k]);
         }
+        self.p_pass.clear();
+        self.p_pass.extend_from_slice(p);
+        self.p_start.clear();
+        self.p_start.extend_from_slice(p);
+    }
+
+    /// Starts another Uzawa pass from pressure `p`: `dp` gets what the last pass added to
+    /// the pressure (for the other forces), and `p` becomes the pass's start.
+    pub fn next_pass(&mut self, p: &[f64], dp: &mut [f64]) {
+        for (q, (p, p0)) in dp.iter_mut().zip(p.iter().zip(&self.p_pass)) {
+            *q = p - p0;
+        }
+        self.p_pass.copy_from_slice(p);
+    }
+
+    /// Whether the pass that ended with pressure `p` moved it by at most `tol` of the
+    /// whole step's change (2-norms; measured against the step's change, not against the
+    /// pressure itself, which small steps barely change).
+    pub fn converged(&self, p: &[f64], tol: f64) -> bool {
+        let (mut dp2, mut step2) = (0.0, 0.0);
+        for ((p, p0), ps) in p.iter().zip(&self.p_pass).zip(&self.p_start) {
+            dp2 += (p - p0) * (p - p0);
+            step2 += (p - ps) * (p - ps);
+        }
+        dp2 <= tol * tol * step2
     }
 
     /// Solves for the new velocity `v` (on entry: the constrained nodes' new values; the
