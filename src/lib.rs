@@ -14,6 +14,7 @@
 // the summary.json literal in output/ nests deeper than serde_json's default allows
 #![recursion_limit = "256"]
 
+pub mod bench;
 pub mod error;
 pub mod exact;
 pub mod fields;

@@ -100,6 +100,20 @@ enum Cmd {
         #[arg(long)]
         jobs: Option<usize>,
     },
+    /// Performance: ns per cell per step by phase, the pressure solver alone, the FMU's
+    /// real-time factor, each against a memory-bandwidth probe of the same run (see
+    /// docs/performance.md).
+    Bench {
+        /// Shorter blocks, smaller 3D and Poisson sizes (about a minute).
+        #[arg(long)]
+        quick: bool,
+        /// Write every figure as JSON to this file.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Thread counts to measure (comma-separated).
+        #[arg(long = "thread-counts", value_delimiter = ',', default_value = "1,2")]
+        thread_counts: Vec<usize>,
+    },
     /// Pack the FMI 2.0 Co-Simulation FMU (DIR/EulerBush.fmu).
     Fmu {
         /// Output directory.
@@ -363,6 +377,28 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                         "{failed} of {njobs} sweep runs failed (status error in kc.csv); the others are written"
                     ),
                 });
+            }
+        }
+        Cmd::Bench {
+            quick,
+            json,
+            thread_counts,
+        } => {
+            if thread_counts.is_empty() || thread_counts.contains(&0) {
+                return Err(Error::Invalid(
+                    "--thread-counts: expected a comma-separated list of counts of at least 1"
+                        .into(),
+                ));
+            }
+            let report = eulerbush::bench::run(quick, &thread_counts)?;
+            if let Some(path) = json {
+                if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+                    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+                }
+                let text = serde_json::to_string_pretty(&report)
+                    .map_err(|e| Error::Invalid(format!("bench: cannot write JSON: {e}")))?;
+                std::fs::write(&path, text).map_err(|e| Error::io(&path, e))?;
+                println!("wrote {}", path.display());
             }
         }
         Cmd::Verify { quick, out, cases } => {
