@@ -138,6 +138,8 @@ pub struct Sim<const D: usize> {
     poisson: Poisson<D>,
     iwork: interface::InterfaceWork,
     dp: Vec<f64>,
+    /// The last step's pressure correction (the next step's starting guess).
+    dp_last: Vec<f64>,
     rhs: Vec<f64>,
     /// Time (s).
     pub time: f64,
@@ -332,6 +334,7 @@ impl<const D: usize> Sim<D> {
             poisson,
             iwork: interface::InterfaceWork::default(),
             dp: vec![0.0; ncells],
+            dp_last: vec![0.0; ncells],
             rhs: vec![0.0; ncells],
             time: 0.0,
             kin: Kinematics::default(),
@@ -556,7 +559,12 @@ impl<const D: usize> Sim<D> {
                 self.apply_constraints(tm, km.v);
             }
             t_b.get_or_insert_with(Instant::now);
-            for _ in 0..solver.projection_sweeps {
+            for sweep in 0..solver.projection_sweeps {
+                // the first sweep of an explicit step starts from the last step's correction
+                let warm = solver.poisson_warm_start && sweep == 0 && outer == 1;
+                if warm {
+                    self.dp.copy_from_slice(&self.dp_last);
+                }
                 if transport && !consistent {
                     // face velocities of the velocity this sweep projects; its compact
                     // correction is added below, so the last sweep's fluxes have the
@@ -575,7 +583,11 @@ impl<const D: usize> Sim<D> {
                     solver.poisson_tolerance,
                     solver.poisson_max_iterations,
                     consistent,
+                    warm,
                 );
+                if sweep == 0 && outer == 1 {
+                    self.dp_last.copy_from_slice(&self.dp);
+                }
                 its += st.iterations;
                 res = st.relative_residual;
                 // a solve that stopped above its tolerance (the iteration cap, or a CG

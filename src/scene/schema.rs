@@ -44,6 +44,9 @@ fn default_housing_density() -> f64 {
 fn default_shaft_material() -> String {
     "shaft".to_string()
 }
+fn default_true() -> bool {
+    true
+}
 fn default_sweeps() -> u32 {
     1
 }
@@ -450,6 +453,10 @@ pub struct SolverSpec {
     /// SMAC projections per step (each one solves the Poisson equation again on the residual divergence).
     #[serde(default = "default_sweeps")]
     pub projection_sweeps: u32,
+    /// Start each step's pressure correction from the last step's (the correction changes
+    /// little from step to step; the tolerance stays relative to the right-hand side).
+    #[serde(default = "default_true")]
+    pub poisson_warm_start: bool,
     /// Pressure equation: the compact finite-difference Laplacian (the paper's SMAC) or the
     /// consistent Q1-P0 operator preconditioned by it.
     #[serde(default)]
@@ -472,6 +479,7 @@ impl Default for SolverSpec {
             poisson_max_iterations: default_max_iter(),
             poisson_fail_residual: default_fail_residual(),
             projection_sweeps: default_sweeps(),
+            poisson_warm_start: true,
             projection: Projection::Compact,
             reconcile_passes: default_reconcile(),
         }

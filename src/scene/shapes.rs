@@ -69,19 +69,34 @@ pub fn disc_rect_area(r: f64, x0: f64, x1: f64, y0: f64, y1: f64) -> f64 {
     if b <= a || y1 <= y0 {
         return 0.0;
     }
+    // the rectangle inside the disc, or clear of it (the nearest point outside)
+    let far = |lo: f64, hi: f64| lo.abs().max(hi.abs());
+    let near = |lo: f64, hi: f64| if lo > 0.0 { lo } else if hi < 0.0 { -hi } else { 0.0 };
+    let r2 = r * r;
+    if far(x0, x1).powi(2) + far(y0, y1).powi(2) <= r2 {
+        return (x1 - x0) * (y1 - y0);
+    }
+    if near(x0, x1).powi(2) + near(y0, y1).powi(2) >= r2 {
+        return 0.0;
+    }
     // breakpoints where the circle crosses y = y0 or y = y1
-    let mut xs = vec![a, b];
+    let mut xs = [0.0; 6];
+    xs[0] = a;
+    xs[1] = b;
+    let mut n = 2;
     for y in [y0, y1] {
         if y.abs() < r {
-            let s = (r * r - y * y).sqrt();
+            let s = (r2 - y * y).sqrt();
             for x in [-s, s] {
                 if x > a && x < b {
-                    xs.push(x);
+                    xs[n] = x;
+                    n += 1;
                 }
             }
         }
     }
-    xs.sort_by(|p, q| p.partial_cmp(q).unwrap());
+    let xs = &mut xs[..n];
+    xs.sort_by(|p, q| p.total_cmp(q));
     let mut area = 0.0;
     for w in xs.windows(2) {
         let (xa, xb) = (w[0], w[1]);

@@ -390,11 +390,13 @@ impl<const D: usize> Poisson<D> {
     /// Solves A x = b (the system is singular with Neumann faces: b's mean over active cells
     /// is removed and x is returned with zero mean there). `x` is overwritten.
     pub fn solve(&mut self, b: &mut [f64], x: &mut [f64], tol: f64, max_iter: u32) -> SolveStats {
-        self.solve_with(b, x, tol, max_iter, None)
+        self.solve_with(b, x, tol, max_iter, None, false)
     }
 
     /// As [`Poisson::solve`], but for the operator `op` when given (the compact one is then
-    /// only the preconditioner).
+    /// only the preconditioner), and from the guess in `x` when `warm` (its mean over the
+    /// active cells removed; the tolerance stays relative to `||b||`, so a good guess
+    /// saves iterations without loosening the solve).
     pub fn solve_with(
         &mut self,
         b: &mut [f64],
@@ -402,6 +404,7 @@ impl<const D: usize> Poisson<D> {
         tol: f64,
         max_iter: u32,
         mut op: Option<&mut Consistent<'_, D>>,
+        warm: bool,
     ) -> SolveStats {
         let mask = std::mem::take(&mut self.mask);
         let active = &mask;
@@ -421,13 +424,38 @@ impl<const D: usize> Poisson<D> {
                 });
         };
         remove_mean(b);
-        x.fill(0.0);
         let bnorm = par::dot(b, b).sqrt();
         if bnorm == 0.0 {
+            x.fill(0.0);
             self.mask = mask;
             return SolveStats::default();
         }
-        self.r.copy_from_slice(b);
+        if warm {
+            remove_mean(x);
+            match op.as_deref_mut() {
+                Some(o) => o.apply(x, &mut self.q),
+                None => self.levels[0].apply(x, &mut self.q),
+            }
+            let (r, q) = (&mut self.r, &self.q);
+            r.par_chunks_mut(CHUNK)
+                .zip(b.par_chunks(CHUNK).zip(q.par_chunks(CHUNK)))
+                .for_each(|(rs, (bs, qs))| {
+                    for i in 0..rs.len() {
+                        rs[i] = bs[i] - qs[i];
+                    }
+                });
+            let rn = par::dot(&self.r, &self.r).sqrt();
+            if rn <= tol * bnorm {
+                self.mask = mask;
+                return SolveStats {
+                    iterations: 0,
+                    relative_residual: rn / bnorm,
+                };
+            }
+        } else {
+            x.fill(0.0);
+            self.r.copy_from_slice(b);
+        }
         self.precondition();
         remove_mean(&mut self.z);
         self.p.copy_from_slice(&self.z);
@@ -625,8 +653,8 @@ impl<'a, const D: usize> Consistent<'a, D> {
     }
 }
 
-/// One SMAC projection: solves for the pressure correction, corrects free nodes, adds the
-/// correction to `p`. With `consistent`, the equation is the Q1-P0 one (D M^-1 D^T, with the
+/// One SMAC projection: solves for the pressure correction (from the guess in `dp` when
+/// `warm`, else from zero), corrects free nodes, adds the correction to `p`. With `consistent`, the equation is the Q1-P0 one (D M^-1 D^T, with the
 /// compact Laplacian as preconditioner), so the corrected velocity has no discrete
 /// divergence; otherwise the compact Laplacian itself. Returns the solver statistics.
 #[allow(clippy::too_many_arguments)]
@@ -642,6 +670,7 @@ pub fn project<const D: usize>(
     tol: f64,
     max_iter: u32,
     consistent: bool,
+    warm: bool,
 ) -> SolveStats {
     divergence(grid, v, rhs);
     for r in rhs.iter_mut() {
@@ -649,9 +678,9 @@ pub fn project<const D: usize>(
     }
     let stats = if consistent {
         let mut op = Consistent::new(grid, work);
-        poisson.solve_with(rhs, dp, tol, max_iter, Some(&mut op))
+        poisson.solve_with(rhs, dp, tol, max_iter, Some(&mut op), warm)
     } else {
-        poisson.solve(rhs, dp, tol, max_iter)
+        poisson.solve_with(rhs, dp, tol, max_iter, None, warm)
     };
     // v_a += dt / m_a * sum_c dp_c V grad N_a(centre)
     for c in 0..grid.ncells {
