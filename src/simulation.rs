@@ -1252,6 +1252,8 @@ pub struct Snapshot {
     pub v: Vec<Vec<f64>>,
     /// Pressure.
     pub p: Vec<f64>,
+    /// The last step's pressure correction (the next solve's starting guess).
+    pub dp_last: Vec<f64>,
     /// B per elastic material.
     pub b: Vec<Vec<f64>>,
     /// Deformable fractions (two or more deformable materials).
@@ -1278,6 +1280,7 @@ impl<const D: usize> Sim<D> {
             stats: self.stats,
             v: self.fields.v.to_vec(),
             p: self.fields.p.clone(),
+            dp_last: self.dp_last.clone(),
             b: self.fields.b.clone(),
             phi: self.fields.phi.clone(),
             phi_shaft: self.fields.phi_shaft.clone(),
@@ -1295,6 +1298,7 @@ impl<const D: usize> Sim<D> {
             && s.v.len() == D
             && s.v.iter().all(|v| v.len() == self.grid.nnodes)
             && s.p.len() == self.grid.ncells
+            && s.dp_last.len() == self.grid.ncells
             && s.b.len() == self.fields.b.len()
             && s.b
                 .iter()
@@ -1330,6 +1334,7 @@ impl<const D: usize> Sim<D> {
             self.fields.v[k].copy_from_slice(&s.v[k]);
         }
         self.fields.p.copy_from_slice(&s.p);
+        self.dp_last.copy_from_slice(&s.dp_last);
         for (dst, src) in self.fields.b.iter_mut().zip(&s.b) {
             dst.copy_from_slice(src);
         }

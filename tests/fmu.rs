@@ -374,3 +374,32 @@ fn an_initial_input_is_not_silently_ignored() {
     j.enter_initialization();
     assert_eq!(j.exit_initialization(), Status::Ok);
 }
+
+/// A snapshot restored into a fresh simulation of the hydro bush continues bit for bit as
+/// the original does: everything the next step reads is in the state, including the
+/// pressure correction the warm-started solve begins from.
+#[test]
+fn restored_snapshot_replays_bit_identically() {
+    let sc = eulerbush::Scene::load("bush-model1", &["grid.cells=24".into()]).unwrap();
+    let mut a = eulerbush::Simulation::new(&sc).unwrap();
+    let step = |s: &mut eulerbush::Simulation| {
+        let dt = s.stable_dt();
+        s.step_dt(dt).unwrap();
+    };
+    for _ in 0..40 {
+        step(&mut a);
+    }
+    let snap = a.snapshot();
+    let mut b = eulerbush::Simulation::new(&sc).unwrap();
+    b.restore(&snap).unwrap();
+    for _ in 0..20 {
+        step(&mut a);
+        step(&mut b);
+    }
+    assert_eq!(a.force(), b.force());
+    // everything but the wall-clock phase timings
+    let (mut sa, mut sb) = (a.snapshot(), b.snapshot());
+    sa.stats.phases = Default::default();
+    sb.stats.phases = Default::default();
+    assert!(sa == sb, "the restored run diverged");
+}

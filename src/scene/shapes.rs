@@ -71,7 +71,15 @@ pub fn disc_rect_area(r: f64, x0: f64, x1: f64, y0: f64, y1: f64) -> f64 {
     }
     // the rectangle inside the disc, or clear of it (the nearest point outside)
     let far = |lo: f64, hi: f64| lo.abs().max(hi.abs());
-    let near = |lo: f64, hi: f64| if lo > 0.0 { lo } else if hi < 0.0 { -hi } else { 0.0 };
+    let near = |lo: f64, hi: f64| {
+        if lo > 0.0 {
+            lo
+        } else if hi < 0.0 {
+            -hi
+        } else {
+            0.0
+        }
+    };
     let r2 = r * r;
     if far(x0, x1).powi(2) + far(y0, y1).powi(2) <= r2 {
         return (x1 - x0) * (y1 - y0);
