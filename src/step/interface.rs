@@ -328,15 +328,17 @@ impl<const D: usize> Transport<'_, D> {
             self.sweep(k, al, carried, work, &mut rep);
         }
         // take the dilatation terms off again: pure flux form, conservative
+        let walk = Walk::new(grid);
+        let mut ijk = [0usize; D];
         for c in 0..nc {
-            let ijk = grid.cell_ijk(c);
             let mut div = 0.0;
             for k in 0..D {
-                let sm = grid
-                    .cell_neighbour(ijk, k, -1)
+                let sm = walk
+                    .neighbour(&ijk, c, k, -1)
                     .map_or(0.0, |n| work.cour[k][n]);
                 div += work.cour[k][c] - sm;
             }
+            walk.advance(&mut ijk);
             for m in 0..nm {
                 if work.cind[m][c] > 0.0 {
                     al[m][c] -= div;
@@ -365,14 +367,15 @@ impl<const D: usize> Transport<'_, D> {
         let ng = Grid::<D>::GPS;
         let ns = Grid::<D>::SYM;
         let per = ng * ns;
+        let walk = Walk::new(grid);
         let cour = &work.cour[k];
         let tvd = self.scheme == Scheme::Tvd;
         let cell_area = grid.h[0] * grid.h[1];
         // 1. fluxes through the + face of every cell
+        let mut ijk = [0usize; D];
         for c in 0..nc {
             let s = cour[c];
-            let ijk = grid.cell_ijk(c);
-            let nb = grid.cell_neighbour(ijk, k, 1);
+            let nb = walk.neighbour(&ijk, c, k, 1);
             let (Some(cp), true) = (nb, s != 0.0) else {
                 for m in 0..nm {
                     work.flux[m][c] = 0.0;
@@ -380,11 +383,19 @@ impl<const D: usize> Transport<'_, D> {
                 for q in work.qflux.iter_mut() {
                     q[c * per..(c + 1) * per].fill(0.0);
                 }
+                walk.advance(&mut ijk);
                 continue;
             };
             let (d, a) = if s > 0.0 { (c, cp) } else { (cp, c) };
             let nu = s.abs();
-            let dijk = if s > 0.0 { ijk } else { grid.cell_ijk(d) };
+            let mut dijk = ijk;
+            if s <= 0.0 {
+                dijk[k] = if ijk[k] + 1 < grid.n[k] {
+                    ijk[k] + 1
+                } else {
+                    0
+                };
+            }
             let free: f64 = (0..nm).map(|m| al[m][d]).sum();
             // deformable part of the swept slab
             let rf = self.rigid_frac.map_or(0.0, |r| r[d]);
@@ -433,9 +444,9 @@ impl<const D: usize> Transport<'_, D> {
             }
             // B flux: upwind or limited second-order face value
             let uu = if s > 0.0 {
-                grid.cell_neighbour(dijk, k, -1)
+                walk.neighbour(&dijk, d, k, -1)
             } else {
-                grid.cell_neighbour(dijk, k, 1)
+                walk.neighbour(&dijk, d, k, 1)
             };
             for (ci, car) in carried.iter().enumerate() {
                 let mm = car.material;
@@ -446,15 +457,16 @@ impl<const D: usize> Transport<'_, D> {
                     continue;
                 }
                 let bd = &car.b[d * per..(d + 1) * per];
-                let high = tvd && al[mm][a] > EMPTY && uu.is_some_and(|u| al[mm][u] > EMPTY);
-                if !high {
+                let up = uu.filter(|&u| tvd && al[mm][a] > EMPTY && al[mm][u] > EMPTY);
+                let Some(u) = up else {
+                    let sf = sign * f;
                     for j in 0..per {
-                        qf[j] = sign * f * bd[j];
+                        qf[j] = sf * bd[j];
                     }
                     continue;
-                }
+                };
                 let ba = &car.b[a * per..(a + 1) * per];
-                let bu = &car.b[uu.unwrap() * per..(uu.unwrap() + 1) * per];
+                let bu = &car.b[u * per..(u + 1) * per];
                 for g in 0..ng {
                     let o = g * ns;
                     // one ratio for the tensor: the upstream difference projected on the
@@ -477,6 +489,7 @@ impl<const D: usize> Transport<'_, D> {
                     }
                 }
             }
+            walk.advance(&mut ijk);
         }
         // 2. update: flux difference plus the dilatation term
         work.bold.resize(carried.len(), vec![]);
@@ -484,9 +497,9 @@ impl<const D: usize> Transport<'_, D> {
             work.bold[ci].clear();
             work.bold[ci].extend_from_slice(car.b);
         }
+        let mut ijk = [0usize; D];
         for c in 0..nc {
-            let ijk = grid.cell_ijk(c);
-            let cm = grid.cell_neighbour(ijk, k, -1);
+            let cm = walk.neighbour(&ijk, c, k, -1);
             let sm = cm.map_or(0.0, |n| cour[n]);
             let dil = cour[c] - sm;
             let mut anew = [0.0; 2];
@@ -499,29 +512,40 @@ impl<const D: usize> Transport<'_, D> {
             }
             for (ci, car) in carried.iter_mut().enumerate() {
                 let mm = car.material;
-                let b = &mut car.b[c * per..(c + 1) * per];
                 if anew[mm] <= EMPTY {
                     // emptied: B keeps the last material's value (it carries nothing
                     // until material comes back)
                     continue;
                 }
+                let b = &mut car.b[c * per..(c + 1) * per];
                 let bold = &work.bold[ci];
                 let qf = &work.qflux[ci];
                 let inv = 1.0 / anew[mm];
                 let keep = aold[mm] + work.cind[mm][c] * dil;
                 let own = &bold[c * per..(c + 1) * per];
-                for j in 0..per {
-                    let qin = cm.map_or(0.0, |n| qf[n * per + j]);
-                    b[j] = (keep * own[j] + qin - qf[c * per + j]) * inv;
+                let qout = &qf[c * per..(c + 1) * per];
+                match cm {
+                    Some(n) => {
+                        let qin = &qf[n * per..(n + 1) * per];
+                        for j in 0..per {
+                            b[j] = (keep * own[j] + qin[j] - qout[j]) * inv;
+                        }
+                    }
+                    None => {
+                        for j in 0..per {
+                            b[j] = (keep * own[j] + 0.0 - qout[j]) * inv;
+                        }
+                    }
                 }
-                if tvd && (0..ng).any(|g| !spd::<D>(&b[g * ns..(g + 1) * ns])) {
+                let mut ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
+                if tvd && !ok {
                     // this cell takes first-order fluxes on its two faces
                     rep.b_fallbacks += 1;
                     let fin = cm.map_or(0.0, |n| work.flux[mm][n]);
                     let fout = work.flux[mm][c];
                     let din = if fin > 0.0 { cm.unwrap_or(c) } else { c };
                     let dout = if fout < 0.0 {
-                        grid.cell_neighbour(ijk, k, 1).unwrap_or(c)
+                        walk.neighbour(&ijk, c, k, 1).unwrap_or(c)
                     } else {
                         c
                     };
@@ -530,14 +554,73 @@ impl<const D: usize> Transport<'_, D> {
                         let qout = fout * bold[dout * per + j];
                         b[j] = (keep * own[j] + qin - qout) * inv;
                     }
+                    ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
                 }
-                if (0..ng).any(|g| !spd::<D>(&b[g * ns..(g + 1) * ns])) {
+                if !ok {
                     // not even the first-order update is positive definite (a step past
                     // the transport's Courant limit): the cell keeps its B, counted
                     rep.b_kept += 1;
                     b.copy_from_slice(own);
                 }
             }
+            walk.advance(&mut ijk);
+        }
+    }
+}
+
+/// Walks the cells in index order keeping their multi-index, so that a kernel finds its
+/// face neighbours by strides instead of dividing the linear index.
+#[derive(Debug, Clone, Copy)]
+struct Walk<const D: usize> {
+    n: [usize; D],
+    stride: [usize; D],
+    periodic: [bool; D],
+}
+
+impl<const D: usize> Walk<D> {
+    fn new(grid: &Grid<D>) -> Self {
+        let mut stride = [1; D];
+        for k in 1..D {
+            stride[k] = stride[k - 1] * grid.n[k - 1];
+        }
+        Walk {
+            n: grid.n,
+            stride,
+            periodic: grid.periodic,
+        }
+    }
+
+    /// The multi-index of the next cell.
+    #[inline(always)]
+    fn advance(&self, ijk: &mut [usize; D]) {
+        for k in 0..D {
+            ijk[k] += 1;
+            if ijk[k] < self.n[k] {
+                return;
+            }
+            ijk[k] = 0;
+        }
+    }
+
+    /// Neighbour of cell `c` (multi-index `ijk`) along k in direction `dir`: wrapped on a
+    /// periodic axis, None at a wall (as [`Grid::cell_neighbour`]).
+    #[inline(always)]
+    fn neighbour(&self, ijk: &[usize; D], c: usize, k: usize, dir: isize) -> Option<usize> {
+        let (i, n, st) = (ijk[k], self.n[k], self.stride[k]);
+        if dir > 0 {
+            if i + 1 < n {
+                Some(c + st)
+            } else if self.periodic[k] {
+                Some(c + st - n * st)
+            } else {
+                None
+            }
+        } else if i > 0 {
+            Some(c - st)
+        } else if self.periodic[k] {
+            Some(c + (n - 1) * st)
+        } else {
+            None
         }
     }
 }
