@@ -146,22 +146,82 @@ impl<const D: usize> Level<D> {
         s
     }
 
-    fn apply(&self, x: &[f64], y: &mut [f64]) {
-        par::for_each_chunk(y, |ci, ys| {
-            for (j, yv) in ys.iter_mut().enumerate() {
-                let c = ci * CHUNK + j;
-                *yv = self.diag[c] * x[c] - self.offdiag(x, c);
+    /// Calls `f(c, sum_n c_cn x_n)` for the cells `range` (whole lines along axis 0, in
+    /// order): interior cells of inner lines by strides, the rest through the tables (the
+    /// same sums either way).
+    #[inline(always)]
+    fn offdiag_lines(
+        &self,
+        x: &[f64],
+        range: std::ops::Range<usize>,
+        mut f: impl FnMut(usize, f64),
+    ) {
+        let n0 = self.n[0];
+        for l in range.start / n0..range.end / n0 {
+            let c0 = l * n0;
+            let mut inner = n0 >= 3;
+            let mut r = l;
+            for k in 1..D {
+                let i = r % self.n[k];
+                r /= self.n[k];
+                inner &= i > 0 && i + 1 < self.n[k];
             }
-        });
+            if !inner {
+                for c in c0..c0 + n0 {
+                    f(c, self.offdiag(x, c));
+                }
+                continue;
+            }
+            f(c0, self.offdiag(x, c0));
+            for c in c0 + 1..c0 + n0 - 1 {
+                let mut s = 0.0;
+                for k in 0..D {
+                    let st = self.stride[k];
+                    s += self.cond[k][c] * x[c + st] + self.condm[k][c] * x[c - st];
+                }
+                f(c, s);
+            }
+            f(c0 + n0 - 1, self.offdiag(x, c0 + n0 - 1));
+        }
+    }
+
+    /// Chunks of whole lines for the parallel kernels.
+    fn line_chunk(&self) -> usize {
+        (CHUNK / self.n[0]).max(1) * self.n[0]
+    }
+
+    fn apply(&self, x: &[f64], y: &mut [f64]) {
+        let chunk = self.line_chunk();
+        let run = |ci: usize, ys: &mut [f64]| {
+            let c0 = ci * chunk;
+            self.offdiag_lines(x, c0..c0 + ys.len(), |c, s| {
+                ys[c - c0] = self.diag[c] * x[c] - s;
+            });
+        };
+        if y.len() < par::PAR_MIN {
+            y.chunks_mut(chunk).enumerate().for_each(|(i, c)| run(i, c));
+        } else {
+            y.par_chunks_mut(chunk)
+                .enumerate()
+                .for_each(|(i, c)| run(i, c));
+        }
     }
 
     /// One red-black Gauss-Seidel sweep, colours in the given order; each colour in
     /// parallel when the colouring is valid.
+    ///
+    /// The cells are visited line by line along axis 0. On a line whose cells are all
+    /// away from the faces of the other axes, the interior cells find their neighbours
+    /// by strides (no index tables, so the loads are contiguous); the ends of such lines,
+    /// and lines on a face, use the tabulated neighbours (walls, periodic wraps). The
+    /// arithmetic is the same either way, so the result does not depend on the path.
     fn smooth(&mut self, order: [usize; 2]) {
         let xp = SharedMut(self.x.as_mut_ptr());
         let this = &*self;
+        let n0 = this.n[0];
+        let lines = this.ncells / n0;
         for col in order {
-            let update = |c: usize| {
+            let generic = |c: usize| {
                 let d = this.diag[c];
                 if d != 0.0 {
                     // SAFETY: within one colour no cell is another's neighbour (rb_valid),
@@ -172,12 +232,62 @@ impl<const D: usize> Level<D> {
                     }
                 }
             };
+            let line = |l: usize| {
+                let c0 = l * n0;
+                // colour of the line's first cell: the sum of its other indices
+                let mut rest = 0;
+                let mut inner = n0 >= 3;
+                let mut r = l;
+                for k in 1..D {
+                    let i = r % this.n[k];
+                    r /= this.n[k];
+                    rest += i;
+                    inner &= i > 0 && i + 1 < this.n[k];
+                }
+                let first = (col + rest) % 2;
+                if !inner {
+                    let mut i = first;
+                    while i < n0 {
+                        generic(c0 + i);
+                        i += 2;
+                    }
+                    return;
+                }
+                if first == 0 {
+                    generic(c0);
+                }
+                let mut i = if first == 0 { 2 } else { 1 };
+                while i + 1 < n0 {
+                    let c = c0 + i;
+                    let d = this.diag[c];
+                    if d != 0.0 {
+                        let mut s = 0.0;
+                        // SAFETY: as above; the neighbours are c +- stride[k], inside
+                        // the grid on an inner line away from its ends
+                        unsafe {
+                            for k in 0..D {
+                                let st = this.stride[k];
+                                s += this.cond[k][c] * xp.read(c + st)
+                                    + this.condm[k][c] * xp.read(c - st);
+                            }
+                            xp.write(c, (this.b[c] + s) / d);
+                        }
+                    }
+                    i += 2;
+                }
+                if (n0 - 1) % 2 == first {
+                    generic(c0 + n0 - 1);
+                }
+            };
             if this.rb_valid && this.ncells >= par::PAR_MIN {
-                this.colour[col]
-                    .par_chunks(CHUNK)
-                    .for_each(|cells| cells.iter().for_each(|&c| update(c as usize)));
+                let per = (CHUNK / n0).max(1);
+                (0..lines.div_ceil(per)).into_par_iter().for_each(|b| {
+                    (b * per..((b + 1) * per).min(lines)).for_each(line);
+                });
+            } else if this.rb_valid {
+                (0..lines).for_each(line);
             } else {
-                this.colour[col].iter().for_each(|&c| update(c as usize));
+                this.colour[col].iter().for_each(|&c| generic(c as usize));
             }
         }
     }
@@ -185,16 +295,24 @@ impl<const D: usize> Level<D> {
     fn residual(&mut self) {
         let mut r = std::mem::take(&mut self.r);
         let this = &*self;
-        par::for_each_chunk(&mut r, |ci, rs| {
-            for (j, rv) in rs.iter_mut().enumerate() {
-                let c = ci * CHUNK + j;
-                *rv = if this.diag[c] == 0.0 {
+        let chunk = this.line_chunk();
+        let run = |ci: usize, rs: &mut [f64]| {
+            let c0 = ci * chunk;
+            this.offdiag_lines(&this.x, c0..c0 + rs.len(), |c, s| {
+                rs[c - c0] = if this.diag[c] == 0.0 {
                     0.0
                 } else {
-                    this.b[c] - this.diag[c] * this.x[c] + this.offdiag(&this.x, c)
+                    this.b[c] - this.diag[c] * this.x[c] + s
                 };
-            }
-        });
+            });
+        };
+        if r.len() < par::PAR_MIN {
+            r.chunks_mut(chunk).enumerate().for_each(|(i, c)| run(i, c));
+        } else {
+            r.par_chunks_mut(chunk)
+                .enumerate()
+                .for_each(|(i, c)| run(i, c));
+        }
         self.r = r;
     }
 }
