@@ -553,8 +553,36 @@ fn cpu_name() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-/// Runs everything, printing each figure as it comes; `threads` lists the thread counts.
-pub fn run(quick: bool, threads: &[usize]) -> Result<Report> {
+/// What to measure.
+#[derive(Debug, Clone, Default)]
+pub struct Selection {
+    /// Only the step cases of these names (all when empty).
+    pub cases: Vec<String>,
+    /// Leave out the step cases.
+    pub no_cases: bool,
+    /// Leave out the Poisson solves.
+    pub no_poisson: bool,
+    /// Leave out the FMU.
+    pub no_fmu: bool,
+}
+
+/// Runs what `sel` selects, printing each figure as it comes; `threads` lists the thread
+/// counts.
+pub fn run(quick: bool, threads: &[usize], sel: &Selection) -> Result<Report> {
+    let specs: Vec<CaseSpec> = case_specs(quick)
+        .into_iter()
+        .filter(|c| !sel.no_cases && (sel.cases.is_empty() || sel.cases.contains(&c.name)))
+        .collect();
+    for c in &sel.cases {
+        if !case_specs(quick).iter().any(|s| &s.name == c) {
+            let names: Vec<String> = case_specs(quick).into_iter().map(|s| s.name).collect();
+            return Err(Error::Invalid(format!(
+                "--cases: unknown case `{c}`; the cases{} are {}",
+                if quick { " of --quick" } else { "" },
+                names.join(", ")
+            )));
+        }
+    }
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
     let n_triad = if quick { 1 << 22 } else { 1 << 24 };
     let mut report = Report {
@@ -592,9 +620,9 @@ pub fn run(quick: bool, threads: &[usize]) -> Result<Report> {
         "MG/st",
         "xfloor"
     );
-    for spec in case_specs(quick) {
+    for spec in &specs {
         for (ti, &t) in threads.iter().enumerate() {
-            let r = run_case(&spec, t, &report.triad[ti])?;
+            let r = run_case(spec, t, &report.triad[ti])?;
             println!(
                 "{:<24} {:>2} {:>9} {:>8.1} {:>6.2} {:>7.1} | {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>8.1} | {:>5.2} {:>6.1}",
                 r.name,
@@ -615,7 +643,9 @@ pub fn run(quick: bool, threads: &[usize]) -> Result<Report> {
             report.cases.push(r);
         }
     }
-    let sizes: Vec<(usize, usize)> = if quick {
+    let sizes: Vec<(usize, usize)> = if sel.no_poisson {
+        vec![]
+    } else if quick {
         vec![(2, 256), (3, 32)]
     } else {
         vec![(2, 256), (2, 512), (3, 64), (3, 128)]
@@ -661,7 +691,7 @@ pub fn run(quick: bool, threads: &[usize]) -> Result<Report> {
             }
         }
     }
-    for &t in threads {
+    for &t in threads.iter().filter(|_| !sel.no_fmu) {
         let r = run_fmu(
             t,
             1e-4,

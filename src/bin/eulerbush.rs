@@ -113,6 +113,18 @@ enum Cmd {
         /// Thread counts to measure (comma-separated).
         #[arg(long = "thread-counts", value_delimiter = ',', default_value = "1,2")]
         thread_counts: Vec<usize>,
+        /// Only these step cases (comma-separated).
+        #[arg(long, value_delimiter = ',')]
+        cases: Vec<String>,
+        /// Leave out the step cases.
+        #[arg(long)]
+        no_cases: bool,
+        /// Leave out the Poisson solver.
+        #[arg(long)]
+        no_poisson: bool,
+        /// Leave out the FMU.
+        #[arg(long)]
+        no_fmu: bool,
     },
     /// Pack the FMI 2.0 Co-Simulation FMU (DIR/EulerBush.fmu).
     Fmu {
@@ -383,6 +395,10 @@ fn command(cmd: Cmd) -> Result<(), Error> {
             quick,
             json,
             thread_counts,
+            cases,
+            no_cases,
+            no_poisson,
+            no_fmu,
         } => {
             if thread_counts.is_empty() || thread_counts.contains(&0) {
                 return Err(Error::Invalid(
@@ -390,7 +406,13 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                         .into(),
                 ));
             }
-            let report = eulerbush::bench::run(quick, &thread_counts)?;
+            let sel = eulerbush::bench::Selection {
+                cases,
+                no_cases,
+                no_poisson,
+                no_fmu,
+            };
+            let report = eulerbush::bench::run(quick, &thread_counts, &sel)?;
             if let Some(path) = json {
                 if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
                     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;

@@ -56,8 +56,10 @@
 
 use crate::geometry::plic;
 use crate::grid::Grid;
+use crate::par::CHUNK;
 use crate::scene::schema::Scheme;
 use crate::scene::shapes::disc_rect_area;
+use rayon::prelude::*;
 
 /// Fractions below this count as no material.
 pub const EMPTY: f64 = 1e-12;
@@ -252,6 +254,68 @@ fn slab<const D: usize>(m: [f64; D], alpha: f64, k: usize, lo: f64, nu: f64) -> 
     nu * plic::volume_fraction(ms, alpha - m[k] * lo)
 }
 
+/// The second-order B flux of a face, `qf = sf (B_d + (1 - nu)/2 psi (B_a - B_d))` per
+/// Gauss-point sub-field, with van Leer's limiter of one ratio per tensor: the upstream
+/// difference projected on the downstream one (off-diagonal components weigh twice, as
+/// in B : B). A function of its own so that the compiler sees the output apart from the
+/// inputs.
+#[inline]
+fn limited_flux<const D: usize>(
+    qf: &mut [f64],
+    bd: &[f64],
+    ba: &[f64],
+    bu: &[f64],
+    sf: f64,
+    nu: f64,
+) {
+    let ns = Grid::<D>::SYM;
+    for g in 0..Grid::<D>::GPS {
+        let o = g * ns;
+        let (mut num, mut den) = (0.0, 0.0);
+        for j in o..o + ns {
+            let wgt = if j - o < D { 1.0 } else { 2.0 };
+            let dda = ba[j] - bd[j];
+            num += wgt * (bd[j] - bu[j]) * dda;
+            den += wgt * dda * dda;
+        }
+        let psi = if den > 1e-30 {
+            van_leer(num / den)
+        } else {
+            0.0
+        };
+        let w = 0.5 * (1.0 - nu) * psi;
+        for j in o..o + ns {
+            qf[j] = sf * (bd[j] + w * (ba[j] - bd[j]));
+        }
+    }
+}
+
+/// `out = s x` (a first-order B flux).
+#[inline]
+fn scaled(out: &mut [f64], x: &[f64], s: f64) {
+    for (o, v) in out.iter_mut().zip(x) {
+        *o = s * v;
+    }
+}
+
+/// A cell's new `B = (keep B_own + Q_in - Q_out) / alpha_new` (`inv = 1 / alpha_new`;
+/// no inflow at a wall).
+#[inline]
+fn flux_update(b: &mut [f64], own: &[f64], qin: Option<&[f64]>, qout: &[f64], keep: f64, inv: f64) {
+    match qin {
+        Some(qin) => {
+            for j in 0..b.len() {
+                b[j] = (keep * own[j] + qin[j] - qout[j]) * inv;
+            }
+        }
+        None => {
+            for j in 0..b.len() {
+                b[j] = (keep * own[j] + 0.0 - qout[j]) * inv;
+            }
+        }
+    }
+}
+
 /// van Leer's limiter.
 #[inline]
 fn van_leer(r: f64) -> f64 {
@@ -368,128 +432,142 @@ impl<const D: usize> Transport<'_, D> {
         let ns = Grid::<D>::SYM;
         let per = ng * ns;
         let walk = Walk::new(grid);
-        let cour = &work.cour[k];
         let tvd = self.scheme == Scheme::Tvd;
         let cell_area = grid.h[0] * grid.h[1];
-        // 1. fluxes through the + face of every cell
-        let mut ijk = [0usize; D];
-        for c in 0..nc {
-            let s = cour[c];
-            let nb = walk.neighbour(&ijk, c, k, 1);
-            let (Some(cp), true) = (nb, s != 0.0) else {
-                for m in 0..nm {
-                    work.flux[m][c] = 0.0;
-                }
-                for q in work.qflux.iter_mut() {
-                    q[c * per..(c + 1) * per].fill(0.0);
-                }
-                walk.advance(&mut ijk);
-                continue;
-            };
-            let (d, a) = if s > 0.0 { (c, cp) } else { (cp, c) };
-            let nu = s.abs();
-            let mut dijk = ijk;
-            if s <= 0.0 {
-                dijk[k] = if ijk[k] + 1 < grid.n[k] {
-                    ijk[k] + 1
-                } else {
-                    0
-                };
-            }
-            let free: f64 = (0..nm).map(|m| al[m][d]).sum();
-            // deformable part of the swept slab
-            let rf = self.rigid_frac.map_or(0.0, |r| r[d]);
-            let fdef = if rf <= 0.0 {
-                nu
-            } else if rf >= 1.0 - EMPTY {
-                0.0
-            } else if k < 2 {
-                let lo = if s > 0.0 { 1.0 - nu } else { 0.0 };
-                let x0 = grid.min[0] + dijk[0] as f64 * grid.h[0];
-                let y0 = grid.min[1] + dijk[1] as f64 * grid.h[1];
-                let (mut r0, mut r1) = ([x0, y0], [x0 + grid.h[0], y0 + grid.h[1]]);
-                r0[k] += lo * grid.h[k];
-                r1[k] = r0[k] + nu * grid.h[k];
-                nu - self.rigid.area(r0[0], r1[0], r0[1], r1[1]) / cell_area
-            } else {
-                // along z the cross-section does not change
-                nu * (1.0 - rf)
-            };
-            let fdef = fdef.clamp(0.0, nu.min(free.max(0.0)));
-            let sign = s.signum();
-            let mut fm = [0.0; 2];
-            if nm == 1 {
-                fm[0] = fdef;
-            } else {
-                let (a0, a1) = (al[0][d], al[1][d]);
-                let f0 = if a0 <= EMPTY {
-                    0.0
-                } else if a1 <= EMPTY {
-                    fdef
-                } else {
-                    let mv = normal(grid, al[0], dijk);
-                    if mv.iter().all(|x| x.abs() < 1e-14) {
-                        fdef * a0 / (a0 + a1)
-                    } else {
-                        let alpha = plic::plane_constant(mv, a0.clamp(0.0, 1.0));
-                        let lo = if s > 0.0 { 1.0 - nu } else { 0.0 };
-                        slab(mv, alpha, k, lo, nu)
-                    }
-                };
-                fm[0] = f0.max((fdef - a1).max(0.0)).min(fdef.min(a0));
-                fm[1] = fdef - fm[0];
-            }
-            for m in 0..nm {
-                work.flux[m][c] = sign * fm[m];
-            }
-            // B flux: upwind or limited second-order face value
-            let uu = if s > 0.0 {
-                walk.neighbour(&dijk, d, k, -1)
-            } else {
-                walk.neighbour(&dijk, d, k, 1)
-            };
-            for (ci, car) in carried.iter().enumerate() {
-                let mm = car.material;
-                let f = fm[mm];
-                let qf = &mut work.qflux[ci][c * per..(c + 1) * per];
-                if f <= 0.0 {
-                    qf.fill(0.0);
-                    continue;
-                }
-                let bd = &car.b[d * per..(d + 1) * per];
-                let up = uu.filter(|&u| tvd && al[mm][a] > EMPTY && al[mm][u] > EMPTY);
-                let Some(u) = up else {
-                    let sf = sign * f;
-                    for j in 0..per {
-                        qf[j] = sf * bd[j];
-                    }
-                    continue;
-                };
-                let ba = &car.b[a * per..(a + 1) * per];
-                let bu = &car.b[u * per..(u + 1) * per];
-                for g in 0..ng {
-                    let o = g * ns;
-                    // one ratio for the tensor: the upstream difference projected on the
-                    // downstream one (off-diagonal components weigh twice, as in B : B)
-                    let (mut num, mut den) = (0.0, 0.0);
-                    for j in o..o + ns {
-                        let wgt = if j - o < D { 1.0 } else { 2.0 };
-                        let dda = ba[j] - bd[j];
-                        num += wgt * (bd[j] - bu[j]) * dda;
-                        den += wgt * dda * dda;
-                    }
-                    let psi = if den > 1e-30 {
-                        van_leer(num / den)
-                    } else {
-                        0.0
+        // 1. fluxes through the + face of every cell, in blocks of cells that each write
+        //    their own cells' fluxes (in parallel on large grids)
+        {
+            let cour = &work.cour[k];
+            let alr: Vec<&[f64]> = al.iter().map(|a| &**a).collect();
+            let cars: Vec<CarriedRef> = carried
+                .iter()
+                .map(|c| CarriedRef {
+                    material: c.material,
+                    b: &*c.b,
+                })
+                .collect();
+            let (alr, cars) = (&alr[..], &cars[..]);
+            let mut fl: Vec<_> = work.flux.iter_mut().map(|f| f.chunks_mut(CHUNK)).collect();
+            let mut ql: Vec<_> = work
+                .qflux
+                .iter_mut()
+                .map(|q| q.chunks_mut(CHUNK * per))
+                .collect();
+            let blocks: Vec<Block> = (0..nc.div_ceil(CHUNK))
+                .map(|b| Block {
+                    c0: b * CHUNK,
+                    a: fl.iter_mut().filter_map(|it| it.next()).collect(),
+                    b: ql.iter_mut().filter_map(|it| it.next()).collect(),
+                })
+                .collect();
+            let run = |blk: Block| {
+                let Block {
+                    c0,
+                    a: mut fo,
+                    b: mut qo,
+                } = blk;
+                let mut ijk = grid.cell_ijk(c0);
+                for c in c0..(c0 + CHUNK).min(nc) {
+                    let s = cour[c];
+                    let nb = walk.neighbour(&ijk, c, k, 1);
+                    let (Some(cp), true) = (nb, s != 0.0) else {
+                        for m in 0..nm {
+                            fo[m][c - c0] = 0.0;
+                        }
+                        for q in qo.iter_mut() {
+                            q[(c - c0) * per..(c - c0 + 1) * per].fill(0.0);
+                        }
+                        walk.advance(&mut ijk);
+                        continue;
                     };
-                    let w = 0.5 * (1.0 - nu) * psi;
-                    for j in o..o + ns {
-                        qf[j] = sign * f * (bd[j] + w * (ba[j] - bd[j]));
+                    let (d, a) = if s > 0.0 { (c, cp) } else { (cp, c) };
+                    let nu = s.abs();
+                    let mut dijk = ijk;
+                    if s <= 0.0 {
+                        dijk[k] = if ijk[k] + 1 < grid.n[k] {
+                            ijk[k] + 1
+                        } else {
+                            0
+                        };
                     }
+                    let free: f64 = (0..nm).map(|m| alr[m][d]).sum();
+                    // deformable part of the swept slab
+                    let rf = self.rigid_frac.map_or(0.0, |r| r[d]);
+                    let fdef = if rf <= 0.0 {
+                        nu
+                    } else if rf >= 1.0 - EMPTY {
+                        0.0
+                    } else if k < 2 {
+                        let lo = if s > 0.0 { 1.0 - nu } else { 0.0 };
+                        let x0 = grid.min[0] + dijk[0] as f64 * grid.h[0];
+                        let y0 = grid.min[1] + dijk[1] as f64 * grid.h[1];
+                        let (mut r0, mut r1) = ([x0, y0], [x0 + grid.h[0], y0 + grid.h[1]]);
+                        r0[k] += lo * grid.h[k];
+                        r1[k] = r0[k] + nu * grid.h[k];
+                        nu - self.rigid.area(r0[0], r1[0], r0[1], r1[1]) / cell_area
+                    } else {
+                        // along z the cross-section does not change
+                        nu * (1.0 - rf)
+                    };
+                    let fdef = fdef.clamp(0.0, nu.min(free.max(0.0)));
+                    let sign = s.signum();
+                    let mut fm = [0.0; 2];
+                    if nm == 1 {
+                        fm[0] = fdef;
+                    } else {
+                        let (a0, a1) = (alr[0][d], alr[1][d]);
+                        let f0 = if a0 <= EMPTY {
+                            0.0
+                        } else if a1 <= EMPTY {
+                            fdef
+                        } else {
+                            let mv = normal(grid, alr[0], dijk);
+                            if mv.iter().all(|x| x.abs() < 1e-14) {
+                                fdef * a0 / (a0 + a1)
+                            } else {
+                                let alpha = plic::plane_constant(mv, a0.clamp(0.0, 1.0));
+                                let lo = if s > 0.0 { 1.0 - nu } else { 0.0 };
+                                slab(mv, alpha, k, lo, nu)
+                            }
+                        };
+                        fm[0] = f0.max((fdef - a1).max(0.0)).min(fdef.min(a0));
+                        fm[1] = fdef - fm[0];
+                    }
+                    for m in 0..nm {
+                        fo[m][c - c0] = sign * fm[m];
+                    }
+                    // B flux: upwind or limited second-order face value
+                    let uu = if s > 0.0 {
+                        walk.neighbour(&dijk, d, k, -1)
+                    } else {
+                        walk.neighbour(&dijk, d, k, 1)
+                    };
+                    for (ci, car) in cars.iter().enumerate() {
+                        let mm = car.material;
+                        let f = fm[mm];
+                        let qf = &mut qo[ci][(c - c0) * per..(c - c0 + 1) * per];
+                        if f <= 0.0 {
+                            qf.fill(0.0);
+                            continue;
+                        }
+                        let bd = &car.b[d * per..(d + 1) * per];
+                        let up = uu.filter(|&u| tvd && alr[mm][a] > EMPTY && alr[mm][u] > EMPTY);
+                        let Some(u) = up else {
+                            scaled(qf, bd, sign * f);
+                            continue;
+                        };
+                        let ba = &car.b[a * per..(a + 1) * per];
+                        let bu = &car.b[u * per..(u + 1) * per];
+                        limited_flux::<D>(qf, bd, ba, bu, sign * f, nu);
+                    }
+                    walk.advance(&mut ijk);
                 }
+            };
+            if nc < crate::par::PAR_MIN {
+                blocks.into_iter().for_each(run);
+            } else {
+                blocks.into_par_iter().for_each(run);
             }
-            walk.advance(&mut ijk);
         }
         // 2. update: flux difference plus the dilatation term
         work.bold.resize(carried.len(), vec![]);
@@ -497,75 +575,114 @@ impl<const D: usize> Transport<'_, D> {
             work.bold[ci].clear();
             work.bold[ci].extend_from_slice(car.b);
         }
-        let mut ijk = [0usize; D];
-        for c in 0..nc {
-            let cm = walk.neighbour(&ijk, c, k, -1);
-            let sm = cm.map_or(0.0, |n| cour[n]);
-            let dil = cour[c] - sm;
-            let mut anew = [0.0; 2];
-            let mut aold = [0.0; 2];
-            for m in 0..nm {
-                let fin = cm.map_or(0.0, |n| work.flux[m][n]);
-                aold[m] = al[m][c];
-                anew[m] = aold[m] + fin - work.flux[m][c] + work.cind[m][c] * dil;
-                al[m][c] = anew[m];
-            }
-            for (ci, car) in carried.iter_mut().enumerate() {
-                let mm = car.material;
-                if anew[mm] <= EMPTY {
-                    // emptied: B keeps the last material's value (it carries nothing
-                    // until material comes back)
-                    continue;
-                }
-                let b = &mut car.b[c * per..(c + 1) * per];
-                let bold = &work.bold[ci];
-                let qf = &work.qflux[ci];
-                let inv = 1.0 / anew[mm];
-                let keep = aold[mm] + work.cind[mm][c] * dil;
-                let own = &bold[c * per..(c + 1) * per];
-                let qout = &qf[c * per..(c + 1) * per];
-                match cm {
-                    Some(n) => {
-                        let qin = &qf[n * per..(n + 1) * per];
-                        for j in 0..per {
-                            b[j] = (keep * own[j] + qin[j] - qout[j]) * inv;
+        {
+            let cour = &work.cour[k];
+            let (flux, cind, qflux, bold) = (&work.flux, &work.cind, &work.qflux, &work.bold);
+            let mats: Vec<usize> = carried.iter().map(|c| c.material).collect();
+            let mats = &mats[..];
+            let mut al_it: Vec<_> = al.iter_mut().map(|a| a.chunks_mut(CHUNK)).collect();
+            let mut b_it: Vec<_> = carried
+                .iter_mut()
+                .map(|c| c.b.chunks_mut(CHUNK * per))
+                .collect();
+            let blocks: Vec<Block> = (0..nc.div_ceil(CHUNK))
+                .map(|b| Block {
+                    c0: b * CHUNK,
+                    a: al_it.iter_mut().filter_map(|it| it.next()).collect(),
+                    b: b_it.iter_mut().filter_map(|it| it.next()).collect(),
+                })
+                .collect();
+            let run = |blk: Block| -> (u64, u64) {
+                let Block {
+                    c0,
+                    a: mut ao,
+                    b: mut bo,
+                } = blk;
+                let mut counts = (0u64, 0u64);
+                let mut ijk = grid.cell_ijk(c0);
+                for c in c0..(c0 + CHUNK).min(nc) {
+                    let cm = walk.neighbour(&ijk, c, k, -1);
+                    let sm = cm.map_or(0.0, |n| cour[n]);
+                    let dil = cour[c] - sm;
+                    let mut anew = [0.0; 2];
+                    let mut aold = [0.0; 2];
+                    for m in 0..nm {
+                        let fin = cm.map_or(0.0, |n| flux[m][n]);
+                        aold[m] = ao[m][c - c0];
+                        anew[m] = aold[m] + fin - flux[m][c] + cind[m][c] * dil;
+                        ao[m][c - c0] = anew[m];
+                    }
+                    for (ci, bo) in bo.iter_mut().enumerate() {
+                        let mm = mats[ci];
+                        if anew[mm] <= EMPTY {
+                            // emptied: B keeps the last material's value (it carries nothing
+                            // until material comes back)
+                            continue;
+                        }
+                        let b = &mut bo[(c - c0) * per..(c - c0 + 1) * per];
+                        let bold = &bold[ci];
+                        let qf = &qflux[ci];
+                        let inv = 1.0 / anew[mm];
+                        let keep = aold[mm] + cind[mm][c] * dil;
+                        let own = &bold[c * per..(c + 1) * per];
+                        let qout = &qf[c * per..(c + 1) * per];
+                        let qin = cm.map(|n| &qf[n * per..(n + 1) * per]);
+                        flux_update(b, own, qin, qout, keep, inv);
+                        let mut ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
+                        if tvd && !ok {
+                            // this cell takes first-order fluxes on its two faces
+                            counts.0 += 1;
+                            let fin = cm.map_or(0.0, |n| flux[mm][n]);
+                            let fout = flux[mm][c];
+                            let din = if fin > 0.0 { cm.unwrap_or(c) } else { c };
+                            let dout = if fout < 0.0 {
+                                walk.neighbour(&ijk, c, k, 1).unwrap_or(c)
+                            } else {
+                                c
+                            };
+                            for j in 0..per {
+                                let qin = fin * bold[din * per + j];
+                                let qout = fout * bold[dout * per + j];
+                                b[j] = (keep * own[j] + qin - qout) * inv;
+                            }
+                            ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
+                        }
+                        if !ok {
+                            // not even the first-order update is positive definite (a step past
+                            // the transport's Courant limit): the cell keeps its B, counted
+                            counts.1 += 1;
+                            b.copy_from_slice(own);
                         }
                     }
-                    None => {
-                        for j in 0..per {
-                            b[j] = (keep * own[j] + 0.0 - qout[j]) * inv;
-                        }
-                    }
+                    walk.advance(&mut ijk);
                 }
-                let mut ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
-                if tvd && !ok {
-                    // this cell takes first-order fluxes on its two faces
-                    rep.b_fallbacks += 1;
-                    let fin = cm.map_or(0.0, |n| work.flux[mm][n]);
-                    let fout = work.flux[mm][c];
-                    let din = if fin > 0.0 { cm.unwrap_or(c) } else { c };
-                    let dout = if fout < 0.0 {
-                        walk.neighbour(&ijk, c, k, 1).unwrap_or(c)
-                    } else {
-                        c
-                    };
-                    for j in 0..per {
-                        let qin = fin * bold[din * per + j];
-                        let qout = fout * bold[dout * per + j];
-                        b[j] = (keep * own[j] + qin - qout) * inv;
-                    }
-                    ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
-                }
-                if !ok {
-                    // not even the first-order update is positive definite (a step past
-                    // the transport's Courant limit): the cell keeps its B, counted
-                    rep.b_kept += 1;
-                    b.copy_from_slice(own);
-                }
+                counts
+            };
+            let counts: Vec<(u64, u64)> = if nc < crate::par::PAR_MIN {
+                blocks.into_iter().map(run).collect()
+            } else {
+                blocks.into_par_iter().map(run).collect()
+            };
+            for (f, k) in counts {
+                rep.b_fallbacks += f;
+                rep.b_kept += k;
             }
-            walk.advance(&mut ijk);
         }
     }
+}
+
+/// One block of cells of a parallel transport kernel: its first cell and its parts of
+/// the output arrays (per material, or per carried B).
+struct Block<'a> {
+    c0: usize,
+    a: Vec<&'a mut [f64]>,
+    b: Vec<&'a mut [f64]>,
+}
+
+/// A carried B, read-only.
+struct CarriedRef<'a> {
+    material: usize,
+    b: &'a [f64],
 }
 
 /// Walks the cells in index order keeping their multi-index, so that a kernel finds its
