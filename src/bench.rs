@@ -81,7 +81,7 @@ pub struct CaseResult {
     pub steps_per_s: f64,
     /// The phases in the best block.
     pub phases: Phases,
-    /// Pressure iterations (= V-cycles) per step.
+    /// Pressure iterations (= V-cycles) per step, over all timed blocks.
     pub poisson_iterations_per_step: f64,
     /// Bytes per cell held (state and scratch).
     pub bytes_per_cell: f64,
@@ -325,10 +325,9 @@ fn time_sim<const D: usize>(
     }
     let mut walls = vec![];
     let mut best_phases = PhaseTimes::default();
-    let mut best_its = 0.0;
+    let i_start = sim.stats.poisson_iterations;
     for _ in 0..spec.blocks {
         let p0 = sim.stats.phases;
-        let i0 = sim.stats.poisson_iterations;
         let t = Instant::now();
         for _ in 0..spec.steps {
             step(sim)?;
@@ -337,11 +336,12 @@ fn time_sim<const D: usize>(
         if walls.iter().all(|&b| w < b) {
             best_phases = sim.stats.phases;
             add(&mut best_phases, &p0, -1.0);
-            best_its = (sim.stats.poisson_iterations - i0) as f64 / spec.steps as f64;
         }
         walls.push(w);
     }
-    Ok((walls, best_phases, best_its, sim.grid.ncells))
+    // over all timed blocks (the best block's own count depends on which block it was)
+    let its = (sim.stats.poisson_iterations - i_start) as f64 / (spec.blocks * spec.steps) as f64;
+    Ok((walls, best_phases, its, sim.grid.ncells))
 }
 
 /// Runs one step case on `threads` threads; `triad` is the probe for that thread count.

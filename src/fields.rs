@@ -122,6 +122,11 @@ pub struct Work<const D: usize> {
     pub vtmp: [Vec<f64>; D],
     /// Copy of a cell field for advection.
     pub qtmp: Vec<f64>,
+    /// Each cell's forces on its nodes (`[cell][node][axis]`), for the nodes to gather
+    /// (the parallel assembly only; empty otherwise).
+    pub fcell: Vec<f64>,
+    /// Per cell: bit 0 it holds deformable material, bit 1 it touches the shaft.
+    pub cell_flag: Vec<u8>,
 }
 
 impl<const D: usize> Work<D> {
@@ -135,11 +140,16 @@ impl<const D: usize> Work<D> {
             rho: vec![0.0; grid.ncells],
             vtmp: std::array::from_fn(|_| vec![0.0; grid.nnodes]),
             qtmp: vec![0.0; grid.ncells],
+            // sized by the parallel assembly when it first runs
+            fcell: vec![],
+            cell_flag: vec![],
         }
     }
 
     /// Bytes allocated.
     pub fn bytes(&self) -> usize {
-        8 * (self.mass.len() * (1 + 2 * D) + self.rho.len() + self.qtmp.len()) + self.kind.len() * 2
+        8 * (self.mass.len() * (1 + 2 * D) + self.rho.len() + self.qtmp.len() + self.fcell.len())
+            + self.kind.len() * 2
+            + self.cell_flag.len()
     }
 }

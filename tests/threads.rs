@@ -5,7 +5,9 @@
 use eulerbush::simulation::substep;
 use eulerbush::{Scene, Sim};
 
-fn run(scene: &str, cells: usize, threads: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>, [f64; 2]) {
+type Out = (Vec<f64>, Vec<f64>, Vec<f64>, [f64; 2], Vec<Vec<f64>>);
+
+fn run(scene: &str, cells: usize, threads: usize) -> Out {
     let sc = Scene::load(scene, &[format!("grid.cells={cells}")]).unwrap();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -18,7 +20,13 @@ fn run(scene: &str, cells: usize, threads: usize) -> (Vec<f64>, Vec<f64>, Vec<f6
             s.step_dt(dt).unwrap();
         }
         let b = s.fields.b.first().cloned().unwrap_or_default();
-        (s.fields.v[0].clone(), s.fields.p.clone(), b, s.force())
+        (
+            s.fields.v[0].clone(),
+            s.fields.p.clone(),
+            b,
+            s.force(),
+            s.fields.phi.clone(),
+        )
     })
 }
 
@@ -28,11 +36,11 @@ const _: () = assert!(CELLS * CELLS > eulerbush::par::PAR_MIN + 2 * eulerbush::p
 
 #[test]
 fn one_and_three_threads_give_the_same_bits() {
-    for scene in ["annulus-elastic", "annulus-fluid"] {
+    for scene in ["annulus-elastic", "annulus-fluid", "bush-model1"] {
         let a = run(scene, CELLS, 1);
         let b = run(scene, CELLS, 3);
         assert!(
-            a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3,
+            a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.4 == b.4,
             "{scene}"
         );
         assert!(a.3[0] != 0.0);

@@ -6,8 +6,9 @@
 //! with the new velocity after the projection (symplectic, as central difference needs).
 
 use crate::fields::{Fields, Work, FREE, SHAFT};
-use crate::grid::Grid;
+use crate::grid::{Grid, MAX_NODES};
 use crate::material::{neo_hookean_dev, normalise_det, Law, Material};
+use crate::par::CHUNK;
 
 /// Volume fractions of one cell.
 #[derive(Debug, Clone, Copy)]
@@ -260,6 +261,13 @@ pub struct ShaftSums<const D: usize> {
 /// [`crate::step::viscous`]).
 /// Returns the sums over shaft nodes (deviatoric part only; the pressure part is added
 /// after the projection).
+///
+/// On one thread or a small grid, one pass: each cell scatters its mass and forces to
+/// its nodes. Otherwise three passes, the first two in parallel: each cell's density and
+/// the forces on its nodes (into `work.fcell`); each node gathers its cells' mass and
+/// forces in increasing cell order; the shaft sums over the cells that touch the shaft,
+/// in cell order. Every sum is taken in the order of the one-pass cell loop, so the
+/// result is the same bits for any thread count.
 pub fn assemble<const D: usize>(
     grid: &Grid<D>,
     mats: &[Material],
@@ -269,18 +277,11 @@ pub fn assemble<const D: usize>(
     work: &mut Work<D>,
     viscous: bool,
 ) -> ShaftSums<D> {
+    use rayon::prelude::*;
     let nn = Grid::<D>::NODES;
     let ng = Grid::<D>::GPS;
     let nsym = Grid::<D>::SYM;
-    work.mass.fill(0.0);
-    for f in work.f.iter_mut() {
-        f.fill(0.0);
-    }
-    let mut sums = ShaftSums {
-        force: [0.0; D],
-        bush_mass: 0.0,
-        shaft_mass_on_free: 0.0,
-    };
+    let per = nn * D;
     let w = grid.vol / ng as f64;
     let lumped = grid.vol / nn as f64;
     let ndef = mats.len();
@@ -293,105 +294,278 @@ pub fn assemble<const D: usize>(
             nb += 1;
         }
     }
-    for c in 0..grid.ncells {
-        let ijk = grid.cell_ijk(c);
-        let nodes = grid.cell_nodes(ijk);
-        let fr = fractions(fields, ndef, c);
-        let mut rho = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
-        let wt = stress_weights(&rule, &fr);
-        let (wel, _) = elastic_weights(&rule, &fr);
-        let mut mu = 0.0;
-        for (m, mat) in mats.iter().enumerate() {
-            rho += fr.def[m] * mat.density;
-            if viscous {
-                mu += wt[m] * mat.viscosity();
+    // the forces of one cell on its nodes into `fa`; its density, and flags: bit 0 it
+    // holds deformable material, bit 1 it touches the shaft
+    let kind = &work.kind;
+    let one_cell =
+        |c: usize, nodes: &[usize; MAX_NODES], fa: &mut [[f64; D]; MAX_NODES]| -> (f64, u8) {
+            let fr = fractions(fields, ndef, c);
+            let mut rho = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
+            let wt = stress_weights(&rule, &fr);
+            let (wel, _) = elastic_weights(&rule, &fr);
+            let mut mu = 0.0;
+            for (m, mat) in mats.iter().enumerate() {
+                rho += fr.def[m] * mat.density;
+                if viscous {
+                    mu += wt[m] * mat.viscosity();
+                }
             }
-        }
-        work.rho[c] = rho;
-        let nonshaft_mass = (rho - fr.shaft * rigid.shaft) * lumped;
-        for &node in nodes.iter().take(nn) {
-            work.mass[node] += rho * lumped;
-            if work.kind[node] == SHAFT {
-                sums.bush_mass += nonshaft_mass;
-            } else if work.kind[node] == FREE {
-                sums.shaft_mass_on_free += fr.shaft * rigid.shaft * lumped;
+            let touches = fr.shaft > 0.0 || nodes[..nn].iter().any(|&a| kind[a] == SHAFT);
+            let has_def = fr.def[0] + fr.def[1] > 0.0;
+            let flag = u8::from(has_def) | (u8::from(touches) << 1);
+            *fa = [[0.0; D]; MAX_NODES];
+            if !has_def {
+                return (rho, flag);
             }
-        }
-        if fr.def[0] + fr.def[1] <= 0.0 {
-            continue;
-        }
-        let mut vel = [[0.0; D]; 8];
-        for a in 0..nn {
-            for k in 0..D {
-                vel[a][k] = fields.v[k][nodes[a]];
+            let mut vel = [[0.0; D]; 8];
+            for a in 0..nn {
+                for k in 0..D {
+                    vel[a][k] = fields.v[k][nodes[a]];
+                }
             }
-        }
-        let mut fa = [[0.0; D]; 8];
-        for g in 0..ng {
-            let mut sig = [0.0; 6];
-            if mu > 0.0 {
-                // L_ij = sum_a v_i dN_a/dx_j ; sigma = mu (L + L^T)
-                let mut l = [[0.0; D]; D];
+            for g in 0..ng {
+                let mut sig = [0.0; 6];
+                if mu > 0.0 {
+                    // L_ij = sum_a v_i dN_a/dx_j ; sigma = mu (L + L^T)
+                    let mut l = [[0.0; D]; D];
+                    for a in 0..nn {
+                        for i in 0..D {
+                            for j in 0..D {
+                                l[i][j] += vel[a][i] * grid.dn_gp[g][a][j];
+                            }
+                        }
+                    }
+                    for i in 0..D {
+                        sig[i] = 2.0 * mu * l[i][i];
+                    }
+                    if D == 2 {
+                        sig[2] = mu * (l[0][1] + l[1][0]);
+                    } else {
+                        sig[3] = mu * (l[0][1] + l[1][0]);
+                        sig[4] = mu * (l[1][2] + l[2][1]);
+                        sig[5] = mu * (l[0][2] + l[2][0]);
+                    }
+                }
+                for (m, mat) in mats.iter().enumerate() {
+                    if let Law::NeoHookean { g: gm, .. } = mat.law {
+                        if fr.def[m] > 0.0 {
+                            let off = (c * ng + g) * nsym;
+                            let b = &fields.b[bidx[m]][off..off + nsym];
+                            let mut s = [0.0; 6];
+                            neo_hookean_dev::<D>(gm * wel[m], b, &mut s);
+                            for q in 0..nsym {
+                                sig[q] += s[q];
+                            }
+                        }
+                    }
+                }
+                let full = crate::material::sym_to_full::<D>(&sig);
                 for a in 0..nn {
                     for i in 0..D {
+                        let mut s = 0.0;
                         for j in 0..D {
-                            l[i][j] += vel[a][i] * grid.dn_gp[g][a][j];
+                            s += full[i][j] * grid.dn_gp[g][a][j];
                         }
-                    }
-                }
-                for i in 0..D {
-                    sig[i] = 2.0 * mu * l[i][i];
-                }
-                if D == 2 {
-                    sig[2] = mu * (l[0][1] + l[1][0]);
-                } else {
-                    sig[3] = mu * (l[0][1] + l[1][0]);
-                    sig[4] = mu * (l[1][2] + l[2][1]);
-                    sig[5] = mu * (l[0][2] + l[2][0]);
-                }
-            }
-            for (m, mat) in mats.iter().enumerate() {
-                if let Law::NeoHookean { g: gm, .. } = mat.law {
-                    if fr.def[m] > 0.0 {
-                        let off = (c * ng + g) * nsym;
-                        let b = &fields.b[bidx[m]][off..off + nsym];
-                        let mut s = [0.0; 6];
-                        neo_hookean_dev::<D>(gm * wel[m], b, &mut s);
-                        for q in 0..nsym {
-                            sig[q] += s[q];
-                        }
+                        fa[a][i] -= w * s;
                     }
                 }
             }
-            let full = crate::material::sym_to_full::<D>(&sig);
-            for a in 0..nn {
-                for i in 0..D {
-                    let mut s = 0.0;
-                    for j in 0..D {
-                        s += full[i][j] * grid.dn_gp[g][a][j];
-                    }
-                    fa[a][i] -= w * s;
-                }
+            (rho, flag)
+        };
+    // the shaft sums of one cell, in the order of a serial cell loop
+    let shaft_sums = |c: usize,
+                      nodes: &[usize; MAX_NODES],
+                      rho: f64,
+                      flag: u8,
+                      fa: &dyn Fn(usize, usize) -> f64,
+                      sums: &mut ShaftSums<D>| {
+        let shaft = fields.phi_shaft.as_ref().map_or(0.0, |p| p[c]);
+        let nonshaft_mass = (rho - shaft * rigid.shaft) * lumped;
+        for &node in nodes.iter().take(nn) {
+            if kind[node] == SHAFT {
+                sums.bush_mass += nonshaft_mass;
+            } else if kind[node] == FREE {
+                sums.shaft_mass_on_free += shaft * rigid.shaft * lumped;
             }
+        }
+        if flag & 1 == 0 {
+            return;
         }
         for a in 0..nn {
-            let node = nodes[a];
-            for i in 0..D {
-                work.f[i][node] += fa[a][i];
-            }
-            if work.kind[node] == SHAFT {
+            if kind[nodes[a]] == SHAFT {
                 for i in 0..D {
-                    sums.force[i] += fa[a][i];
+                    sums.force[i] += fa(a, i);
                 }
             }
         }
-        let pc = fields.p[c] * grid.vol;
-        if pc != 0.0 {
+    };
+    let mut sums = ShaftSums {
+        force: [0.0; D],
+        bush_mass: 0.0,
+        shaft_mass_on_free: 0.0,
+    };
+    if rayon::current_num_threads() == 1 || grid.ncells < crate::par::PAR_MIN {
+        // one pass: each cell scatters to its nodes
+        work.mass.fill(0.0);
+        for f in work.f.iter_mut() {
+            f.fill(0.0);
+        }
+        for c in 0..grid.ncells {
+            let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            let mut fa = [[0.0; D]; MAX_NODES];
+            let (rho, flag) = one_cell(c, &nodes, &mut fa);
+            work.rho[c] = rho;
+            for &node in nodes.iter().take(nn) {
+                work.mass[node] += rho * lumped;
+            }
+            if flag & 2 != 0 {
+                shaft_sums(c, &nodes, rho, flag, &|a, i| fa[a][i], &mut sums);
+            }
+            if flag & 1 == 0 {
+                continue;
+            }
             for a in 0..nn {
                 for i in 0..D {
-                    work.f[i][nodes[a]] += pc * grid.dn_c[a][i];
+                    work.f[i][nodes[a]] += fa[a][i];
                 }
             }
+            let pc = fields.p[c] * grid.vol;
+            if pc != 0.0 {
+                for a in 0..nn {
+                    for i in 0..D {
+                        work.f[i][nodes[a]] += pc * grid.dn_c[a][i];
+                    }
+                }
+            }
+        }
+        return sums;
+    }
+    // in parallel: 1. each cell's density and forces into `fcell`
+    work.fcell.resize(grid.ncells * per, 0.0);
+    work.cell_flag.resize(grid.ncells, 0);
+    {
+        let (rho, fcell, flag) = (&mut work.rho, &mut work.fcell, &mut work.cell_flag);
+        rho.par_chunks_mut(CHUNK)
+            .zip(fcell.par_chunks_mut(CHUNK * per))
+            .zip(flag.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(b, ((r, f), g))| {
+                for j in 0..r.len() {
+                    let c = b * CHUNK + j;
+                    let nodes = grid.cell_nodes(grid.cell_ijk(c));
+                    let mut fa = [[0.0; D]; MAX_NODES];
+                    (r[j], g[j]) = one_cell(c, &nodes, &mut fa);
+                    for a in 0..nn {
+                        f[j * per + a * D..j * per + (a + 1) * D].copy_from_slice(&fa[a]);
+                    }
+                }
+            });
+    }
+    // 2. each node gathers its cells' mass and forces in increasing cell order (the
+    //    order of the one-pass scatter, so the same bits)
+    {
+        let (rho, fcell, flag) = (&work.rho, &work.fcell, &work.cell_flag);
+        let mut outs: Vec<&mut [f64]> = vec![&mut work.mass[..]];
+        outs.extend(work.f.iter_mut().map(|f| &mut f[..]));
+        // node strides, for the cells around a node by index arithmetic
+        let mut cstride = [1usize; D];
+        for k in 1..D {
+            cstride[k] = cstride[k - 1] * grid.n[k - 1];
+        }
+        let node_pass = |a0: usize, outs: &mut [&mut [f64]]| {
+            let len = outs[0].len();
+            let mut ijk = grid.node_ijk(a0);
+            for j in 0..len {
+                // the node is corner o of the cell at its multi-index less o's bits; in
+                // decreasing o the cells come in increasing index unless a periodic axis
+                // wraps, and then they are sorted
+                let mut pairs = [(0usize, 0usize); 8];
+                let mut np = 0;
+                let mut wrapped = false;
+                for o in (0..nn).rev() {
+                    let mut c = 0;
+                    let mut ok = true;
+                    for k in 0..D {
+                        let i = ijk[k] as isize - (o >> k & 1) as isize;
+                        let i = if i >= 0 && (i as usize) < grid.n[k] {
+                            i as usize
+                        } else if grid.periodic[k] {
+                            wrapped = true;
+                            i.rem_euclid(grid.n[k] as isize) as usize
+                        } else {
+                            ok = false;
+                            break;
+                        };
+                        c += i * cstride[k];
+                    }
+                    if ok {
+                        pairs[np] = (c, o);
+                        np += 1;
+                    }
+                }
+                let pairs = &mut pairs[..np];
+                if wrapped {
+                    pairs.sort_unstable();
+                }
+                let mut m = 0.0;
+                let mut f = [0.0; D];
+                for &(c, o) in pairs.iter() {
+                    m += rho[c] * lumped;
+                    if flag[c] & 1 == 0 {
+                        continue;
+                    }
+                    for i in 0..D {
+                        f[i] += fcell[c * per + o * D + i];
+                    }
+                    let pc = fields.p[c] * grid.vol;
+                    if pc != 0.0 {
+                        for i in 0..D {
+                            f[i] += pc * grid.dn_c[o][i];
+                        }
+                    }
+                }
+                outs[0][j] = m;
+                for i in 0..D {
+                    outs[1 + i][j] = f[i];
+                }
+                for k in 0..D {
+                    ijk[k] += 1;
+                    if ijk[k] < grid.nn[k] {
+                        break;
+                    }
+                    ijk[k] = 0;
+                }
+            }
+        };
+        let nodes = grid.nnodes;
+        let mut blocks: Vec<(usize, Vec<&mut [f64]>)> = Vec::new();
+        {
+            let mut its: Vec<_> = outs.iter_mut().map(|o| o.chunks_mut(CHUNK)).collect();
+            for b in 0..nodes.div_ceil(CHUNK) {
+                blocks.push((
+                    b * CHUNK,
+                    its.iter_mut().filter_map(|it| it.next()).collect(),
+                ));
+            }
+        }
+        blocks
+            .into_par_iter()
+            .for_each(|(a0, mut o)| node_pass(a0, &mut o));
+    }
+    // 3. the shaft sums
+    for c in 0..grid.ncells {
+        let flag = work.cell_flag[c];
+        if flag & 2 != 0 {
+            let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            let fa = &work.fcell[c * per..(c + 1) * per];
+            shaft_sums(
+                c,
+                &nodes,
+                work.rho[c],
+                flag,
+                &|a, i| fa[a * D + i],
+                &mut sums,
+            );
         }
     }
     sums
