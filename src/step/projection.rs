@@ -22,8 +22,6 @@ struct Level<const D: usize> {
     stride: [usize; D],
     /// Conductance between cell c and its + neighbour along k (0 at a wall).
     cond: [Vec<f64>; D],
-    /// Conductance of the - face along k (a copy of the neighbour's `cond`).
-    condm: [Vec<f64>; D],
     /// + and - neighbours along k (the cell itself at a wall, where the conductance is 0).
     ip: [Vec<u32>; D],
     im: [Vec<u32>; D],
@@ -80,7 +78,6 @@ impl<const D: usize> Level<D> {
             stride,
             rb_valid,
             cond: std::array::from_fn(|_| vec![0.0; ncells]),
-            condm: std::array::from_fn(|_| vec![0.0; ncells]),
             ip,
             im,
             colour,
@@ -99,7 +96,19 @@ impl<const D: usize> Level<D> {
         std::array::from_fn(|k| (c / self.stride[k]) % self.n[k])
     }
 
-    /// Fills `condm` and `diag` from `cond` (zeroing conductances of wall faces).
+    /// Conductance of the - face of cell c along k: the + face conductance of the - neighbour
+    /// (0 at a wall, where the neighbour table points at the cell itself).
+    #[inline(always)]
+    fn cond_minus(&self, k: usize, c: usize) -> f64 {
+        let m = self.im[k][c] as usize;
+        if m == c {
+            0.0
+        } else {
+            self.cond[k][m]
+        }
+    }
+
+    /// Zeroes the conductances of wall faces and fills `diag` from `cond`.
     fn finish(&mut self) {
         for k in 0..D {
             for c in 0..self.ncells {
@@ -107,15 +116,11 @@ impl<const D: usize> Level<D> {
                     self.cond[k][c] = 0.0;
                 }
             }
-            for c in 0..self.ncells {
-                let m = self.im[k][c] as usize;
-                self.condm[k][c] = if m == c { 0.0 } else { self.cond[k][m] };
-            }
         }
         for c in 0..self.ncells {
             let mut d = 0.0;
             for k in 0..D {
-                d += self.cond[k][c] + self.condm[k][c];
+                d += self.cond[k][c] + self.cond_minus(k, c);
             }
             self.diag[c] = d;
         }
@@ -127,7 +132,7 @@ impl<const D: usize> Level<D> {
         let mut s = 0.0;
         for k in 0..D {
             s += self.cond[k][c] * x[self.ip[k][c] as usize]
-                + self.condm[k][c] * x[self.im[k][c] as usize];
+                + self.cond_minus(k, c) * x[self.im[k][c] as usize];
         }
         s
     }
@@ -141,7 +146,7 @@ impl<const D: usize> Level<D> {
         let mut s = 0.0;
         for k in 0..D {
             s += self.cond[k][c] * x.read(self.ip[k][c] as usize)
-                + self.condm[k][c] * x.read(self.im[k][c] as usize);
+                + self.cond_minus(k, c) * x.read(self.im[k][c] as usize);
         }
         s
     }
@@ -177,7 +182,7 @@ impl<const D: usize> Level<D> {
                 let mut s = 0.0;
                 for k in 0..D {
                     let st = self.stride[k];
-                    s += self.cond[k][c] * x[c + st] + self.condm[k][c] * x[c - st];
+                    s += self.cond[k][c] * x[c + st] + self.cond[k][c - st] * x[c - st];
                 }
                 f(c, s);
             }
@@ -268,7 +273,7 @@ impl<const D: usize> Level<D> {
                             for k in 0..D {
                                 let st = this.stride[k];
                                 s += this.cond[k][c] * xp.read(c + st)
-                                    + this.condm[k][c] * xp.read(c - st);
+                                    + this.cond[k][c - st] * xp.read(c - st);
                             }
                             xp.write(c, (this.b[c] + s) / d);
                         }
@@ -398,8 +403,14 @@ impl<const D: usize> Poisson<D> {
 
     /// Bytes held by the solver.
     pub fn bytes(&self) -> usize {
-        let lv: usize = self.levels.iter().map(|l| l.ncells * (D + 4)).sum();
-        8 * (lv + 4 * self.r.len())
+        // per level: conductances, diagonal, x, b, r (f64); neighbour tables, colours and
+        // parents (u32)
+        let lv: usize = self
+            .levels
+            .iter()
+            .map(|l| 8 * l.ncells * (D + 4) + 4 * (l.ncells * (2 * D + 1) + l.parent.len()))
+            .sum();
+        lv + 8 * (5 * self.r.len())
     }
 
     /// Sets the fine-level conductances from the mixture density and the node kinds, and
