@@ -61,35 +61,41 @@ where
 /// Dot product, the same bits for any thread count (chunk sums added in order).
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     let part = |(x, y): (&[f64], &[f64])| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();
-    let parts: Vec<f64> = if a.len() < PAR_MIN {
-        a.chunks(CHUNK).zip(b.chunks(CHUNK)).map(part).collect()
-    } else {
-        a.par_chunks(CHUNK)
-            .zip(b.par_chunks(CHUNK))
-            .map(part)
-            .collect()
-    };
+    if a.len() < PAR_MIN {
+        // the same chunk sums added in the same order, without collecting them
+        return a.chunks(CHUNK).zip(b.chunks(CHUNK)).map(part).sum();
+    }
+    let parts: Vec<f64> = a
+        .par_chunks(CHUNK)
+        .zip(b.par_chunks(CHUNK))
+        .map(part)
+        .collect();
     parts.iter().sum()
 }
 
 /// Sum of `a` where `mask` > 0, and the count of such entries.
 pub fn masked_sum(a: &[f64], mask: &[f64]) -> (f64, usize) {
+    let part = |(x, m): (&[f64], &[f64])| {
+        let mut s = 0.0;
+        let mut n = 0;
+        for (v, w) in x.iter().zip(m) {
+            if *w > 0.0 {
+                s += v;
+                n += 1;
+            }
+        }
+        (s, n)
+    };
+    let add = |(s, n): (f64, usize), (a, b): (f64, usize)| (s + a, n + b);
+    if a.len() < PAR_MIN {
+        return a.chunks(CHUNK).zip(mask.chunks(CHUNK)).map(part).fold((0.0, 0), add);
+    }
     let parts: Vec<(f64, usize)> = a
         .par_chunks(CHUNK)
         .zip(mask.par_chunks(CHUNK))
-        .map(|(x, m)| {
-            let mut s = 0.0;
-            let mut n = 0;
-            for (v, w) in x.iter().zip(m) {
-                if *w > 0.0 {
-                    s += v;
-                    n += 1;
-                }
-            }
-            (s, n)
-        })
+        .map(part)
         .collect();
-    parts.iter().fold((0.0, 0), |(s, n), (a, b)| (s + a, n + b))
+    parts.into_iter().fold((0.0, 0), add)
 }
 
 /// A raw pointer that may be shared between threads that write disjoint elements.

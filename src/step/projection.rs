@@ -32,6 +32,9 @@ struct Level<const D: usize> {
     rb_valid: bool,
     /// Coarse cell containing each cell (empty on the coarsest level).
     parent: Vec<u32>,
+    /// Bit k set where the cell's + face along k leaves its aggregate (lies on a face of
+    /// the coarse cell), so that the face's conductance goes into the coarse one.
+    face_out: Vec<u8>,
     diag: Vec<f64>,
     x: Vec<f64>,
     b: Vec<f64>,
@@ -82,6 +85,7 @@ impl<const D: usize> Level<D> {
             im,
             colour,
             parent: vec![],
+            face_out: vec![],
             diag: vec![0.0; ncells],
             x: vec![0.0; ncells],
             b: vec![0.0; ncells],
@@ -368,6 +372,14 @@ impl<const D: usize> Poisson<D> {
             let coarse = Level::new(nc, periodic);
             let fine = levels.last_mut().unwrap();
             fine.ratio = ratio;
+            fine.face_out = (0..fine.ncells)
+                .map(|c| {
+                    let ijk = fine.ijk(c);
+                    (0..D)
+                        .filter(|&k| ratio[k] == 1 || ijk[k] % 2 == 1 || ijk[k] + 1 == fine.n[k])
+                        .fold(0u8, |m, k| m | 1 << k)
+                })
+                .collect();
             fine.parent = (0..fine.ncells)
                 .map(|c| {
                     let ijk = fine.ijk(c);
@@ -418,14 +430,23 @@ impl<const D: usize> Poisson<D> {
     /// coarsening ratio across it).
     pub fn set_coefficients(&mut self, grid: &Grid<D>, rho: &[f64], kind: &[u8]) {
         let fine = &mut self.levels[0];
+        let mut ijk = [0usize; D];
         for c in 0..grid.ncells {
-            let ijk = grid.cell_ijk(c);
             let nodes = grid.cell_nodes(ijk);
+            for k in 0..ijk.len() {
+                ijk[k] += 1;
+                if ijk[k] < grid.n[k] {
+                    break;
+                }
+                ijk[k] = 0;
+            }
             for k in 0..D {
-                let Some(nb) = grid.cell_neighbour(ijk, k, 1) else {
+                // the + neighbour (the cell itself at a wall)
+                let nb = fine.ip[k][c] as usize;
+                if nb == c {
                     fine.cond[k][c] = 0.0;
                     continue;
-                };
+                }
                 // nodes on the + face along k: those with bit k set
                 let mut free = 0;
                 for (a, &node) in nodes.iter().enumerate().take(Grid::<D>::NODES) {
@@ -448,13 +469,10 @@ impl<const D: usize> Poisson<D> {
                 c.cond[k].fill(0.0);
             }
             for fc in 0..f.ncells {
-                let fijk = f.ijk(fc);
                 let cc = f.parent[fc] as usize;
+                let out = f.face_out[fc];
                 for k in 0..D {
-                    // a fine face lies on a coarse face if it leaves the aggregate
-                    let last_in_aggregate =
-                        f.ratio[k] == 1 || fijk[k] % 2 == 1 || fijk[k] + 1 == f.n[k];
-                    if last_in_aggregate {
+                    if out >> k & 1 == 1 {
                         c.cond[k][cc] += f.cond[k][fc] / f.ratio[k] as f64;
                     }
                 }
