@@ -275,6 +275,42 @@ impl<const D: usize> Grid<D> {
         (out, count)
     }
 
+    /// The cells around node `ijk` (multi-index) with the node's corner number in each,
+    /// in increasing cell index (the order in which a loop over cells scatters to the
+    /// node, so that a gather in this order adds the same terms in the same order): the
+    /// pairs `(cell, corner)` and how many there are.
+    #[inline]
+    pub fn corner_cells(&self, ijk: [usize; D]) -> ([(usize, usize); MAX_NODES], usize) {
+        let mut pairs = [(0usize, 0usize); MAX_NODES];
+        let mut np = 0;
+        let mut wrapped = false;
+        // the node is corner o of the cell at its multi-index less o's bits; in decreasing
+        // o the cells come in increasing index unless a periodic axis wraps
+        'corner: for o in (0..Self::NODES).rev() {
+            let mut c = 0;
+            let mut stride = 1;
+            for k in 0..D {
+                let i = ijk[k] as isize - (o >> k & 1) as isize;
+                let i = if i >= 0 && (i as usize) < self.n[k] {
+                    i as usize
+                } else if self.periodic[k] {
+                    wrapped = true;
+                    i.rem_euclid(self.n[k] as isize) as usize
+                } else {
+                    continue 'corner;
+                };
+                c += i * stride;
+                stride *= self.n[k];
+            }
+            pairs[np] = (c, o);
+            np += 1;
+        }
+        if wrapped {
+            pairs[..np].sort_unstable();
+        }
+        (pairs, np)
+    }
+
     /// Neighbour of cell `ijk` along axis k in direction `dir` (+1 or -1), or None at a wall.
     #[inline]
     pub fn cell_neighbour(&self, ijk: [usize; D], k: usize, dir: isize) -> Option<usize> {
@@ -365,5 +401,25 @@ mod tests {
         let nodes = g.cell_nodes([2, 3, 1]);
         // the z+ node wraps to layer 0
         assert_eq!(g.node_ijk(nodes[7]), [3, 4, 0]);
+    }
+
+    /// `corner_cells` lists a node's cells in increasing index, each with the corner the
+    /// node is of it, on periodic and walled axes.
+    #[test]
+    fn corner_cells_sorted_and_consistent() {
+        let g = Grid::<3>::new([3, 4, 2], [1.0; 3], [0.0; 3], [true, false, true]);
+        for a in 0..g.nnodes {
+            let ijk = g.node_ijk(a);
+            let (pairs, n) = g.corner_cells(ijk);
+            let (cells, count) = g.node_cells(ijk);
+            assert_eq!(n, count);
+            let mut want: Vec<usize> = cells[..count].to_vec();
+            want.sort_unstable();
+            let got: Vec<usize> = pairs[..n].iter().map(|p| p.0).collect();
+            assert_eq!(got, want);
+            for &(c, o) in &pairs[..n] {
+                assert_eq!(g.cell_nodes(g.cell_ijk(c))[o], a);
+            }
+        }
     }
 }

@@ -88,7 +88,11 @@ pub fn masked_sum(a: &[f64], mask: &[f64]) -> (f64, usize) {
     };
     let add = |(s, n): (f64, usize), (a, b): (f64, usize)| (s + a, n + b);
     if a.len() < PAR_MIN {
-        return a.chunks(CHUNK).zip(mask.chunks(CHUNK)).map(part).fold((0.0, 0), add);
+        return a
+            .chunks(CHUNK)
+            .zip(mask.chunks(CHUNK))
+            .map(part)
+            .fold((0.0, 0), add);
     }
     let parts: Vec<(f64, usize)> = a
         .par_chunks(CHUNK)

@@ -151,16 +151,23 @@ pub fn face_courant<const D: usize>(
     for k in 0..D {
         cour[k].resize(grid.ncells, 0.0);
         let s = dt / (grid.h[k] * half);
-        for c in 0..grid.ncells {
-            let nodes = grid.cell_nodes(grid.cell_ijk(c));
-            let mut u = 0.0;
-            for a in 0..Grid::<D>::NODES {
-                if a >> k & 1 == 1 {
-                    u += v[k][nodes[a]];
+        let vk = &v[k];
+        crate::par::for_each_chunk(&mut cour[k], |ci, out| {
+            let c0 = ci * CHUNK;
+            let mut ijk = grid.cell_ijk(c0);
+            let walk = Walk::new(grid);
+            for o in out.iter_mut() {
+                let nodes = grid.cell_nodes(ijk);
+                let mut u = 0.0;
+                for a in 0..Grid::<D>::NODES {
+                    if a >> k & 1 == 1 {
+                        u += vk[nodes[a]];
+                    }
                 }
+                *o = u * s;
+                walk.advance(&mut ijk);
             }
-            cour[k][c] = u * s;
-        }
+        });
     }
 }
 

@@ -467,46 +467,12 @@ pub fn assemble<const D: usize>(
         let (rho, fcell, flag) = (&work.rho, &work.fcell, &work.cell_flag);
         let mut outs: Vec<&mut [f64]> = vec![&mut work.mass[..]];
         outs.extend(work.f.iter_mut().map(|f| &mut f[..]));
-        // node strides, for the cells around a node by index arithmetic
-        let mut cstride = [1usize; D];
-        for k in 1..D {
-            cstride[k] = cstride[k - 1] * grid.n[k - 1];
-        }
         let node_pass = |a0: usize, outs: &mut [&mut [f64]]| {
             let len = outs[0].len();
             let mut ijk = grid.node_ijk(a0);
             for j in 0..len {
-                // the node is corner o of the cell at its multi-index less o's bits; in
-                // decreasing o the cells come in increasing index unless a periodic axis
-                // wraps, and then they are sorted
-                let mut pairs = [(0usize, 0usize); 8];
-                let mut np = 0;
-                let mut wrapped = false;
-                for o in (0..nn).rev() {
-                    let mut c = 0;
-                    let mut ok = true;
-                    for k in 0..D {
-                        let i = ijk[k] as isize - (o >> k & 1) as isize;
-                        let i = if i >= 0 && (i as usize) < grid.n[k] {
-                            i as usize
-                        } else if grid.periodic[k] {
-                            wrapped = true;
-                            i.rem_euclid(grid.n[k] as isize) as usize
-                        } else {
-                            ok = false;
-                            break;
-                        };
-                        c += i * cstride[k];
-                    }
-                    if ok {
-                        pairs[np] = (c, o);
-                        np += 1;
-                    }
-                }
-                let pairs = &mut pairs[..np];
-                if wrapped {
-                    pairs.sort_unstable();
-                }
+                let (pairs, np) = grid.corner_cells(ijk);
+                let pairs = &pairs[..np];
                 let mut m = 0.0;
                 let mut f = [0.0; D];
                 for &(c, o) in pairs.iter() {

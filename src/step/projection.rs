@@ -430,34 +430,38 @@ impl<const D: usize> Poisson<D> {
     /// coarsening ratio across it).
     pub fn set_coefficients(&mut self, grid: &Grid<D>, rho: &[f64], kind: &[u8]) {
         let fine = &mut self.levels[0];
-        let mut ijk = [0usize; D];
-        for c in 0..grid.ncells {
-            let nodes = grid.cell_nodes(ijk);
-            for k in 0..ijk.len() {
-                ijk[k] += 1;
-                if ijk[k] < grid.n[k] {
-                    break;
-                }
-                ijk[k] = 0;
-            }
-            for k in 0..D {
-                // the + neighbour (the cell itself at a wall)
-                let nb = fine.ip[k][c] as usize;
-                if nb == c {
-                    fine.cond[k][c] = 0.0;
-                    continue;
-                }
-                // nodes on the + face along k: those with bit k set
-                let mut free = 0;
-                for (a, &node) in nodes.iter().enumerate().take(Grid::<D>::NODES) {
-                    if a >> k & 1 == 1 && kind[node] == FREE {
-                        free += 1;
+        for k in 0..D {
+            let ip = &fine.ip[k];
+            par::for_each_chunk(&mut fine.cond[k], |ci, out| {
+                let c0 = ci * CHUNK;
+                let mut ijk = grid.cell_ijk(c0);
+                for (j, o) in out.iter_mut().enumerate() {
+                    let c = c0 + j;
+                    let nodes = grid.cell_nodes(ijk);
+                    for m in 0..D {
+                        ijk[m] += 1;
+                        if ijk[m] < grid.n[m] {
+                            break;
+                        }
+                        ijk[m] = 0;
                     }
+                    // the + neighbour (the cell itself at a wall)
+                    let nb = ip[c] as usize;
+                    if nb == c {
+                        *o = 0.0;
+                        continue;
+                    }
+                    // nodes on the + face along k: those with bit k set
+                    let mut free = 0;
+                    for (a, &node) in nodes.iter().enumerate().take(Grid::<D>::NODES) {
+                        if a >> k & 1 == 1 && kind[node] == FREE {
+                            free += 1;
+                        }
+                    }
+                    let frac = free as f64 / (Grid::<D>::NODES / 2) as f64;
+                    *o = frac * 2.0 / (rho[c] + rho[nb]) * grid.vol / (grid.h[k] * grid.h[k]);
                 }
-                let frac = free as f64 / (Grid::<D>::NODES / 2) as f64;
-                fine.cond[k][c] =
-                    frac * 2.0 / (rho[c] + rho[nb]) * grid.vol / (grid.h[k] * grid.h[k]);
-            }
+            });
         }
         fine.finish();
         self.mask.copy_from_slice(&fine.diag);
@@ -829,24 +833,39 @@ pub fn project<const D: usize>(
     } else {
         poisson.solve_with(rhs, dp, tol, max_iter, None, warm)
     };
-    // v_a += dt / m_a * sum_c dp_c V grad N_a(centre)
-    for c in 0..grid.ncells {
-        let d = dp[c];
-        if d == 0.0 {
-            continue;
-        }
-        p[c] += d;
-        let ijk = grid.cell_ijk(c);
-        let nodes = grid.cell_nodes(ijk);
-        for a in 0..Grid::<D>::NODES {
-            let node = nodes[a];
-            if work.kind[node] != FREE {
-                continue;
+    // v_a += dt / m_a * sum_c dp_c V grad N_a(centre): each free node gathers its cells
+    // in increasing index (the order of a scatter loop over cells), in parallel
+    let out: [SharedMut; D] = std::array::from_fn(|k| SharedMut(v[k].as_mut_ptr()));
+    let dp_r = &*dp;
+    par::for_each_range(grid.nnodes, |range| {
+        let mut ijk = grid.node_ijk(range.start);
+        for a in range {
+            if work.kind[a] == FREE {
+                let (pairs, np) = grid.corner_cells(ijk);
+                for &(c, o) in &pairs[..np] {
+                    let d = dp_r[c];
+                    if d == 0.0 {
+                        continue;
+                    }
+                    let s = dt * d * grid.vol / work.mass[a];
+                    for k in 0..D {
+                        // SAFETY: each node is read and written by its own block only
+                        unsafe { out[k].write(a, out[k].read(a) + s * grid.dn_c[o][k]) };
+                    }
+                }
             }
-            let s = dt * d * grid.vol / work.mass[node];
             for k in 0..D {
-                v[k][node] += s * grid.dn_c[a][k];
+                ijk[k] += 1;
+                if ijk[k] < grid.nn[k] {
+                    break;
+                }
+                ijk[k] = 0;
             }
+        }
+    });
+    for (pc, d) in p.iter_mut().zip(dp.iter()) {
+        if *d != 0.0 {
+            *pc += d;
         }
     }
     stats
