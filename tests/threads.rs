@@ -8,7 +8,14 @@ use eulerbush::{Scene, Sim};
 type Out = (Vec<f64>, Vec<f64>, Vec<f64>, [f64; 2], Vec<Vec<f64>>);
 
 fn run(scene: &str, cells: usize, threads: usize) -> Out {
-    let sc = Scene::load(scene, &[format!("grid.cells={cells}")]).unwrap();
+    run_with(scene, &[format!("grid.cells={cells}")], threads)
+}
+
+fn run_with(scene: &str, sets: &[String], threads: usize) -> Out {
+    let sc = Scene::load(scene, sets).unwrap();
+    if sc.dimension == 3 {
+        return run3(&sc, threads);
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -16,6 +23,28 @@ fn run(scene: &str, cells: usize, threads: usize) -> Out {
     pool.install(|| {
         let mut s = Sim::<2>::new(&sc).unwrap();
         for _ in 0..30 {
+            let dt = substep(s.stable_dt(), 1.0);
+            s.step_dt(dt).unwrap();
+        }
+        let b = s.fields.b.first().cloned().unwrap_or_default();
+        (
+            s.fields.v[0].clone(),
+            s.fields.p.clone(),
+            b,
+            s.force(),
+            s.fields.phi.clone(),
+        )
+    })
+}
+
+fn run3(sc: &Scene, threads: usize) -> Out {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut s = Sim::<3>::new(sc).unwrap();
+        for _ in 0..10 {
             let dt = substep(s.stable_dt(), 1.0);
             s.step_dt(dt).unwrap();
         }
@@ -42,6 +71,28 @@ fn one_and_three_threads_give_the_same_bits() {
         assert!(
             a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.4 == b.4,
             "{scene}"
+        );
+        assert!(a.3[0] != 0.0);
+    }
+}
+
+/// 3D slabs one and three cells thick (periodic in z): with one cell a cell holds a node
+/// at two corners, and the parallel gather must still add its terms in the scatter's
+/// order (it did not: stress and pressure terms interleaved).
+#[test]
+fn slabs_give_the_same_bits_on_one_and_two_threads() {
+    for (cells, cz) in [(140, 1), (80, 3)] {
+        assert!(cells * cells * cz > eulerbush::par::PAR_MIN);
+        let sets = [
+            "dimension=3".to_string(),
+            format!("grid.cells={cells}"),
+            format!("grid.cells_z={cz}"),
+        ];
+        let a = run_with("annulus-elastic", &sets, 1);
+        let b = run_with("annulus-elastic", &sets, 2);
+        assert!(
+            a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3,
+            "cells_z = {cz}"
         );
         assert!(a.3[0] != 0.0);
     }

@@ -475,20 +475,35 @@ pub fn assemble<const D: usize>(
                 let pairs = &pairs[..np];
                 let mut m = 0.0;
                 let mut f = [0.0; D];
-                for &(c, o) in pairs.iter() {
+                for &(c, _) in pairs.iter() {
                     m += rho[c] * lumped;
-                    if flag[c] & 1 == 0 {
-                        continue;
+                }
+                // one cell at a time (a cell holds the node at two corners across a
+                // periodic axis of one cell): its stress terms, then its pressure terms,
+                // as the scatter adds them
+                let mut q = 0;
+                while q < np {
+                    let c = pairs[q].0;
+                    let mut r = q;
+                    while r < np && pairs[r].0 == c {
+                        r += 1;
                     }
-                    for i in 0..D {
-                        f[i] += fcell[c * per + o * D + i];
-                    }
-                    let pc = fields.p[c] * grid.vol;
-                    if pc != 0.0 {
-                        for i in 0..D {
-                            f[i] += pc * grid.dn_c[o][i];
+                    if flag[c] & 1 != 0 {
+                        for &(_, o) in &pairs[q..r] {
+                            for i in 0..D {
+                                f[i] += fcell[c * per + o * D + i];
+                            }
+                        }
+                        let pc = fields.p[c] * grid.vol;
+                        if pc != 0.0 {
+                            for &(_, o) in &pairs[q..r] {
+                                for i in 0..D {
+                                    f[i] += pc * grid.dn_c[o][i];
+                                }
+                            }
                         }
                     }
+                    q = r;
                 }
                 outs[0][j] = m;
                 for i in 0..D {
