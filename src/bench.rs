@@ -7,9 +7,11 @@
 //!   then repeated timed blocks of steps at the stable time step. Per block: ns per cell
 //!   per step for the whole step and for each phase (the step's own phase clocks). The
 //!   best block is reported with the spread (worst / best) of all blocks.
-//! - **Bandwidth floor** of a case: the bytes it holds per cell (state and scratch,
-//!   `bytes_per_cell` of summary.json) read once at the triad's rate for the same number
-//!   of threads. A step cannot take less; the ratio says how far from it the step is.
+//! - **Bandwidth floor** of a case: the bytes it holds per cell (state and scratch, less
+//!   the scratch only the parallel force assembly allocates) read once at the triad's rate
+//!   for the same number of threads. A step that reads all it holds once takes that long
+//!   from memory; the ratio says how far from it the step is (on grids that fit in the
+//!   caches a step can in principle beat it).
 //! - **Poisson alone**: the pressure solver on a box with Neumann faces, a density of 1
 //!   or, for contrast 1000, 1000 inside a centred disc (sphere) of radius 0.3 of the box,
 //!   from a zero start to a relative residual of 1e-8.
@@ -37,12 +39,13 @@ pub struct Triad {
     pub spread: f64,
 }
 
-/// Phase figures of a step case (ns per cell per step).
+/// Phase figures of a step case (ns per cell per step, or their multiples of the floor).
 #[derive(Debug, Clone, Copy, Default, Serialize)]
 pub struct Phases {
     /// Force assembly and predictor.
     pub momentum: f64,
-    /// Poisson solve and velocity correction.
+    /// Poisson coefficients and hierarchy, solve, velocity correction, transport face
+    /// fluxes, divergence norms.
     pub projection: f64,
     /// Velocity transport.
     pub advection: f64,
@@ -81,9 +84,12 @@ pub struct CaseResult {
     pub steps_per_s: f64,
     /// The phases in the best block.
     pub phases: Phases,
+    /// The same as multiples of `floor_ns`.
+    pub phases_floor_multiple: Phases,
     /// Pressure iterations (= V-cycles) per step, over all timed blocks.
     pub poisson_iterations_per_step: f64,
-    /// Bytes per cell held (state and scratch).
+    /// Bytes per cell that every step uses: state and scratch, less the scratch only the
+    /// parallel force assembly allocates (so the floor does not depend on the threads).
     pub bytes_per_cell: f64,
     /// Those bytes read once at the triad's rate for this thread count (ns per cell).
     pub floor_ns: f64,
@@ -110,6 +116,8 @@ pub struct PoissonResult {
     pub residual: f64,
     /// Relative residual asked for.
     pub tolerance: f64,
+    /// The residual reached the tolerance within the 200-iteration cap.
+    pub converged: bool,
     /// Solve time (best of the repetitions) per unknown (ns).
     pub ns_per_unknown: f64,
     /// The same per V-cycle.
@@ -145,6 +153,12 @@ pub struct FmuResult {
     pub substeps_per_step: f64,
     /// Simulated / wall time (best repetition); above 1 is faster than real time.
     pub real_time_factor: f64,
+    /// Wall time per cell per core step (ns), the calls of the FMI sequence included.
+    pub ns_per_cell_step: f64,
+    /// The scene's bandwidth floor at this thread count (ns per cell), as for the cases.
+    pub floor_ns: f64,
+    /// `ns_per_cell_step / floor_ns`.
+    pub floor_multiple: f64,
     /// Worst / best wall time.
     pub spread: f64,
 }
@@ -352,11 +366,11 @@ pub fn run_case(spec: &CaseSpec, threads: usize, triad: &Triad) -> Result<CaseRe
         Ok(match &mut sim {
             Simulation::D2(s) => {
                 let (w, p, i, n) = time_sim(s, spec)?;
-                (w, p, i, n, s.bytes_per_cell().1)
+                (w, p, i, n, s.floor_bytes_per_cell())
             }
             Simulation::D3(s) => {
                 let (w, p, i, n) = time_sim(s, spec)?;
-                (w, p, i, n, s.bytes_per_cell().1)
+                (w, p, i, n, s.floor_bytes_per_cell())
             }
         })
     })?;
@@ -364,6 +378,14 @@ pub fn run_case(spec: &CaseSpec, threads: usize, triad: &Triad) -> Result<CaseRe
     let per = 1e9 / (ncells as f64 * spec.steps as f64);
     let ns = best * per;
     let floor = bytes / triad.gb_per_s;
+    let phases = |scale: f64| Phases {
+        momentum: ph.momentum * scale,
+        projection: ph.projection * scale,
+        advection: ph.advection * scale,
+        interface: ph.interface * scale,
+        b_source: ph.b_source * scale,
+        shaft: ph.shaft * scale,
+    };
     let cells =
         crate::scene::validate::resolve_grid(&scene.name, scene.dimension as usize, &scene.grid)?
             .cells_longest();
@@ -379,14 +401,8 @@ pub fn run_case(spec: &CaseSpec, threads: usize, triad: &Triad) -> Result<CaseRe
         ns_per_cell_step: ns,
         spread: spread(&walls),
         steps_per_s: spec.steps as f64 / best,
-        phases: Phases {
-            momentum: ph.momentum * per,
-            projection: ph.projection * per,
-            advection: ph.advection * per,
-            interface: ph.interface * per,
-            b_source: ph.b_source * per,
-            shaft: ph.shaft * per,
-        },
+        phases: phases(per),
+        phases_floor_multiple: phases(per / floor),
         poisson_iterations_per_step: its,
         bytes_per_cell: bytes,
         floor_ns: floor,
@@ -471,6 +487,7 @@ pub fn run_poisson(
         vcycles: its,
         residual: res,
         tolerance: 1e-8,
+        converged: res <= 1e-8,
         ns_per_unknown: ns,
         ns_per_unknown_per_vcycle: per_cycle,
         setup_ns_per_unknown: setup * 1e9 / unknowns as f64,
@@ -483,7 +500,13 @@ pub fn run_poisson(
 
 /// Drives an FMU instance of the default scene through the calling sequence: a 0.1 mm,
 /// 200 Hz sinusoid sampled at every communication step `h`, for `t_end` simulated seconds.
-pub fn run_fmu(threads: usize, h: f64, t_end: f64, reps: usize) -> Result<FmuResult> {
+pub fn run_fmu(
+    threads: usize,
+    h: f64,
+    t_end: f64,
+    reps: usize,
+    triad: &Triad,
+) -> Result<FmuResult> {
     let fail = |call: &str, i: &Instance| {
         let msg = i.log.last().map(|m| m.text.clone()).unwrap_or_default();
         Error::Invalid(format!("bench: FMU {call} failed: {msg}"))
@@ -492,6 +515,7 @@ pub fn run_fmu(threads: usize, h: f64, t_end: f64, reps: usize) -> Result<FmuRes
     let mut subs = 0.0;
     let mut cells = 0;
     let mut scene = String::new();
+    let (mut ncells, mut bytes) = (0usize, 0.0);
     let steps = (t_end / h).round() as usize;
     for _ in 0..reps {
         let mut i = Instance::new("bench", None, false)?;
@@ -525,9 +549,17 @@ pub fn run_fmu(threads: usize, h: f64, t_end: f64, reps: usize) -> Result<FmuRes
         }
         walls.push(t.elapsed().as_secs_f64());
         subs = n_sub as f64 / steps as f64;
+        if let Some(sim) = i.dy.sim.as_ref() {
+            (ncells, bytes) = match sim {
+                Simulation::D2(s) => (s.grid.ncells, s.floor_bytes_per_cell()),
+                Simulation::D3(s) => (s.grid.ncells, s.floor_bytes_per_cell()),
+            };
+        }
         i.terminate();
     }
     let best = walls.iter().copied().fold(f64::INFINITY, f64::min);
+    let ns = best * 1e9 / (subs * steps as f64 * ncells.max(1) as f64);
+    let floor = bytes / triad.gb_per_s;
     Ok(FmuResult {
         scene,
         cells,
@@ -537,6 +569,9 @@ pub fn run_fmu(threads: usize, h: f64, t_end: f64, reps: usize) -> Result<FmuRes
         wall_s: best,
         substeps_per_step: subs,
         real_time_factor: steps as f64 * h / best,
+        ns_per_cell_step: ns,
+        floor_ns: floor,
+        floor_multiple: ns / floor,
         spread: spread(&walls),
     })
 }
@@ -584,7 +619,8 @@ pub fn run(quick: bool, threads: &[usize], sel: &Selection) -> Result<Report> {
         }
     }
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let n_triad = if quick { 1 << 22 } else { 1 << 24 };
+    // three arrays of 64 (quick) or 128 MiB each: beyond the last-level cache
+    let n_triad = if quick { 1 << 23 } else { 1 << 24 };
     let mut report = Report {
         quick,
         cpus,
@@ -650,19 +686,21 @@ pub fn run(quick: bool, threads: &[usize], sel: &Selection) -> Result<Report> {
     } else {
         vec![(2, 256), (2, 512), (3, 64), (3, 128)]
     };
-    println!(
-        "{:<14} {:>2} {:>8} {:>9} {:>7} {:>9} {:>10} {:>8} {:>6} {:>6}",
-        "poisson",
-        "th",
-        "contrast",
-        "unknowns",
-        "cycles",
-        "ns/unk",
-        "ns/unk/cyc",
-        "setup",
-        "spread",
-        "xfloor"
-    );
+    if !sizes.is_empty() {
+        println!(
+            "{:<14} {:>2} {:>8} {:>9} {:>7} {:>9} {:>10} {:>8} {:>6} {:>6}",
+            "poisson",
+            "th",
+            "contrast",
+            "unknowns",
+            "cycles",
+            "ns/unk",
+            "ns/unk/cyc",
+            "setup",
+            "spread",
+            "xfloor"
+        );
+    }
     for &(d, n) in &sizes {
         for contrast in [1.0, 1000.0] {
             for (ti, &t) in threads.iter().enumerate() {
@@ -680,7 +718,11 @@ pub fn run(quick: bool, threads: &[usize], sel: &Selection) -> Result<Report> {
                     t,
                     contrast,
                     r.unknowns,
-                    r.vcycles,
+                    if r.converged {
+                        r.vcycles.to_string()
+                    } else {
+                        format!("{}!", r.vcycles)
+                    },
                     r.ns_per_unknown,
                     r.ns_per_unknown_per_vcycle,
                     r.setup_ns_per_unknown,
@@ -691,16 +733,24 @@ pub fn run(quick: bool, threads: &[usize], sel: &Selection) -> Result<Report> {
             }
         }
     }
-    for &t in threads.iter().filter(|_| !sel.no_fmu) {
+    for (ti, &t) in threads.iter().enumerate().filter(|_| !sel.no_fmu) {
         let r = run_fmu(
             t,
             1e-4,
             if quick { 0.005 } else { 0.02 },
             if quick { 2 } else { 3 },
+            &report.triad[ti],
         )?;
         println!(
-            "fmu {} ({} cells) {t} thread(s): h = {:.0e} s, {:.1} core steps per step, real-time factor {:.4} (spread {:.2})",
-            r.scene, r.cells, r.communication_step_s, r.substeps_per_step, r.real_time_factor, r.spread
+            "fmu {} ({} cells) {t} thread(s): h = {:.0e} s, {:.1} core steps per step, real-time factor {:.4} (spread {:.2}), {:.1} ns/cell/step ({:.1} x floor)",
+            r.scene,
+            r.cells,
+            r.communication_step_s,
+            r.substeps_per_step,
+            r.real_time_factor,
+            r.spread,
+            r.ns_per_cell_step,
+            r.floor_multiple
         );
         report.fmu.push(r);
     }

@@ -146,6 +146,11 @@ impl<const D: usize> Work<D> {
         }
     }
 
+    /// Bytes of the scratch that only the parallel force assembly allocates.
+    pub fn parallel_bytes(&self) -> usize {
+        8 * self.fcell.len() + self.cell_flag.len()
+    }
+
     /// Bytes allocated.
     pub fn bytes(&self) -> usize {
         8 * (self.mass.len() * (1 + 2 * D) + self.rho.len() + self.qtmp.len() + self.fcell.len())

@@ -31,9 +31,10 @@ pub struct Sample {
 /// Wall-clock time spent in each phase (s).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PhaseTimes {
-    /// Force assembly and predictor.
+    /// Force assembly and predictor (with implicit viscosity, the viscous solves).
     pub momentum: f64,
-    /// Poisson solve and correction.
+    /// Poisson coefficients and multigrid hierarchy, solve, velocity correction, face
+    /// fluxes for the transport, divergence norms.
     pub projection: f64,
     /// Upper-convected source of B.
     pub b_source: f64,
@@ -537,8 +538,11 @@ impl<const D: usize> Sim<D> {
         // 2. SMAC projection (with implicit viscosity, a few Uzawa passes of viscous
         //    solve and projection: each one starts from the pressure the last one found,
         //    so the viscous velocity and the pressure converge to the coupled step)
+        // the pressure equation's coefficients (timed with the projection)
+        let t_sc = Instant::now();
         self.poisson
             .set_coefficients(&self.grid, &self.work.rho, &self.work.kind);
+        let set_coeff = t_sc.elapsed().as_secs_f64();
         let mut its = 0;
         let mut res = 0.0;
         let consistent = solver.projection == crate::scene::schema::Projection::Consistent;
@@ -753,8 +757,8 @@ impl<const D: usize> Sim<D> {
         s.div_max = s.div_max.max(div_max);
         s.div_rms_mean += div_rms * dt;
         let ph = &mut s.phases;
-        ph.momentum += (t_b - t_a).as_secs_f64();
-        ph.projection += (t_c - t_b).as_secs_f64();
+        ph.momentum += (t_b - t_a).as_secs_f64() - set_coeff;
+        ph.projection += (t_c - t_b).as_secs_f64() + set_coeff;
         ph.shaft += (t_d - t_c).as_secs_f64() + (t_h - t_g).as_secs_f64();
         ph.b_source += (t_e - t_d).as_secs_f64();
         ph.interface += (t_f - t_e).as_secs_f64();
@@ -1048,9 +1052,19 @@ impl<const D: usize> Sim<D> {
             .iter()
             .map(|(_, b)| b)
             .sum();
-        let all = state + self.work.bytes() + self.poisson.bytes() + 16 * self.grid.ncells;
+        // dp, dp_last, rhs, and the transport's scratch
+        let solver = 8 * (self.dp.len() + self.dp_last.len() + self.rhs.len()) + self.iwork.bytes();
+        let all = state + self.work.bytes() + self.poisson.bytes() + solver;
         let n = self.grid.ncells as f64;
         (state as f64 / n, all as f64 / n)
+    }
+
+    /// The bytes per cell of [`Sim::bytes_per_cell`] that every step uses whatever the
+    /// thread count: less the scratch that only the parallel force assembly allocates
+    /// (`eulerbush bench` takes its bandwidth floor from this, so that the floor of one
+    /// scene does not depend on the threads).
+    pub fn floor_bytes_per_cell(&self) -> f64 {
+        self.bytes_per_cell().1 - self.work.parallel_bytes() as f64 / self.grid.ncells as f64
     }
 
     /// Runs to the scene's end time, calling `progress(t, t_end)` now and then.

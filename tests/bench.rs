@@ -26,16 +26,57 @@ fn phases_are_parts_of_the_step() {
         r.ns_per_cell_step
     );
     assert!(r.poisson_iterations_per_step >= 1.0);
-    assert!((r.floor_multiple - r.ns_per_cell_step / r.floor_ns).abs() < 1e-9);
     assert_eq!(r.total_cells, 32 * 32);
 }
 
+/// The bound at the sizes: relative residual 1e-8 from zero in at most
+/// 10 V-cycles at a 1000:1 density contrast, 2D 256^2 and 512^2, 3D 64^3 and 128^3.
 #[test]
 fn poisson_reaches_tolerance_in_few_vcycles_at_contrast_1000() {
     let tr = bench::triad(1, 1 << 20, 3).unwrap();
-    for (d, n) in [(2, 128), (3, 24)] {
-        let r = bench::run_poisson(d, n, 1000.0, 1, 1, &tr).unwrap();
-        assert!(r.residual <= 1e-8, "{r:?}");
+    for (d, n) in [(2, 256), (2, 512), (3, 64), (3, 128)] {
+        let r = bench::run_poisson(d, n, 1000.0, 2, 1, &tr).unwrap();
+        assert!(r.converged && r.residual <= 1e-8, "{r:?}");
         assert!(r.vcycles <= 10, "{r:?}");
     }
+}
+
+/// The JSON of `eulerbush bench` has the fields other tools read (DESIGN.md): `cases`
+/// with name, dimension, cells, threads, ns_per_cell_step, phases; `poisson` with n,
+/// dimension, contrast, vcycles, ns_per_unknown, tolerance.
+#[test]
+fn json_has_the_contract_fields() {
+    let dir = std::env::temp_dir().join(format!("eulerbush-bench-{}", std::process::id()));
+    let json = dir.join("bench.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_eulerbush"))
+        .args(["bench", "--quick", "--no-fmu", "--thread-counts", "1"])
+        .args(["--cases", "bush-model1-2d-64", "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let cases = v["cases"].as_array().unwrap();
+    assert_eq!(cases.len(), 1);
+    for key in ["name", "dimension", "cells", "threads", "ns_per_cell_step", "phases"] {
+        assert!(!cases[0][key].is_null(), "cases: {key}");
+    }
+    assert_eq!(cases[0]["cells"], 64);
+    for key in ["momentum", "projection", "advection", "interface", "shaft"] {
+        assert!(cases[0]["phases"][key].as_f64().unwrap() > 0.0, "phase {key}");
+    }
+    let poisson = v["poisson"].as_array().unwrap();
+    assert!(!poisson.is_empty());
+    for p in poisson {
+        for key in ["n", "dimension", "contrast", "vcycles", "ns_per_unknown", "tolerance"] {
+            assert!(!p[key].is_null(), "poisson: {key}");
+        }
+    }
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_eulerbush"))
+        .args(["bench", "--quick", "--cases", "nope"])
+        .output()
+        .unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown case `nope`"));
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -415,12 +415,16 @@ impl<const D: usize> Poisson<D> {
 
     /// Bytes held by the solver.
     pub fn bytes(&self) -> usize {
-        // per level: conductances, diagonal, x, b, r (f64); neighbour tables, colours and
-        // parents (u32)
+        // per level: conductances, diagonal, x, b, r (f64); neighbour tables and parents
+        // (u32); the colour lists where the smoother reads them (no valid red-black
+        // colouring by lines)
         let lv: usize = self
             .levels
             .iter()
-            .map(|l| 8 * l.ncells * (D + 4) + 4 * (l.ncells * (2 * D + 1) + l.parent.len()))
+            .map(|l| {
+                let colours = if l.rb_valid { 0 } else { l.ncells };
+                8 * l.ncells * (D + 4) + 4 * (l.ncells * 2 * D + colours + l.parent.len())
+            })
             .sum();
         lv + 8 * (5 * self.r.len())
     }
