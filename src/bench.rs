@@ -11,7 +11,8 @@
 //!   the scratch only the parallel force assembly allocates) read once at the triad's rate
 //!   for the same number of threads. A step that reads all it holds once takes that long
 //!   from memory; the ratio says how far from it the step is (on grids that fit in the
-//!   caches a step can in principle beat it).
+//!   caches a step can in principle beat it). A stricter floor, `state_floor_ns`: the
+//!   state alone read and written once, the least traffic of any step.
 //! - **Poisson alone**: the pressure solver on a box with Neumann faces, a density of 1
 //!   or, for contrast 1000, 1000 inside a centred disc (sphere) of radius 0.3 of the box,
 //!   from a zero start to a relative residual of 1e-8.
@@ -95,6 +96,13 @@ pub struct CaseResult {
     pub floor_ns: f64,
     /// `ns_per_cell_step / floor_ns`.
     pub floor_multiple: f64,
+    /// Bytes of state per cell (velocity, pressure, B, fractions, node kinds).
+    pub state_bytes_per_cell: f64,
+    /// The state read and written once at the triad's rate (ns per cell): the least
+    /// memory traffic of any step that updates the state, from memory.
+    pub state_floor_ns: f64,
+    /// `ns_per_cell_step / state_floor_ns`.
+    pub state_floor_multiple: f64,
 }
 
 /// One Poisson solve.
@@ -366,18 +374,20 @@ pub fn run_case(spec: &CaseSpec, threads: usize, triad: &Triad) -> Result<CaseRe
         Ok(match &mut sim {
             Simulation::D2(s) => {
                 let (w, p, i, n) = time_sim(s, spec)?;
-                (w, p, i, n, s.floor_bytes_per_cell())
+                (w, p, i, n, (s.floor_bytes_per_cell(), s.bytes_per_cell().0))
             }
             Simulation::D3(s) => {
                 let (w, p, i, n) = time_sim(s, spec)?;
-                (w, p, i, n, s.floor_bytes_per_cell())
+                (w, p, i, n, (s.floor_bytes_per_cell(), s.bytes_per_cell().0))
             }
         })
     })?;
     let best = walls.iter().copied().fold(f64::INFINITY, f64::min);
     let per = 1e9 / (ncells as f64 * spec.steps as f64);
     let ns = best * per;
+    let (bytes, state_bytes) = bytes;
     let floor = bytes / triad.gb_per_s;
+    let state_floor = 2.0 * state_bytes / triad.gb_per_s;
     let phases = |scale: f64| Phases {
         momentum: ph.momentum * scale,
         projection: ph.projection * scale,
@@ -407,6 +417,9 @@ pub fn run_case(spec: &CaseSpec, threads: usize, triad: &Triad) -> Result<CaseRe
         bytes_per_cell: bytes,
         floor_ns: floor,
         floor_multiple: ns / floor,
+        state_bytes_per_cell: state_bytes,
+        state_floor_ns: state_floor,
+        state_floor_multiple: ns / state_floor,
     })
 }
 
@@ -640,7 +653,7 @@ pub fn run(quick: bool, threads: &[usize], sel: &Selection) -> Result<Report> {
         report.triad.push(tr);
     }
     println!(
-        "{:<24} {:>2} {:>9} {:>8} {:>6} {:>7} | {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} | {:>5} {:>6}",
+        "{:<24} {:>2} {:>9} {:>8} {:>6} {:>7} | {:>8} {:>8} {:>8} {:>8} {:>8} {:>8} | {:>5} {:>6} {:>6}",
         "case",
         "th",
         "cells",
@@ -654,13 +667,14 @@ pub fn run(quick: bool, threads: &[usize], sel: &Selection) -> Result<Report> {
         "B src",
         "shaft",
         "MG/st",
-        "xfloor"
+        "xfloor",
+        "xstate"
     );
     for spec in &specs {
         for (ti, &t) in threads.iter().enumerate() {
             let r = run_case(spec, t, &report.triad[ti])?;
             println!(
-                "{:<24} {:>2} {:>9} {:>8.1} {:>6.2} {:>7.1} | {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>8.1} | {:>5.2} {:>6.1}",
+                "{:<24} {:>2} {:>9} {:>8.1} {:>6.2} {:>7.1} | {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>8.1} {:>8.1} | {:>5.2} {:>6.1} {:>6.1}",
                 r.name,
                 t,
                 r.total_cells,
@@ -674,7 +688,8 @@ pub fn run(quick: bool, threads: &[usize], sel: &Selection) -> Result<Report> {
                 r.phases.b_source,
                 r.phases.shaft,
                 r.poisson_iterations_per_step,
-                r.floor_multiple
+                r.floor_multiple,
+                r.state_floor_multiple
             );
             report.cases.push(r);
         }

@@ -54,21 +54,43 @@ fn json_has_the_contract_fields() {
         .arg(&json)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     let cases = v["cases"].as_array().unwrap();
     assert_eq!(cases.len(), 1);
-    for key in ["name", "dimension", "cells", "threads", "ns_per_cell_step", "phases"] {
+    for key in [
+        "name",
+        "dimension",
+        "cells",
+        "threads",
+        "ns_per_cell_step",
+        "phases",
+    ] {
         assert!(!cases[0][key].is_null(), "cases: {key}");
     }
     assert_eq!(cases[0]["cells"], 64);
     for key in ["momentum", "projection", "advection", "interface", "shaft"] {
-        assert!(cases[0]["phases"][key].as_f64().unwrap() > 0.0, "phase {key}");
+        assert!(
+            cases[0]["phases"][key].as_f64().unwrap() > 0.0,
+            "phase {key}"
+        );
     }
     let poisson = v["poisson"].as_array().unwrap();
     assert!(!poisson.is_empty());
     for p in poisson {
-        for key in ["n", "dimension", "contrast", "vcycles", "ns_per_unknown", "tolerance"] {
+        for key in [
+            "n",
+            "dimension",
+            "contrast",
+            "vcycles",
+            "ns_per_unknown",
+            "tolerance",
+        ] {
             assert!(!p[key].is_null(), "poisson: {key}");
         }
     }
