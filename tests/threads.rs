@@ -13,38 +13,21 @@ fn run(scene: &str, cells: usize, threads: usize) -> Out {
 
 fn run_with(scene: &str, sets: &[String], threads: usize) -> Out {
     let sc = Scene::load(scene, sets).unwrap();
-    if sc.dimension == 3 {
-        return run3(&sc, threads);
+    match sc.dimension {
+        3 => steps::<3>(&sc, threads, 10),
+        _ => steps::<2>(&sc, threads, 30),
     }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
-        let mut s = Sim::<2>::new(&sc).unwrap();
-        for _ in 0..30 {
-            let dt = substep(s.stable_dt(), 1.0);
-            s.step_dt(dt).unwrap();
-        }
-        let b = s.fields.b.first().cloned().unwrap_or_default();
-        (
-            s.fields.v[0].clone(),
-            s.fields.p.clone(),
-            b,
-            s.force(),
-            s.fields.phi.clone(),
-        )
-    })
 }
 
-fn run3(sc: &Scene, threads: usize) -> Out {
+/// `n` steps of the scene on a pool of `threads` threads; the state that comes out.
+fn steps<const D: usize>(sc: &Scene, threads: usize, n: usize) -> Out {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .unwrap();
     pool.install(|| {
-        let mut s = Sim::<3>::new(sc).unwrap();
-        for _ in 0..10 {
+        let mut s = Sim::<D>::new(sc).unwrap();
+        for _ in 0..n {
             let dt = substep(s.stable_dt(), 1.0);
             s.step_dt(dt).unwrap();
         }
