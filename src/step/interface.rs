@@ -189,6 +189,7 @@ fn at_offset<const D: usize>(grid: &Grid<D>, f: &[f64], ijk: [usize; D], o: [isi
 
 /// Youngs normal of the fraction field `f` at cell `ijk`, in the cell's unit coordinates
 /// (`m_k = -df/dx_k h_k`, pointing out of the material); indices beyond a wall are clamped.
+#[inline]
 fn youngs<const D: usize>(grid: &Grid<D>, f: &[f64], ijk: [usize; D]) -> [f64; D] {
     let mut m = [0.0; D];
     let npts = 3usize.pow(D as u32);
@@ -221,6 +222,7 @@ fn youngs<const D: usize>(grid: &Grid<D>, f: &[f64], ijk: [usize; D]) -> [f64; D
 /// In 3D the Youngs normal; in 2D the centred-columns normal (heights summed over the
 /// 3 x 3 block along the axis the Youngs normal is closer to), which is second-order
 /// accurate for smooth interfaces where Youngs is first order.
+#[inline]
 fn normal<const D: usize>(grid: &Grid<D>, f: &[f64], ijk: [usize; D]) -> [f64; D] {
     let my = youngs(grid, f, ijk);
     if D != 2 {
