@@ -594,6 +594,12 @@ pub fn update_b<const D: usize>(
                 let c = first + ci;
                 let cf = fractions(fr, ndef, c);
                 let frac = cf.def[m];
+                // a cell without the material (round-off traces of it count as none, as
+                // in the transport) has no B to deform: strain from another material
+                // would pile up in it without bound
+                if frac <= crate::step::interface::EMPTY {
+                    continue;
+                }
                 let (_, rate) = elastic_weights(&rule, &cf);
                 let nodes = grid.cell_nodes(grid.cell_ijk(c));
                 let mut vel = [[0.0; D]; 8];
@@ -604,12 +610,6 @@ pub fn update_b<const D: usize>(
                 }
                 for g in 0..ng {
                     let b = &mut bc[g * nsym..(g + 1) * nsym];
-                    // a cell without the material (round-off traces of it count as none,
-                    // as in the transport) has no B to deform: strain from another
-                    // material would pile up in it without bound
-                    if frac <= crate::step::interface::EMPTY {
-                        continue;
-                    }
                     let mut l = [[0.0; D]; D];
                     for a in 0..nn {
                         for i in 0..D {
