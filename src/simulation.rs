@@ -402,27 +402,22 @@ impl<const D: usize> Sim<D> {
 
     /// Imposes the velocity of constrained nodes: the shaft velocity `vs`, walls at time `t`.
     fn apply_constraints(&mut self, t: f64, vs: [f64; 2]) {
-        for a in 0..self.grid.nnodes {
-            match self.work.kind[a] {
-                FREE => {}
-                SHAFT => {
-                    for k in 0..D {
-                        self.fields.v[k][a] = if k < 2 { vs[k] } else { 0.0 };
+        let (kind, sides) = (&self.work.kind, &self.bc.sides);
+        for (k, vk) in self.fields.v.iter_mut().enumerate() {
+            crate::par::for_each_chunk(vk, |ci, out| {
+                let a0 = ci * crate::par::CHUNK;
+                for (j, x) in out.iter_mut().enumerate() {
+                    match kind[a0 + j] {
+                        FREE => {}
+                        SHAFT => *x = if k < 2 { vs[k] } else { 0.0 },
+                        FIXED => *x = 0.0,
+                        m => {
+                            let id = (m - MOVING) as usize;
+                            *x = sides[id / 2][id % 2].velocity(k, t);
+                        }
                     }
                 }
-                FIXED => {
-                    for k in 0..D {
-                        self.fields.v[k][a] = 0.0;
-                    }
-                }
-                m => {
-                    let id = (m - MOVING) as usize;
-                    let side = &self.bc.sides[id / 2][id % 2];
-                    for k in 0..D {
-                        self.fields.v[k][a] = side.velocity(k, t);
-                    }
-                }
-            }
+            });
         }
     }
 

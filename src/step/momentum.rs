@@ -554,13 +554,18 @@ pub fn assemble<const D: usize>(
 
 /// v* = v + dt M^-1 f on free nodes.
 pub fn predict<const D: usize>(work: &Work<D>, v: &mut [Vec<f64>; D], dt: f64) {
-    for a in 0..work.mass.len() {
-        if work.kind[a] == FREE {
-            let s = dt / work.mass[a];
-            for k in 0..D {
-                v[k][a] += s * work.f[k][a];
+    for (k, vk) in v.iter_mut().enumerate() {
+        let fk = &work.f[k];
+        crate::par::for_each_chunk(vk, |ci, out| {
+            let a0 = ci * CHUNK;
+            for (j, x) in out.iter_mut().enumerate() {
+                let a = a0 + j;
+                if work.kind[a] == FREE {
+                    let s = dt / work.mass[a];
+                    *x += s * fk[a];
+                }
             }
-        }
+        });
     }
 }
 
