@@ -617,13 +617,10 @@ pub struct Selection {
 /// Runs what `sel` selects, printing each figure as it comes; `threads` lists the thread
 /// counts.
 pub fn run(quick: bool, threads: &[usize], sel: &Selection) -> Result<Report> {
-    let specs: Vec<CaseSpec> = case_specs(quick)
-        .into_iter()
-        .filter(|c| !sel.no_cases && (sel.cases.is_empty() || sel.cases.contains(&c.name)))
-        .collect();
+    let all = case_specs(quick);
     for c in &sel.cases {
-        if !case_specs(quick).iter().any(|s| &s.name == c) {
-            let names: Vec<String> = case_specs(quick).into_iter().map(|s| s.name).collect();
+        if !all.iter().any(|s| &s.name == c) {
+            let names: Vec<&str> = all.iter().map(|s| s.name.as_str()).collect();
             return Err(Error::Invalid(format!(
                 "--cases: unknown case `{c}`; the cases{} are {}",
                 if quick { " of --quick" } else { "" },
@@ -631,6 +628,10 @@ pub fn run(quick: bool, threads: &[usize], sel: &Selection) -> Result<Report> {
             )));
         }
     }
+    let specs: Vec<CaseSpec> = all
+        .into_iter()
+        .filter(|c| !sel.no_cases && (sel.cases.is_empty() || sel.cases.contains(&c.name)))
+        .collect();
     let cpus = std::thread::available_parallelism().map_or(1, |n| n.get());
     // three arrays of 64 (quick) or 128 MiB each: beyond the last-level cache
     let n_triad = if quick { 1 << 23 } else { 1 << 24 };

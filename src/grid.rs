@@ -109,6 +109,18 @@ impl Boundaries {
     }
 }
 
+/// The multi-index after `ijk` over the counts `n`, axis 0 fastest.
+#[inline(always)]
+fn next_index<const D: usize>(ijk: &mut [usize; D], n: &[usize; D]) {
+    for k in 0..D {
+        ijk[k] += 1;
+        if ijk[k] < n[k] {
+            return;
+        }
+        ijk[k] = 0;
+    }
+}
+
 /// The uniform mesh in `D` dimensions.
 #[derive(Debug, Clone)]
 pub struct Grid<const D: usize> {
@@ -202,6 +214,19 @@ impl<const D: usize> Grid<D> {
             r /= self.n[k];
             i
         })
+    }
+
+    /// Moves the multi-index `ijk` of a cell to the next cell in index order (a kernel that
+    /// walks the cells keeps it so, instead of dividing each linear index).
+    #[inline(always)]
+    pub fn next_cell(&self, ijk: &mut [usize; D]) {
+        next_index(ijk, &self.n);
+    }
+
+    /// The same for a node's multi-index.
+    #[inline(always)]
+    pub fn next_node(&self, ijk: &mut [usize; D]) {
+        next_index(ijk, &self.nn);
     }
 
     /// Linear index of a cell multi-index.

@@ -17,10 +17,18 @@ pub fn for_each_chunk<F>(out: &mut [f64], f: F)
 where
     F: Fn(usize, &mut [f64]) + Sync + Send,
 {
+    for_each_chunk_of(out, CHUNK, f);
+}
+
+/// [`for_each_chunk`] with chunks of `chunk` elements (whole grid lines, say).
+pub fn for_each_chunk_of<F>(out: &mut [f64], chunk: usize, f: F)
+where
+    F: Fn(usize, &mut [f64]) + Sync + Send,
+{
     if out.len() < PAR_MIN {
-        out.chunks_mut(CHUNK).enumerate().for_each(|(i, c)| f(i, c));
+        out.chunks_mut(chunk).enumerate().for_each(|(i, c)| f(i, c));
     } else {
-        out.par_chunks_mut(CHUNK)
+        out.par_chunks_mut(chunk)
             .enumerate()
             .for_each(|(i, c)| f(i, c));
     }

@@ -155,7 +155,6 @@ pub fn face_courant<const D: usize>(
         crate::par::for_each_chunk(&mut cour[k], |ci, out| {
             let c0 = ci * CHUNK;
             let mut ijk = grid.cell_ijk(c0);
-            let walk = Walk::new(grid);
             for o in out.iter_mut() {
                 let nodes = grid.cell_nodes(ijk);
                 let mut u = 0.0;
@@ -165,7 +164,7 @@ pub fn face_courant<const D: usize>(
                     }
                 }
                 *o = u * s;
-                walk.advance(&mut ijk);
+                grid.next_cell(&mut ijk);
             }
         });
     }
@@ -411,7 +410,7 @@ impl<const D: usize> Transport<'_, D> {
                     .map_or(0.0, |n| work.cour[k][n]);
                 div += work.cour[k][c] - sm;
             }
-            walk.advance(&mut ijk);
+            grid.next_cell(&mut ijk);
             for m in 0..nm {
                 if work.cind[m][c] > 0.0 {
                     al[m][c] -= div;
@@ -456,19 +455,12 @@ impl<const D: usize> Transport<'_, D> {
                 })
                 .collect();
             let (alr, cars) = (&alr[..], &cars[..]);
-            let mut fl: Vec<_> = work.flux.iter_mut().map(|f| f.chunks_mut(CHUNK)).collect();
-            let mut ql: Vec<_> = work
-                .qflux
-                .iter_mut()
-                .map(|q| q.chunks_mut(CHUNK * per))
-                .collect();
-            let blocks: Vec<Block> = (0..nc.div_ceil(CHUNK))
-                .map(|b| Block {
-                    c0: b * CHUNK,
-                    a: fl.iter_mut().filter_map(|it| it.next()).collect(),
-                    b: ql.iter_mut().filter_map(|it| it.next()).collect(),
-                })
-                .collect();
+            let blocks = Block::split(
+                nc,
+                work.flux.iter_mut().map(|f| &mut f[..]),
+                work.qflux.iter_mut().map(|q| &mut q[..]),
+                per,
+            );
             let run = |blk: Block| {
                 let Block {
                     c0,
@@ -486,7 +478,7 @@ impl<const D: usize> Transport<'_, D> {
                         for q in qo.iter_mut() {
                             q[(c - c0) * per..(c - c0 + 1) * per].fill(0.0);
                         }
-                        walk.advance(&mut ijk);
+                        grid.next_cell(&mut ijk);
                         continue;
                     };
                     let (d, a) = if s > 0.0 { (c, cp) } else { (cp, c) };
@@ -569,7 +561,7 @@ impl<const D: usize> Transport<'_, D> {
                         let bu = &car.b[u * per..(u + 1) * per];
                         limited_flux::<D>(qf, bd, ba, bu, sign * f, nu);
                     }
-                    walk.advance(&mut ijk);
+                    grid.next_cell(&mut ijk);
                 }
             };
             if nc < crate::par::PAR_MIN {
@@ -589,18 +581,12 @@ impl<const D: usize> Transport<'_, D> {
             let (flux, cind, qflux, bold) = (&work.flux, &work.cind, &work.qflux, &work.bold);
             let mats: Vec<usize> = carried.iter().map(|c| c.material).collect();
             let mats = &mats[..];
-            let mut al_it: Vec<_> = al.iter_mut().map(|a| a.chunks_mut(CHUNK)).collect();
-            let mut b_it: Vec<_> = carried
-                .iter_mut()
-                .map(|c| c.b.chunks_mut(CHUNK * per))
-                .collect();
-            let blocks: Vec<Block> = (0..nc.div_ceil(CHUNK))
-                .map(|b| Block {
-                    c0: b * CHUNK,
-                    a: al_it.iter_mut().filter_map(|it| it.next()).collect(),
-                    b: b_it.iter_mut().filter_map(|it| it.next()).collect(),
-                })
-                .collect();
+            let blocks = Block::split(
+                nc,
+                al.iter_mut().map(|a| &mut a[..]),
+                carried.iter_mut().map(|c| &mut c.b[..]),
+                per,
+            );
             let run = |blk: Block| -> (u64, u64) {
                 let Block {
                     c0,
@@ -663,7 +649,7 @@ impl<const D: usize> Transport<'_, D> {
                             b.copy_from_slice(own);
                         }
                     }
-                    walk.advance(&mut ijk);
+                    grid.next_cell(&mut ijk);
                 }
                 counts
             };
@@ -688,14 +674,35 @@ struct Block<'a> {
     b: Vec<&'a mut [f64]>,
 }
 
+impl<'a> Block<'a> {
+    /// Splits arrays of one value per cell (`a`) and of `per` values per cell (`b`) into
+    /// blocks of [`CHUNK`] cells.
+    fn split(
+        nc: usize,
+        a: impl Iterator<Item = &'a mut [f64]>,
+        b: impl Iterator<Item = &'a mut [f64]>,
+        per: usize,
+    ) -> Vec<Block<'a>> {
+        let mut a: Vec<_> = a.map(|x| x.chunks_mut(CHUNK)).collect();
+        let mut b: Vec<_> = b.map(|x| x.chunks_mut(CHUNK * per)).collect();
+        (0..nc.div_ceil(CHUNK))
+            .map(|i| Block {
+                c0: i * CHUNK,
+                a: a.iter_mut().filter_map(|it| it.next()).collect(),
+                b: b.iter_mut().filter_map(|it| it.next()).collect(),
+            })
+            .collect()
+    }
+}
+
 /// A carried B, read-only.
 struct CarriedRef<'a> {
     material: usize,
     b: &'a [f64],
 }
 
-/// Walks the cells in index order keeping their multi-index, so that a kernel finds its
-/// face neighbours by strides instead of dividing the linear index.
+/// Face neighbours of a cell from its multi-index (kept by walking the cells in index
+/// order, [`Grid::next_cell`]) by strides, instead of dividing the linear index.
 #[derive(Debug, Clone, Copy)]
 struct Walk<const D: usize> {
     n: [usize; D],
@@ -713,18 +720,6 @@ impl<const D: usize> Walk<D> {
             n: grid.n,
             stride,
             periodic: grid.periodic,
-        }
-    }
-
-    /// The multi-index of the next cell.
-    #[inline(always)]
-    fn advance(&self, ijk: &mut [usize; D]) {
-        for k in 0..D {
-            ijk[k] += 1;
-            if ijk[k] < self.n[k] {
-                return;
-            }
-            ijk[k] = 0;
         }
     }
 

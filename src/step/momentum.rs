@@ -509,13 +509,7 @@ pub fn assemble<const D: usize>(
                 for i in 0..D {
                     outs[1 + i][j] = f[i];
                 }
-                for k in 0..D {
-                    ijk[k] += 1;
-                    if ijk[k] < grid.nn[k] {
-                        break;
-                    }
-                    ijk[k] = 0;
-                }
+                grid.next_node(&mut ijk);
             }
         };
         let nodes = grid.nnodes;

@@ -201,19 +201,12 @@ impl<const D: usize> Level<D> {
 
     fn apply(&self, x: &[f64], y: &mut [f64]) {
         let chunk = self.line_chunk();
-        let run = |ci: usize, ys: &mut [f64]| {
+        par::for_each_chunk_of(y, chunk, |ci, ys| {
             let c0 = ci * chunk;
             self.offdiag_lines(x, c0..c0 + ys.len(), |c, s| {
                 ys[c - c0] = self.diag[c] * x[c] - s;
             });
-        };
-        if y.len() < par::PAR_MIN {
-            y.chunks_mut(chunk).enumerate().for_each(|(i, c)| run(i, c));
-        } else {
-            y.par_chunks_mut(chunk)
-                .enumerate()
-                .for_each(|(i, c)| run(i, c));
-        }
+        });
     }
 
     /// One red-black Gauss-Seidel sweep, colours in the given order; each colour in
@@ -305,7 +298,7 @@ impl<const D: usize> Level<D> {
         let mut r = std::mem::take(&mut self.r);
         let this = &*self;
         let chunk = this.line_chunk();
-        let run = |ci: usize, rs: &mut [f64]| {
+        par::for_each_chunk_of(&mut r, chunk, |ci, rs| {
             let c0 = ci * chunk;
             this.offdiag_lines(&this.x, c0..c0 + rs.len(), |c, s| {
                 rs[c - c0] = if this.diag[c] == 0.0 {
@@ -314,14 +307,7 @@ impl<const D: usize> Level<D> {
                     this.b[c] - this.diag[c] * this.x[c] + s
                 };
             });
-        };
-        if r.len() < par::PAR_MIN {
-            r.chunks_mut(chunk).enumerate().for_each(|(i, c)| run(i, c));
-        } else {
-            r.par_chunks_mut(chunk)
-                .enumerate()
-                .for_each(|(i, c)| run(i, c));
-        }
+        });
         self.r = r;
     }
 }
@@ -442,13 +428,7 @@ impl<const D: usize> Poisson<D> {
                 for (j, o) in out.iter_mut().enumerate() {
                     let c = c0 + j;
                     let nodes = grid.cell_nodes(ijk);
-                    for m in 0..D {
-                        ijk[m] += 1;
-                        if ijk[m] < grid.n[m] {
-                            break;
-                        }
-                        ijk[m] = 0;
-                    }
+                    grid.next_cell(&mut ijk);
                     // the + neighbour (the cell itself at a wall)
                     let nb = ip[c] as usize;
                     if nb == c {
@@ -858,13 +838,7 @@ pub fn project<const D: usize>(
                     }
                 }
             }
-            for k in 0..D {
-                ijk[k] += 1;
-                if ijk[k] < grid.nn[k] {
-                    break;
-                }
-                ijk[k] = 0;
-            }
+            grid.next_node(&mut ijk);
         }
     });
     for (pc, d) in p.iter_mut().zip(dp.iter()) {
