@@ -343,6 +343,7 @@ pub fn sweep(
                         steps: o.steps,
                         last_change: ch.map_or([f64::NAN; 2], |(a, b)| [a, b]),
                         regions: regions_text(o),
+                        numerical_share: o.numerical_share_of_c(),
                         status: if !fit.trusted() {
                             RowStatus::PoorFit
                         } else if let Some(m) = regions_changed(o) {
@@ -364,6 +365,7 @@ pub fn sweep(
                     steps: o.steps,
                     last_change: [f64::NAN; 2],
                     regions: regions_text(o),
+                    numerical_share: f64::NAN,
                     status: RowStatus::Failed(
                         "no K/C fit (needs a whole period after the drive.skip_periods left out)"
                             .into(),
@@ -386,6 +388,7 @@ pub fn sweep(
                 },
                 last_change: [f64::NAN; 2],
                 regions: String::new(),
+                numerical_share: f64::NAN,
                 status: RowStatus::Failed(e.to_string()),
             },
         };

@@ -66,6 +66,22 @@ where
     }
 }
 
+/// Sum of `f(range)` over 0..n in blocks of [`CHUNK`], in parallel when n is large
+/// enough; the block sums are added in order, so the bits do not depend on the threads.
+pub fn sum_ranges<F>(n: usize, f: F) -> f64
+where
+    F: Fn(std::ops::Range<usize>) -> f64 + Sync + Send,
+{
+    let blocks = n.div_ceil(CHUNK);
+    let run = |b: usize| f(b * CHUNK..((b + 1) * CHUNK).min(n));
+    if n < PAR_MIN {
+        (0..blocks).map(run).sum()
+    } else {
+        let parts: Vec<f64> = (0..blocks).into_par_iter().map(run).collect();
+        parts.into_iter().sum()
+    }
+}
+
 /// Dot product, the same bits for any thread count (chunk sums added in order).
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     let part = |(x, y): (&[f64], &[f64])| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();

@@ -9,6 +9,7 @@ use crate::material::Material;
 use crate::scene::schema::ViscousIntegration;
 use crate::scene::validate::resolve_grid;
 use crate::scene::Scene;
+use crate::step::energy::{self, EnergyBudget};
 use crate::step::momentum::{self, RigidDensities};
 use crate::step::projection::{self, Poisson};
 use crate::step::shaft::{self, Kinematics, Motion, Shaft};
@@ -164,6 +165,13 @@ pub struct Sim<const D: usize> {
     cut_scratch: momentum::CutCellScratch,
     reach: f64,
     force_scale: f64,
+    /// Whether each step measures its energy budget (`output.energy_budget`).
+    pub energy_on: bool,
+    /// The last step's energy budget (zero when it is not measured).
+    pub energy: EnergyBudget,
+    /// Kinetic energy at the end of the last step, with that step's masses, and elastic
+    /// energy then (None before the first measured step, or after the state was set).
+    energy_end: Option<(f64, f64)>,
 }
 
 impl<const D: usize> Sim<D> {
@@ -352,6 +360,9 @@ impl<const D: usize> Sim<D> {
             cut_scratch: momentum::CutCellScratch::default(),
             reach,
             force_scale,
+            energy_on: scene.output.energy_budget,
+            energy: EnergyBudget::default(),
+            energy_end: None,
         };
         sim.kin = sim.kinematics(0.0);
         sim.place_shaft(sim.kin.x, true);
@@ -530,6 +541,28 @@ impl<const D: usize> Sim<D> {
         let mut sums = self.assemble();
         // velocities live at half steps: the kick spans the two half intervals around t0
         let kick = 0.5 * (self.dt_prev + dt);
+        // the energy budget (see step::energy): kinetic energy with this step's masses,
+        // the change from the last step's masses (booked to the rigid bodies), and the
+        // viscous dissipation of the velocity the explicit forces were assembled from
+        let on = self.energy_on;
+        let rule = momentum::CutCellRule::from_spec(&self.scene.solver);
+        let mut ek = [0.0; 4];
+        let mut ee = [0.0; 4];
+        let mut mass_jump = 0.0;
+        let mut visc = 0.0;
+        if on {
+            ek[0] = self.kinetic_energy();
+            ee[0] = match self.energy_end {
+                Some((k, e)) => {
+                    mass_jump = ek[0] - k;
+                    e
+                }
+                None => energy::elastic(&self.grid, &self.mats, rule, &self.fields),
+            };
+            if self.implicit.is_none() {
+                visc = kick * sums.viscous_power;
+            }
+        }
         // 2. SMAC projection (with implicit viscosity, a few Uzawa passes of viscous
         //    solve and projection: each one starts from the pressure the last one found,
         //    so the viscous velocity and the pressure converge to the coupled step)
@@ -556,6 +589,12 @@ impl<const D: usize> Sim<D> {
             } else {
                 momentum::predict(&self.work, &mut self.fields.v, kick);
                 self.apply_constraints(tm, km.v);
+                if on {
+                    // the predicted velocity, for the projection's loss
+                    for k in 0..D {
+                        self.work.vtmp[k].copy_from_slice(&self.fields.v[k]);
+                    }
+                }
             }
             t_b.get_or_insert_with(Instant::now);
             for sweep in 0..solver.projection_sweeps {
@@ -638,6 +677,20 @@ impl<const D: usize> Sim<D> {
             }
         }
         let t_b = t_b.unwrap_or_else(Instant::now);
+        let mut proj_loss = 0.0;
+        if on {
+            ek[1] = self.kinetic_energy();
+            if self.implicit.is_none() {
+                proj_loss = energy::kinetic_of_change(
+                    &self.work.mass,
+                    &self.work.kind,
+                    &self.fields.v,
+                    &self.work.vtmp,
+                );
+            } else {
+                visc = dt * energy::viscous_power(&self.grid, &self.mats, rule, &self.fields);
+            }
+        }
         if let Some(imp) = self.implicit.as_mut() {
             let f = imp.shaft_force(&self.grid, &self.work.kind, &self.fields.v);
             for k in 0..D {
@@ -680,6 +733,9 @@ impl<const D: usize> Sim<D> {
             &mut self.fields,
             dt,
         );
+        if on {
+            ee[1] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
+        }
         let t_e = Instant::now();
 
         // 4. per-material transport (fractions and B) with the projected velocity of the
@@ -703,6 +759,9 @@ impl<const D: usize> Sim<D> {
                 ),
             });
         }
+        if on {
+            ee[2] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
+        }
         let t_f = Instant::now();
         advection::advect_velocity(
             scheme,
@@ -712,6 +771,9 @@ impl<const D: usize> Sim<D> {
             &mut self.work.vtmp,
             dt,
         );
+        if on {
+            ek[2] = self.kinetic_energy();
+        }
         let t_g = Instant::now();
 
         // 5. shaft to t1, and the deformable materials fill what it leaves
@@ -733,6 +795,15 @@ impl<const D: usize> Sim<D> {
             );
         }
         self.refresh_cut_cell_dt();
+        if on {
+            ek[3] = self.kinetic_energy();
+            ee[3] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
+            let dx = [x1[0] - k0.x[0], x1[1] - k0.x[1]];
+            self.book_energy(ek, ee, mass_jump, visc, proj_loss, dx, dt);
+        } else {
+            self.energy = EnergyBudget::default();
+            self.energy_end = None;
+        }
         let t_h = Instant::now();
 
         self.dt_prev = dt;
@@ -776,6 +847,66 @@ impl<const D: usize> Sim<D> {
             });
         }
         Ok(())
+    }
+
+    /// The run's energy report from its sums (None when the budget was not measured or
+    /// the scene has moving walls).
+    fn energy_report(&self, sums: [EnergyBudget; 2]) -> Option<EnergyReport> {
+        let walls = self.work.base_kind.iter().any(|&k| k >= MOVING);
+        if !self.energy_on || walls {
+            return None;
+        }
+        let s = self.force_scale;
+        let (k, e) = self.energy_end.unwrap_or((0.0, 0.0));
+        Some(EnergyReport {
+            run: sums[0].scaled(s),
+            window: sums[1].scaled(s),
+            kinetic: k * s,
+            elastic: e * s,
+        })
+    }
+
+    /// Kinetic energy of the free nodes now, with the masses of the last assembly.
+    fn kinetic_energy(&self) -> f64 {
+        energy::kinetic(&self.work.mass, &self.work.kind, &self.fields.v)
+    }
+
+    /// Books a step's energy budget from the energies measured between its phases
+    /// (`ek`: kinetic at the start, after the projection, the velocity transport and the
+    /// shaft's move; `ee`: elastic at the start, after the B source, the transport and the
+    /// shaft's move), the projection's loss, and the step's shaft displacement `dx`.
+    #[allow(clippy::too_many_arguments)]
+    fn book_energy(
+        &mut self,
+        ek: [f64; 4],
+        ee: [f64; 4],
+        mass_jump: f64,
+        visc: f64,
+        proj_loss: f64,
+        dx: [f64; 2],
+        dt: f64,
+    ) {
+        let work = if self.shaft.is_some() {
+            -(self.raw_force[0] * dx[0] + self.raw_force[1] * dx[1])
+        } else {
+            0.0
+        };
+        let numerical = energy::NumericalLoss {
+            momentum: work - visc - (ek[1] - ek[0]) - (ee[1] - ee[0]) - proj_loss,
+            projection: proj_loss,
+            transport: -(ee[2] - ee[1]),
+            advection: -(ek[2] - ek[1]),
+            rigid: -((ek[3] - ek[2]) + (ee[3] - ee[2]) + mass_jump),
+        };
+        self.energy = EnergyBudget {
+            work,
+            viscous: visc,
+            kinetic_change: ek[3] - ek[0] + mass_jump,
+            elastic_change: ee[3] - ee[0],
+            numerical,
+            vv_dt: (dx[0] * dx[0] + dx[1] * dx[1]) / dt,
+        };
+        self.energy_end = Some((ek[3], ee[3]));
     }
 
     /// One Uzawa pass's viscous solve of a step with implicit viscosity (the first pass
@@ -980,6 +1111,7 @@ impl<const D: usize> Sim<D> {
 
     /// Sets the nodal velocity from a function of position (free nodes only).
     pub fn set_velocity(&mut self, f: impl Fn([f64; D]) -> [f64; D]) {
+        self.energy_end = None;
         for a in 0..self.grid.nnodes {
             if self.work.kind[a] == FREE {
                 let v = f(self.grid.node_pos(self.grid.node_ijk(a)));
@@ -1096,6 +1228,8 @@ impl<const D: usize> Sim<D> {
         let mut next_sample = 0.0;
         let mut history = Vec::new();
         let mut fit = FitSums::default();
+        let mut energy_run = EnergyBudget::default();
+        let mut energy_window = EnergyBudget::default();
         let dir = self.shaft.as_ref().map_or([1.0, 0.0], |s| s.dir);
         let eps = 1e-12 * t_end.max(1e-30);
         let mut last_progress = Instant::now();
@@ -1109,7 +1243,14 @@ impl<const D: usize> Sim<D> {
             let k0 = self.kin;
             let t0 = self.time;
             if let Err(e) = self.step_dt(dt) {
-                let partial = self.outputs(&fit, &per_period_sums, skip, history, &start);
+                let partial = self.outputs(
+                    &fit,
+                    &per_period_sums,
+                    skip,
+                    history,
+                    &start,
+                    [energy_run, energy_window],
+                );
                 return Err(Error::RunFailed {
                     error: Box::new(e),
                     partial: crate::error::Partial(Box::new(partial)),
@@ -1117,6 +1258,12 @@ impl<const D: usize> Sim<D> {
             }
             let f = self.force();
             let fd = f[0] * dir[0] + f[1] * dir[1];
+            if self.energy_on {
+                energy_run.add(&self.energy);
+                if t0 >= fit_start - eps {
+                    energy_window.add(&self.energy);
+                }
+            }
             if t0 >= fit_start - eps {
                 let xd = k0.x[0] * dir[0] + k0.x[1] * dir[1];
                 let vd = k0.v[0] * dir[0] + k0.v[1] * dir[1];
@@ -1150,7 +1297,14 @@ impl<const D: usize> Sim<D> {
             }
         }
         progress(self.time, t_end);
-        let out = self.outputs(&fit, &per_period_sums, skip, history, &start);
+        let out = self.outputs(
+            &fit,
+            &per_period_sums,
+            skip,
+            history,
+            &start,
+            [energy_run, energy_window],
+        );
         if !self.fields.all_finite() {
             return Err(Error::RunFailed {
                 error: Box::new(Error::Solver {
@@ -1177,6 +1331,7 @@ impl<const D: usize> Sim<D> {
         skip: u32,
         history: Vec<Sample>,
         start: &RunStart,
+        energy: [EnergyBudget; 2],
     ) -> Outputs {
         let wall = start.wall.elapsed().as_secs_f64();
         let steps = self.stats.steps;
@@ -1214,6 +1369,7 @@ impl<const D: usize> Sim<D> {
             material_names: self.mats.iter().map(|m| m.name.clone()).collect(),
             multigrid_levels: self.poisson.depth(),
             viscous_implicit: self.implicit.is_some(),
+            energy: self.energy_report(energy),
             failure: None,
         }
     }
@@ -1341,6 +1497,7 @@ impl<const D: usize> Sim<D> {
             sh.motion = m.clone();
         }
         self.raw_force.copy_from_slice(&s.raw_force);
+        self.energy_end = None;
         self.dt_prev = s.dt_prev;
         self.last = s.last;
         self.stats = s.stats;
@@ -1432,6 +1589,35 @@ pub struct Outputs {
     pub multigrid_levels: usize,
     /// Whether the viscous stress was integrated implicitly (`solver.viscous`).
     pub viscous_implicit: bool,
+    /// The energy budget of the run and of the fit window (None when it was not
+    /// measured: `output.energy_budget = false`, or moving walls, whose work it does not
+    /// book).
+    pub energy: Option<EnergyReport>,
     /// Why the run stopped early, for the outputs of a failed run (None when it finished).
     pub failure: Option<String>,
+}
+
+impl Outputs {
+    /// The share of the fitted C that the energy budget's numerical loss over the fit
+    /// window accounts for: the numerical loss as a damping coefficient (the loss over
+    /// the integral of v^2 dt) over the fitted C. NaN without a budget, a fit or motion.
+    pub fn numerical_share_of_c(&self) -> f64 {
+        match (self.energy, self.fit) {
+            (Some(e), Some(f)) => e.window.numerical_damping() / f.c,
+            _ => f64::NAN,
+        }
+    }
+}
+
+/// A run's energy budget (J, scaled to `axial_length` like the force).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EnergyReport {
+    /// Over the whole run.
+    pub run: EnergyBudget,
+    /// Over the fit window (whole periods after `drive.skip_periods`).
+    pub window: EnergyBudget,
+    /// Kinetic and elastic energy at the end.
+    pub kinetic: f64,
+    /// See `kinetic`.
+    pub elastic: f64,
 }

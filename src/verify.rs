@@ -110,7 +110,37 @@ pub fn annulus_elastic_5mm(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
         detail: format!("w C / K = {eta:.3e} (exact 0)"),
         ..base.clone()
     };
-    Ok(vec![base, loss])
+    let share = o.numerical_share_of_c();
+    let budget = Row {
+        error_name: "numerical_share_of_C".into(),
+        error: (share - 1.0).abs(),
+        detail: format!(
+            "energy budget: {:.4} of C numerical (exact 1: the solid is elastic){}",
+            share,
+            budget_detail(&o)
+        ),
+        ..base.clone()
+    };
+    Ok(vec![base, loss, budget])
+}
+
+/// The energy budget's numerical loss over the fit window, by phase, as shares of the
+/// total (for a row's detail).
+fn budget_detail(o: &crate::Outputs) -> String {
+    let Some(e) = o.energy else {
+        return String::new();
+    };
+    let n = e.window.numerical;
+    let t = n.total();
+    format!(
+        "; numerical loss by phase: momentum {:.3}, projection {:.3}, transport {:.3}, \
+         advection {:.3}, rigid {:.3}",
+        n.momentum / t,
+        n.projection / t,
+        n.transport / t,
+        n.advection / t,
+        n.rigid / t
+    )
 }
 
 /// annulus-elastic: K against the exact oscillatory plane-strain solution, and the
@@ -170,7 +200,27 @@ pub fn annulus_fluid(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
     let b = sc.housing.as_ref().unwrap().radius;
     let (ke, ce) = exact::annulus_dynamic(0.0, m.viscosity.unwrap(), m.density, d.frequency, a, b);
     let (ke, ce) = (ke * sc.axial_length, ce * sc.axial_length);
-    Ok(vec![Row {
+    // the share of the fitted C that is numerical, against the exact C, and what the
+    // energy budget says it is
+    let truth = (fit.c - ce) / fit.c;
+    let share = o.numerical_share_of_c();
+    let visc = o.energy.map_or(f64::NAN, |e| e.window.viscous_damping());
+    let budget = Row {
+        case: "annulus-fluid".into(),
+        scheme: scheme_of(&sc),
+        cells: o.cells,
+        steps: o.steps,
+        dt_s: o.dt_mean,
+        wall_s: o.wall_s,
+        error_name: "numerical_share_of_C".into(),
+        error: (share - truth).abs(),
+        observed_order: None,
+        detail: format!(
+            "energy budget: {share:.4} of C numerical, exact C says {truth:.4}; viscous \
+             dissipation as C {visc:.5e} against exact {ce:.5e}"
+        ),
+    };
+    let main = Row {
         case: "annulus-fluid".into(),
         scheme: scheme_of(&sc),
         cells: o.cells,
@@ -184,7 +234,8 @@ pub fn annulus_fluid(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
             "C = {:.5e}, exact {:.5e}; K = {:.4e}, exact {:.4e}; r2 = {:.6}",
             fit.c, ce, fit.k, ke, fit.r2
         ),
-    }])
+    };
+    Ok(vec![main, budget])
 }
 
 /// Parameters of the soft Kelvin-Voigt annulus: G = 100 kPa, mu = 30 Pa s, rho = 1000,

@@ -86,6 +86,12 @@ fn a_sweep_side_by_side_gives_what_each_run_gives_alone() {
             assert!((ang.to_radians().tan() - c * om / k).abs() < 1e-5 * (c * om / k).abs());
             assert_eq!(line[col("status")], "ok");
             assert_eq!(line[col("cells")], "16");
+            let share: f64 = line[col("numerical_share_of_C")].parse().unwrap();
+            let want = alone.numerical_share_of_c();
+            assert!(
+                want.is_finite() && (share - want).abs() <= 1e-4 * want.abs(),
+                "{share} {want}"
+            );
             // the run's own files and its picture of the flow
             let fd = dir.join(format!("f{f}"));
             assert!(fd.join("history.csv").is_file() && fd.join("summary.json").is_file());
@@ -146,6 +152,7 @@ fn kc_csv_flags_a_poor_fit_and_keeps_a_failed_run() {
         steps: 10,
         last_change: [0.01, 0.2],
         regions: "rubber 1->1, fluid 1->2".into(),
+        numerical_share: 0.25,
         status,
     };
     eulerbush::output::write_kc(

@@ -421,7 +421,9 @@ impl Instance {
                 sets.push(format!("grid.cells={c}"));
             }
         }
-        let scene = Scene::load(&src, &sets)?;
+        let mut scene = Scene::load(&src, &sets)?;
+        // the FMU reports the force alone: it leaves the energy budget's passes out
+        scene.output.energy_budget = false;
         if scene.shaft.is_none() {
             return Err(Error::scene(
                 &self.scene_name,

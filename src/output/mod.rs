@@ -58,6 +58,35 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         "fill_defect_m3": st.fill_defect,
         "fill_moved_m3": st.fill_moved,
     });
+    let energy = out.energy.map(|e| {
+        let part = |b: &crate::step::energy::EnergyBudget| {
+            let n = &b.numerical;
+            json!({
+                "work_J": b.work,
+                "viscous_J": b.viscous,
+                "kinetic_change_J": b.kinetic_change,
+                "elastic_change_J": b.elastic_change,
+                "numerical_J": {
+                    "momentum": n.momentum,
+                    "projection": n.projection,
+                    "transport": n.transport,
+                    "advection": n.advection,
+                    "rigid": n.rigid,
+                    "total": n.total(),
+                },
+                "C_work_Ns_per_m": finite(b.work_damping()),
+                "C_viscous_Ns_per_m": finite(b.viscous_damping()),
+                "C_numerical_Ns_per_m": finite(b.numerical_damping()),
+            })
+        };
+        json!({
+            "run": part(&e.run),
+            "window": part(&e.window),
+            "kinetic_end_J": e.kinetic,
+            "elastic_end_J": e.elastic,
+            "numerical_share_of_C": out.numerical_share_of_c(),
+        })
+    });
     json!({
         "scene": scene.name,
         "dimension": scene.dimension,
@@ -113,9 +142,19 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         "material_volumes_m3": out.volumes,
         "material_volumes_initial_m3": out.volumes_initial,
         "transport": transport,
+        "energy_budget": energy,
         "axial_length_m": scene.axial_length,
         "error": out.failure,
     })
+}
+
+/// A number for JSON: null when it is not finite.
+fn finite(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        json!(x)
+    } else {
+        json!(null)
+    }
 }
 
 /// Writes a run's history.csv and summary.json under `dir`, also for a run that failed
@@ -206,6 +245,9 @@ pub struct SweepRow {
     /// Face-connected regions of each deformable material at the start and the end, as
     /// `rubber 1->1; fluid 1->1` (empty for a failed run).
     pub regions: String,
+    /// Share of C the energy budget finds numerical (see
+    /// [`crate::Outputs::numerical_share_of_c`]; NaN without a budget or a fit).
+    pub numerical_share: f64,
     /// How it ended.
     pub status: RowStatus,
 }
@@ -227,17 +269,17 @@ impl SweepRow {
 }
 
 /// Writes DIR/kc.csv: `freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s` (the contract's columns,
-/// in order), then `loss_angle_deg,loss_factor,cells,steps,K_last_change_rel,
-/// C_last_change_rel,regions,status`; `status` is `ok`, `poor-fit(r2<0.9)`, `unsettled(...)` or
+/// in order), then `loss_angle_deg,loss_factor,numerical_share_of_C,cells,steps,
+/// K_last_change_rel,C_last_change_rel,regions,status`; `status` is `ok`, `poor-fit(r2<0.9)`, `unsettled(...)` or
 /// `error: MESSAGE` (then K, C, r2 are NaN).
 pub fn write_kc(dir: &Path, rows: &[SweepRow]) -> Result<()> {
     let path = dir.join("kc.csv");
     let mut s = String::from(
-        "freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s,loss_angle_deg,loss_factor,cells,steps,K_last_change_rel,C_last_change_rel,regions,status\n",
+        "freq_hz,K_N_per_m,C_Ns_per_m,r2,wall_s,loss_angle_deg,loss_factor,numerical_share_of_C,cells,steps,K_last_change_rel,C_last_change_rel,regions,status\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "{},{:.9e},{:.9e},{:.9},{:.3},{:.6},{:.6e},{},{},{:.4e},{:.4e},{},{}\n",
+            "{},{:.9e},{:.9e},{:.9},{:.3},{:.6},{:.6e},{:.4e},{},{},{:.4e},{:.4e},{},{}\n",
             r.freq,
             r.k,
             r.c,
@@ -245,6 +287,7 @@ pub fn write_kc(dir: &Path, rows: &[SweepRow]) -> Result<()> {
             r.wall_s,
             r.loss_angle_deg(),
             r.fit().loss_factor(r.freq),
+            r.numerical_share,
             r.cells,
             r.steps,
             r.last_change[0],

@@ -493,12 +493,18 @@ pub struct OutputSpec {
     /// Rows of history.csv per drive period (every step is used for the fit regardless).
     #[serde(default = "default_history")]
     pub history_per_period: u32,
+    /// Measure the energy budget every step (shaft work, kinetic and elastic energy,
+    /// viscous dissipation, the numerical loss by phase; summary.json `energy_budget`).
+    /// It costs a few passes over the state a step; the FMU leaves it out.
+    #[serde(default = "default_true")]
+    pub energy_budget: bool,
 }
 
 impl Default for OutputSpec {
     fn default() -> Self {
         OutputSpec {
             history_per_period: default_history(),
+            energy_budget: true,
         }
     }
 }

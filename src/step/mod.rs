@@ -3,6 +3,7 @@
 //! rigid shaft's geometry for the next step.
 
 pub mod advection;
+pub mod energy;
 pub mod interface;
 pub mod momentum;
 pub mod projection;

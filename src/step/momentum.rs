@@ -253,6 +253,9 @@ pub struct ShaftSums<const D: usize> {
     /// Mass of shaft material lumped onto free nodes (cells the shaft cuts); it moves
     /// (nearly) with the shaft, and its inertia is the shaft's, not the bush's.
     pub shaft_mass_on_free: f64,
+    /// Power of the explicit viscous stress, the integral of 2 mu D:D (W per metre in
+    /// 2D; block sums added in order, the same bits on any thread count).
+    pub viscous_power: f64,
 }
 
 /// Assembles the lumped mass, the mixture density and the nodal forces
@@ -298,7 +301,7 @@ pub fn assemble<const D: usize>(
     // holds deformable material, bit 1 it touches the shaft
     let kind = &work.kind;
     let one_cell =
-        |c: usize, nodes: &[usize; MAX_NODES], fa: &mut [[f64; D]; MAX_NODES]| -> (f64, u8) {
+        |c: usize, nodes: &[usize; MAX_NODES], fa: &mut [[f64; D]; MAX_NODES]| -> (f64, u8, f64) {
             let fr = fractions(fields, ndef, c);
             let mut rho = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
             let wt = stress_weights(&rule, &fr);
@@ -315,8 +318,9 @@ pub fn assemble<const D: usize>(
             let flag = u8::from(has_def) | (u8::from(touches) << 1);
             *fa = [[0.0; D]; MAX_NODES];
             if !has_def {
-                return (rho, flag);
+                return (rho, flag, 0.0);
             }
+            let mut power = 0.0;
             let mut vel = [[0.0; D]; 8];
             for a in 0..nn {
                 for k in 0..D {
@@ -337,6 +341,10 @@ pub fn assemble<const D: usize>(
                     }
                     for i in 0..D {
                         sig[i] = 2.0 * mu * l[i][i];
+                        for j in 0..D {
+                            let d = 0.5 * (l[i][j] + l[j][i]);
+                            power += 2.0 * mu * d * d;
+                        }
                     }
                     if D == 2 {
                         sig[2] = mu * (l[0][1] + l[1][0]);
@@ -370,7 +378,7 @@ pub fn assemble<const D: usize>(
                     }
                 }
             }
-            (rho, flag)
+            (rho, flag, w * power)
         };
     // the shaft sums of one cell, in the order of a serial cell loop
     let shaft_sums = |c: usize,
@@ -403,6 +411,7 @@ pub fn assemble<const D: usize>(
         force: [0.0; D],
         bush_mass: 0.0,
         shaft_mass_on_free: 0.0,
+        viscous_power: 0.0,
     };
     if rayon::current_num_threads() == 1 || grid.ncells < crate::par::PAR_MIN {
         // one pass: each cell scatters to its nodes
@@ -410,10 +419,16 @@ pub fn assemble<const D: usize>(
         for f in work.f.iter_mut() {
             f.fill(0.0);
         }
+        let mut block_power = 0.0;
         for c in 0..grid.ncells {
             let nodes = grid.cell_nodes(grid.cell_ijk(c));
             let mut fa = [[0.0; D]; MAX_NODES];
-            let (rho, flag) = one_cell(c, &nodes, &mut fa);
+            let (rho, flag, pw) = one_cell(c, &nodes, &mut fa);
+            block_power += pw;
+            if (c + 1) % CHUNK == 0 || c + 1 == grid.ncells {
+                sums.viscous_power += block_power;
+                block_power = 0.0;
+            }
             work.rho[c] = rho;
             for &node in nodes.iter().take(nn) {
                 work.mass[node] += rho * lumped;
@@ -445,21 +460,30 @@ pub fn assemble<const D: usize>(
     work.cell_flag.resize(grid.ncells, 0);
     {
         let (rho, fcell, flag) = (&mut work.rho, &mut work.fcell, &mut work.cell_flag);
-        rho.par_chunks_mut(CHUNK)
+        let powers: Vec<f64> = rho
+            .par_chunks_mut(CHUNK)
             .zip(fcell.par_chunks_mut(CHUNK * per))
             .zip(flag.par_chunks_mut(CHUNK))
             .enumerate()
-            .for_each(|(b, ((r, f), g))| {
+            .map(|(b, ((r, f), g))| {
+                let mut power = 0.0;
                 for j in 0..r.len() {
                     let c = b * CHUNK + j;
                     let nodes = grid.cell_nodes(grid.cell_ijk(c));
                     let mut fa = [[0.0; D]; MAX_NODES];
-                    (r[j], g[j]) = one_cell(c, &nodes, &mut fa);
+                    let pw;
+                    (r[j], g[j], pw) = one_cell(c, &nodes, &mut fa);
+                    power += pw;
                     for a in 0..nn {
                         f[j * per + a * D..j * per + (a + 1) * D].copy_from_slice(&fa[a]);
                     }
                 }
-            });
+                power
+            })
+            .collect();
+        for p in powers {
+            sums.viscous_power += p;
+        }
     }
     // 2. each node gathers its cells' mass and forces in increasing cell order (the
     //    order of the one-pass scatter, so the same bits)

@@ -1,0 +1,366 @@
+//! The energy budget of a step: kinetic and elastic energy measured between the phases,
+//! the work the shaft does on the bush and the physical viscous dissipation; what is left
+//! over is numerical, and is booked to the phase that lost it.
+//!
+//! Energies are for the grid's own volume (J per metre of thickness in 2D, J for the slab
+//! in 3D), like the unscaled nodal masses and forces.
+//!
+//! The booking. In the exact equations the transport of B and of the fractions, the
+//! transport of velocity, and the rigid bodies' motion through the mesh (with the fill
+//! rule) change no energy, so whatever they change is numerical. The projection removes
+//! the kinetic energy of the velocity change it makes (the energy of the divergent part
+//! of the predicted velocity: a splitting error that vanishes with the step); that is its
+//! loss. The momentum phase, the projection and the B source (which turns the velocity's
+//! strain back into elastic energy) together change the kinetic plus elastic energy by
+//! the shaft's work less the viscous dissipation; what they change beyond that, less the
+//! projection's loss, is the momentum phase's loss (time integration of the stress, the
+//! cut-cell rule). The shaft's work is not split between its deviatoric and pressure
+//! parts: the pressure's work at the shaft reaches the rubber through the projected
+//! velocity and shows up as elastic energy in the B source.
+
+use crate::fields::{Fields, FREE};
+use crate::grid::Grid;
+use crate::material::{Law, Material};
+use crate::step::momentum::{fractions, stress_weights, CutCellRule};
+
+/// Energy a step (or a run) lost to the numerics, by phase (J; positive: dissipated).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct NumericalLoss {
+    /// Force assembly, predictor and B source: the time integration of the stress and
+    /// the cut-cell rule.
+    pub momentum: f64,
+    /// Pressure projection: the kinetic energy of the velocity change it makes, which a
+    /// projection removes beyond the pressure's work (a splitting error, first order in
+    /// the step). The pressure's work itself flows through the projection into the
+    /// deformation and is booked with the momentum phase. With implicit viscosity the
+    /// viscous solves and projections alternate and this stays 0: their loss is the
+    /// momentum phase's.
+    pub projection: f64,
+    /// Transport of the fractions and of B (limiter, det B = 1 after mixing, fallbacks).
+    pub transport: f64,
+    /// Transport of velocity.
+    pub advection: f64,
+    /// Rigid bodies: nodes joining or leaving the shaft, the masses the moved fractions
+    /// give, and the fill rule.
+    pub rigid: f64,
+}
+
+impl NumericalLoss {
+    /// Sum over the phases.
+    pub fn total(&self) -> f64 {
+        self.momentum + self.projection + self.transport + self.advection + self.rigid
+    }
+
+    fn add(&mut self, o: &NumericalLoss) {
+        self.momentum += o.momentum;
+        self.projection += o.projection;
+        self.transport += o.transport;
+        self.advection += o.advection;
+        self.rigid += o.rigid;
+    }
+}
+
+/// The energy budget of a step or a sum of steps (J for the grid's volume).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EnergyBudget {
+    /// Work the shaft did on the bush: minus the force of the bush on the shaft times the
+    /// shaft's displacement over the step.
+    pub work: f64,
+    /// Physical viscous dissipation, the integral of 2 mu D:D.
+    pub viscous: f64,
+    /// Change of kinetic energy (free nodes).
+    pub kinetic_change: f64,
+    /// Change of elastic energy.
+    pub elastic_change: f64,
+    /// What the numerics lost, by phase; `work - viscous - kinetic_change -
+    /// elastic_change` up to round-off.
+    pub numerical: NumericalLoss,
+    /// Sum over the steps of |shaft displacement|^2 / dt (m^2/s): the integral of v^2 dt
+    /// that turns a dissipated energy into a damping coefficient, C = energy / this.
+    pub vv_dt: f64,
+}
+
+impl EnergyBudget {
+    /// Every energy times `s` (to the bush's axial length); `vv_dt` is kept.
+    pub fn scaled(&self, s: f64) -> EnergyBudget {
+        let n = &self.numerical;
+        EnergyBudget {
+            work: self.work * s,
+            viscous: self.viscous * s,
+            kinetic_change: self.kinetic_change * s,
+            elastic_change: self.elastic_change * s,
+            numerical: NumericalLoss {
+                momentum: n.momentum * s,
+                projection: n.projection * s,
+                transport: n.transport * s,
+                advection: n.advection * s,
+                rigid: n.rigid * s,
+            },
+            vv_dt: self.vv_dt,
+        }
+    }
+
+    /// Adds another budget (a later step).
+    pub fn add(&mut self, o: &EnergyBudget) {
+        self.work += o.work;
+        self.viscous += o.viscous;
+        self.kinetic_change += o.kinetic_change;
+        self.elastic_change += o.elastic_change;
+        self.numerical.add(&o.numerical);
+        self.vv_dt += o.vv_dt;
+    }
+
+    /// The damping coefficient that the numerical loss alone would give (N s/m for the
+    /// grid's volume; NaN without shaft motion).
+    pub fn numerical_damping(&self) -> f64 {
+        if self.vv_dt > 0.0 {
+            self.numerical.total() / self.vv_dt
+        } else {
+            f64::NAN
+        }
+    }
+
+    /// The damping coefficient of the physical viscous dissipation alone.
+    pub fn viscous_damping(&self) -> f64 {
+        if self.vv_dt > 0.0 {
+            self.viscous / self.vv_dt
+        } else {
+            f64::NAN
+        }
+    }
+
+    /// The damping coefficient of the shaft's work (what a fit over whole periods of a
+    /// periodic state measures as C).
+    pub fn work_damping(&self) -> f64 {
+        if self.vv_dt > 0.0 {
+            self.work / self.vv_dt
+        } else {
+            f64::NAN
+        }
+    }
+}
+
+/// Kinetic energy of the free nodes, with the lumped masses `mass`.
+pub fn kinetic<const D: usize>(mass: &[f64], kind: &[u8], v: &[Vec<f64>; D]) -> f64 {
+    crate::par::sum_ranges(mass.len(), |r| {
+        let mut s = 0.0;
+        for a in r {
+            if kind[a] == FREE {
+                let mut q = 0.0;
+                for vk in v.iter() {
+                    q += vk[a] * vk[a];
+                }
+                s += mass[a] * q;
+            }
+        }
+        0.5 * s
+    })
+}
+
+/// Kinetic energy of the free nodes' velocity change from `v0` to `v`: what a projection
+/// that makes that change removes (the energy of the part it takes out, a splitting error
+/// that vanishes with the step).
+pub fn kinetic_of_change<const D: usize>(
+    mass: &[f64],
+    kind: &[u8],
+    v: &[Vec<f64>; D],
+    v0: &[Vec<f64>; D],
+) -> f64 {
+    crate::par::sum_ranges(mass.len(), |r| {
+        let mut s = 0.0;
+        for a in r {
+            if kind[a] == FREE {
+                let mut q = 0.0;
+                for k in 0..D {
+                    let d = v[k][a] - v0[k][a];
+                    q += d * d;
+                }
+                s += mass[a] * q;
+            }
+        }
+        0.5 * s
+    })
+}
+
+/// Elastic energy of the neo-Hookean materials, G/2 (tr B - D) per unit volume of the
+/// material, with the weights the cut-cell rule gives the stress: a material's share of a
+/// cell's deformable part times the floored deformable fraction (with the Voigt rule, its
+/// fraction), so that the B source's change of this energy is the stress power of the
+/// forces the assembly computes.
+pub fn elastic<const D: usize>(
+    grid: &Grid<D>,
+    mats: &[Material],
+    rule: CutCellRule,
+    fields: &Fields<D>,
+) -> f64 {
+    let ng = Grid::<D>::GPS;
+    let nsym = Grid::<D>::SYM;
+    let ndef = mats.len();
+    let w = grid.vol / ng as f64;
+    let mut total = 0.0;
+    let mut bi = 0;
+    for (m, mat) in mats.iter().enumerate() {
+        let Law::NeoHookean { g, .. } = mat.law else {
+            continue;
+        };
+        let b = &fields.b[bi];
+        bi += 1;
+        let (sh, ho) = (fields.phi_shaft.as_deref(), fields.phi_housing.as_deref());
+        total += crate::par::sum_ranges(grid.ncells, |r| {
+            let mut s = 0.0;
+            for c in r {
+                // the weight, (phi_m / phi_def) max(phi_def, floor) or phi_m (see
+                // elastic_weights), written out for the one-material case
+                let (own, rest) = if ndef == 1 {
+                    let def = 1.0 - sh.map_or(0.0, |p| p[c]) - ho.map_or(0.0, |p| p[c]);
+                    (def, def)
+                } else {
+                    (fields.phi[m][c], fields.phi[0][c] + fields.phi[1][c])
+                };
+                if own <= 0.0 {
+                    continue;
+                }
+                let wt = match (rule.concentrate, ndef) {
+                    (false, _) => own,
+                    (true, 1) => own.max(rule.floor),
+                    (true, _) => own / rest * rest.max(rule.floor),
+                };
+                let cell = &b[c * ng * nsym..(c + 1) * ng * nsym];
+                let mut tr = 0.0;
+                for q in cell.chunks_exact(nsym) {
+                    for x in &q[..D] {
+                        tr += x;
+                    }
+                }
+                s += wt * (tr - (ng * D) as f64);
+            }
+            0.5 * g * w * s
+        });
+    }
+    total
+}
+
+/// Physical viscous dissipation rate (W for the grid's volume), the integral of 2 mu D:D
+/// with the viscosities and weights the force assembly uses and the velocity `v`.
+pub fn viscous_power<const D: usize>(
+    grid: &Grid<D>,
+    mats: &[Material],
+    rule: CutCellRule,
+    fields: &Fields<D>,
+) -> f64 {
+    if mats.iter().all(|m| m.viscosity() <= 0.0) {
+        return 0.0;
+    }
+    let nn = Grid::<D>::NODES;
+    let ng = Grid::<D>::GPS;
+    let ndef = mats.len();
+    let w = grid.vol / ng as f64;
+    crate::par::sum_ranges(grid.ncells, |r| {
+        let mut s = 0.0;
+        for c in r {
+            let fr = fractions(fields, ndef, c);
+            let wt = stress_weights(&rule, &fr);
+            let mu: f64 = mats
+                .iter()
+                .enumerate()
+                .map(|(m, mat)| wt[m] * mat.viscosity())
+                .sum();
+            if mu <= 0.0 {
+                continue;
+            }
+            let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            for q in 0..ng {
+                let mut l = [[0.0; D]; D];
+                for a in 0..nn {
+                    for i in 0..D {
+                        let vi = fields.v[i][nodes[a]];
+                        for j in 0..D {
+                            l[i][j] += vi * grid.dn_gp[q][a][j];
+                        }
+                    }
+                }
+                let mut dd = 0.0;
+                for i in 0..D {
+                    for j in 0..D {
+                        let d = 0.5 * (l[i][j] + l[j][i]);
+                        dd += d * d;
+                    }
+                }
+                s += 2.0 * mu * dd;
+            }
+        }
+        w * s
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::Grid;
+
+    #[test]
+    fn kinetic_energy_of_a_uniform_motion_is_half_m_v2() {
+        let mass = vec![2.0, 3.0, 5.0];
+        let kind = vec![FREE, crate::fields::SHAFT, FREE];
+        let v = [vec![1.0, 9.0, 2.0], vec![0.5, 9.0, -1.0]];
+        let e = kinetic::<2>(&mass, &kind, &v);
+        // the shaft node does not count
+        let exact = 0.5 * 2.0 * (1.0 + 0.25) + 0.5 * 5.0 * (4.0 + 1.0);
+        assert!((e - exact).abs() < 1e-14, "{e} against {exact}");
+    }
+
+    #[test]
+    fn energies_of_a_simple_shear_match_the_closed_forms() {
+        // the sandwich (rubber below y = 0.5, fluid above, cell faces on the interface)
+        // in uniform simple shear gamma: B = [[1 + g^2, g], [g, 1]] stores G/2 gamma^2 per
+        // unit volume of rubber; the velocity v_x = r y dissipates mu r^2 per unit volume
+        let scene = crate::Scene::load(
+            "couette-sandwich",
+            &[
+                "grid.cells=32".into(),
+                "materials.rubber.viscosity=2.0".into(),
+            ],
+        )
+        .unwrap();
+        let mut s = crate::Sim::<2>::new(&scene).unwrap();
+        let (gamma, rate) = (0.3, 5.0);
+        for blk in s.fields.b[0].chunks_mut(Grid::<2>::SYM) {
+            blk[0] = 1.0 + gamma * gamma;
+            blk[1] = 1.0;
+            blk[2] = gamma;
+        }
+        for a in 0..s.grid.nnodes {
+            let p = s.grid.node_pos(s.grid.node_ijk(a));
+            s.fields.v[0][a] = rate * p[1];
+            s.fields.v[1][a] = 0.0;
+        }
+        let rule = CutCellRule::from_spec(&scene.solver);
+        let vols = s.material_volumes();
+        let names: Vec<&str> = s.mats.iter().map(|m| m.name.as_str()).collect();
+        let r = names.iter().position(|n| *n == "rubber").unwrap();
+        let f = 1 - r;
+        let g = s.mats[r].shear_modulus();
+        let e = elastic(&s.grid, &s.mats, rule, &s.fields);
+        let want = 0.5 * g * gamma * gamma * vols[r];
+        assert!((e / want - 1.0).abs() < 1e-12, "elastic {e} against {want}");
+        let p = viscous_power(&s.grid, &s.mats, rule, &s.fields);
+        let want =
+            rate * rate * (s.mats[r].viscosity() * vols[r] + s.mats[f].viscosity() * vols[f]);
+        assert!((p / want - 1.0).abs() < 1e-12, "viscous {p} against {want}");
+        // the force assembly's own sum of the explicit viscous power is the same
+        let sums = crate::step::momentum::assemble(
+            &s.grid,
+            &s.mats,
+            s.rigid,
+            rule,
+            &s.fields,
+            &mut s.work,
+            true,
+        );
+        let q = sums.viscous_power;
+        assert!(
+            (q / want - 1.0).abs() < 1e-12,
+            "assembly's viscous power {q} against {want}"
+        );
+    }
+}

@@ -1,0 +1,101 @@
+//! The energy budget (step::energy): checked where the answer is known independently. A
+//! purely elastic annulus keeps every joule, so all of its fitted C must be numerical; in
+//! the Stokes annulus the physical dissipation must be the exact C, and the budget's
+//! numerical share what the exact C says.
+
+use eulerbush::verify;
+use eulerbush::{Scene, Simulation};
+
+fn run(name: &str, sets: &[&str]) -> eulerbush::Outputs {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let sc = Scene::load(name, &sets).unwrap();
+    Simulation::new(&sc).unwrap().run(&mut |_, _| {}).unwrap()
+}
+
+/// The elastic annulus at the paper's 5 mm: the budget finds all of C numerical (issue
+/// 8's bound: within 20 %), the work it books is the fit's C, and the loss sits where
+/// the transport and the rigid shaft move B, not in the time integration.
+#[test]
+fn elastic_annulus_c_is_all_numerical() {
+    let o = run(
+        "annulus-elastic",
+        &["grid.cells=32", "drive.amplitude=5e-3", "drive.periods=3"],
+    );
+    let fit = o.fit.unwrap();
+    let e = o.energy.expect("a budget");
+    let share = o.numerical_share_of_c();
+    assert!((share - 1.0).abs() < 0.2, "numerical share {share}");
+    // the work the shaft does over whole periods is what the fit calls C (periodic
+    // state: the stored energy returns)
+    let cw = e.window.work_damping();
+    assert!(
+        (cw / fit.c - 1.0).abs() < 0.05,
+        "C from work {cw}, fit {}",
+        fit.c
+    );
+    // no physical dissipation in a solid without viscosity
+    assert_eq!(e.window.viscous, 0.0);
+    let n = e.window.numerical;
+    let moved = n.transport + n.rigid;
+    assert!(
+        moved > 0.8 * n.total(),
+        "transport {} + rigid {} of {}",
+        n.transport,
+        n.rigid,
+        n.total()
+    );
+    // the elastic energy at the end is of the order of the peak elastic energy K A^2 / 2
+    let peak = 0.5 * fit.k * 25e-6;
+    assert!(
+        e.elastic > 0.0 && e.elastic < 2.0 * peak,
+        "{} {peak}",
+        e.elastic
+    );
+}
+
+/// The Stokes annulus: the physical dissipation 2 mu D:D, as a damping coefficient, is the
+/// exact C within 3 %, and the budget's numerical share is the one the exact C gives
+/// within 0.03. The budget sees only what the discrete operators fail to conserve: the
+/// dissipation of the discrete velocity field is itself off the exact one (measured at 32
+/// cells: +2.2 %, from the cut cells at the shaft), and that error counts as physical. So
+/// the budget says -0.7 % of C is numerical where the exact C says +1.5 %; at 64 cells
+/// -0.35 % against +0.9 % (gap 0.022 -> 0.012, about first order).
+#[test]
+fn fluid_annulus_dissipation_is_the_exact_c() {
+    let rows = verify::annulus_fluid(32, &[]).unwrap();
+    let share = rows
+        .iter()
+        .find(|r| r.error_name == "numerical_share_of_C")
+        .unwrap();
+    assert!(share.error < 0.03, "{share:?}");
+    let o = run("annulus-fluid", &["grid.cells=32", "drive.periods=2"]);
+    let sc = Scene::load("annulus-fluid", &[]).unwrap();
+    let m = &sc.materials["fluid"];
+    let (a, b) = (
+        sc.shaft.as_ref().unwrap().radius,
+        sc.housing.as_ref().unwrap().radius,
+    );
+    let d = sc.drive.as_ref().unwrap();
+    let (_, ce) =
+        eulerbush::exact::annulus_dynamic(0.0, m.viscosity.unwrap(), m.density, d.frequency, a, b);
+    let cv = o.energy.unwrap().window.viscous_damping();
+    assert!(
+        (cv / (ce * sc.axial_length) - 1.0).abs() < 0.03,
+        "viscous C {cv}, exact {}",
+        ce * sc.axial_length
+    );
+}
+
+/// The FMU leaves the budget out, and a scene can switch it off.
+#[test]
+fn budget_is_left_out_when_not_wanted() {
+    let o = run(
+        "annulus-elastic",
+        &[
+            "grid.cells=16",
+            "drive.periods=1",
+            "output.energy_budget=false",
+        ],
+    );
+    assert!(o.energy.is_none() && o.numerical_share_of_c().is_nan());
+}
