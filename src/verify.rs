@@ -43,6 +43,7 @@ pub const CASES: &[&str] = &[
     "annulus-elastic",
     "annulus-elastic-5mm",
     "annulus-elastic-5mm-upwind",
+    "annulus-elastic-5mm-tvd",
     "annulus-fluid",
     "kv-annulus",
     "couette-sandwich",
@@ -593,6 +594,7 @@ pub fn run_case(case: &str, cells: usize) -> Result<Vec<Row>> {
         "annulus-elastic-5mm-upwind" => {
             annulus_elastic_5mm(cells, &["solver.scheme=\"upwind\"".into()])
         }
+        "annulus-elastic-5mm-tvd" => annulus_elastic_5mm(cells, &["solver.scheme=\"tvd\"".into()]),
         "annulus-fluid" => annulus_fluid(cells, &[]),
         "kv-annulus" => kv_annulus(cells, &[]),
         "couette-sandwich" | "couette-sandwich-midcell" => sandwich(cells, &[]),
@@ -612,8 +614,14 @@ pub fn resolutions(case: &str, quick: bool) -> Vec<usize> {
     match (case, quick) {
         ("annulus-elastic", false) => vec![24, 32, 48, 64, 96],
         ("annulus-elastic", true) => vec![16, 24, 32, 48],
-        ("annulus-elastic-5mm" | "annulus-elastic-5mm-upwind", false) => vec![32, 48, 64, 96],
-        ("annulus-elastic-5mm" | "annulus-elastic-5mm-upwind", true) => vec![32, 48],
+        (
+            "annulus-elastic-5mm" | "annulus-elastic-5mm-upwind" | "annulus-elastic-5mm-tvd",
+            false,
+        ) => vec![32, 48, 64, 96],
+        (
+            "annulus-elastic-5mm" | "annulus-elastic-5mm-upwind" | "annulus-elastic-5mm-tvd",
+            true,
+        ) => vec![32, 48],
         ("annulus-fluid", false) => vec![24, 32, 48, 64],
         ("annulus-fluid", true) => vec![16, 20, 24, 32],
         ("kv-annulus", false) => vec![24, 32, 48, 64],

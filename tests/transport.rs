@@ -186,12 +186,14 @@ fn cavity_disc_orbit_and_area() {
 
 /// The bonded elastic annulus at the paper's 5 mm, 200 Hz, at the 64 cells: K
 /// within 3 % of the Lagrangian large-deformation reference 4.2207e9 N/m per m
-/// (REFERENCE.md section 6; measured -0.4 %), and the numerical loss factor w C / K
-/// (exactly 0) below 0.03 (measured 0.025: the target of 0.01 is not reached; it
-/// converges at first order, 0.015 at 96 cells). The code before per-material transport
-/// gave K -15 % and 0.096 here. The same grid at 0.1 mm: K within 1 % of the exact
-/// 4.2070e9 (measured +0.13 %). And the second-order B transport beats the paper's upwind
-/// at 32 cells (0.082 against 0.175).
+/// (REFERENCE.md section 6) with every scheme, and the numerical loss factor w C / K
+/// (exactly 0): the default third-order quickest below 0.022 (measured 0.0176) and below
+/// tvd's (measured 0.025; the target of 0.01 is not reached). The code before
+/// per-material transport gave K -15 % and 0.096 here. The same grid at 0.1 mm: K within
+/// 1 % of the exact 4.2070e9 (measured +0.13 %), and with tvd the loss factor below 1e-4
+/// (measured 2e-5; 4.3e-4 before the reaction force took the pressure at the force's
+/// instant, a timing error of the fitted C of about K dt / 2). And tvd beats the paper's upwind at
+/// 32 cells (0.082 against 0.175).
 #[test]
 fn annulus_at_5mm_keeps_its_stiffness() {
     let row = |n: usize, scheme: &str| {
@@ -201,10 +203,20 @@ fn annulus_at_5mm_keeps_its_stiffness() {
         eprintln!("{n} {scheme}: {}", rows[0].detail);
         (rows[0].error, rows[1].error)
     };
-    let (k64, l64) = row(64, "tvd");
-    assert!(k64 < 0.03 && l64 < 0.03, "64: K_rel {k64}, loss {l64}");
+    let (k64, l64) = row(64, "quickest");
+    assert!(k64 < 0.03 && l64 < 0.022, "64: K_rel {k64}, loss {l64}");
+    let (k64t, l64t) = row(64, "tvd");
+    assert!(
+        k64t < 0.03 && l64 < l64t,
+        "64 tvd: K_rel {k64t}, loss {l64t} against {l64}"
+    );
     let small = eulerbush::verify::annulus_elastic(64, &[]).unwrap();
     assert!(small[0].error < 0.01, "0.1 mm: {}", small[0].detail);
+    // quickest's transport loses less, and the momentum phase's small energy gain shows
+    // (measured w C / K = -2.1e-4, against -2.3e-5 with tvd, whose transport loss cancels it)
+    assert!(small[1].error < 3e-4, "0.1 mm: {}", small[1].detail);
+    let small = eulerbush::verify::annulus_elastic(64, &["solver.scheme=\"tvd\"".into()]).unwrap();
+    assert!(small[1].error < 1e-4, "0.1 mm, tvd: {}", small[1].detail);
     let (_, l32) = row(32, "tvd");
     let (_, l32u) = row(32, "upwind");
     assert!(l32 < 0.6 * l32u, "tvd {l32} against upwind {l32u}");
@@ -350,8 +362,10 @@ shear_modulus = 1.0e-3
         sim.kin.x
     );
     assert!(sim.kin.x[0] > 2e-3, "the shaft moved {:?}", sim.kin.x);
-    // the velocity stays uniform to ~1e-9 m/s, whose gradient the B source integrates
-    // (measured 3.6e-8); a cell emptied by the shaft and refilled with B = I gave 6.3e-3
+    // the velocity stays uniform to ~1e-8 m/s, whose gradient the B source integrates
+    // (measured with the default quickest 1.8e-8 and 2.9e-7, no growth to 1600 steps;
+    // with tvd 1e-9 and 3.6e-8); a cell emptied by the shaft and refilled with B = I gave
+    // 6.3e-3
     assert!(dv < 1e-7, "max |v - U| = {dv:e}");
     assert!(worst < 1e-6, "max |B - B0| = {worst:e}");
 }

@@ -360,10 +360,30 @@ pub enum Scheme {
     /// First-order upwind (the paper's scheme).
     Upwind,
     /// B carried with second-order, time-centred face values limited by van Leer's
-    /// limiter (velocity stays upwind). The default: at the paper's 5 mm it takes the
-    /// elastic annulus's numerical loss factor from 0.069 (upwind) to 0.025 at 64 cells.
-    #[default]
+    /// limiter (velocity stays upwind). At the paper's 5 mm it takes the elastic annulus's
+    /// numerical loss factor from 0.069 (upwind) to 0.025 at 64 cells.
     Tvd,
+    /// The default. Third order in space and time: Leonard's QUICKEST face value,
+    /// `(B_d + B_a)/2 - nu/2 (B_a - B_d) - (1 - nu^2)/6 (B_a - 2 B_d + B_u)`, unlimited (a
+    /// cell it would leave not positive definite takes the first-order update, as with
+    /// tvd). The elastic annulus at 5 mm and 64 cells: loss factor 0.016 against tvd's
+    /// 0.025, K +0.5 % against -0.4 % of the Lagrangian reference.
+    #[default]
+    Quickest,
+}
+
+/// Transport schemes of the nodal velocity.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum VelocityScheme {
+    /// First-order upwind (the paper's scheme). The default: with quickest the bush at 90 %
+    /// stroke and 32 cells (the stress suite's case) lets fluid reach the cells the shaft
+    /// cuts, and the fill rule loses 4.7e-3 of its volume (2.7e-4 with upwind velocity).
+    #[default]
+    Upwind,
+    /// The third-order upwind-biased time-centred update along each axis, with the cross
+    /// terms of the time-centring (see `step::advection`).
+    Quickest,
 }
 
 /// How the deviatoric stress of a cell cut by a rigid body is weighted.
@@ -431,9 +451,12 @@ pub struct SolverSpec {
     /// the rigid body (so that nodes on the surface belong to it, for shaft and housing alike).
     #[serde(default = "default_snap")]
     pub node_snap: f64,
-    /// Advection scheme for velocity and B.
+    /// Transport scheme for B.
     #[serde(default)]
     pub scheme: Scheme,
+    /// Transport scheme for velocity.
+    #[serde(default)]
+    pub velocity_scheme: VelocityScheme,
     /// Time integration of the viscous stress.
     #[serde(default)]
     pub viscous: ViscousIntegration,
@@ -473,7 +496,8 @@ impl Default for SolverSpec {
             cut_cell: CutCell::Concentrated,
             cut_cell_min_fraction: default_cut_min(),
             node_snap: default_snap(),
-            scheme: Scheme::Tvd,
+            scheme: Scheme::Quickest,
+            velocity_scheme: VelocityScheme::Upwind,
             viscous: ViscousIntegration::Auto,
             poisson_tolerance: default_tol(),
             poisson_max_iterations: default_max_iter(),

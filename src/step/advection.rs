@@ -1,9 +1,16 @@
-//! Transport of velocity and of cell quantities (B, material shares) by the scheme the
-//! scene selects. Only first-order upwind (the paper's scheme) exists today; the
-//! [`Scheme`] switch is where higher-order schemes will plug in.
+//! Transport of velocity on the node lattice, and the paper's upwind transport of cell
+//! quantities (kept for comparison; the materials and B move by [`super::interface`]).
 //!
 //! Velocity is advected on the node lattice, non-conservatively, with the node's own
-//! velocity. Cell quantities use the face velocities (mean normal velocity of the face's
+//! velocity (`solver.velocity_scheme`): first-order upwind (the paper's scheme, the
+//! default), or with [`VelocityScheme::Quickest`] the third-order upwind-biased, time-centred update along each axis,
+//! `v_i - nu (v_d - v_u)/2 + nu^2/2 (v_d - 2 v_i + v_u) + nu (1 - nu^2)/6 (v_d - 3 v_i +
+//! 3 v_u - v_uu)` (d downstream, u and uu the two nodes upstream, nu the node's Courant
+//! number), exact for cubics and for nu = 1; a node without two upstream neighbours and one
+//! downstream (a domain boundary) takes the upwind update. The axes' increments are added
+//! (unsplit) with the cross terms of the time-centring, dt^2 u_k u_l d_k d_l v by central
+//! differences (without them the unsplit update grows long oblique waves: a uniform
+//! velocity carried obliquely with a shaft drifted by 1e-6 m/s in 400 steps). Cell quantities use the face velocities (mean normal velocity of the face's
 //! nodes) in the non-conservative upwind form q -= dt sum_k [u-^+ (q - q_-) + u+^- (q_+ - q)]/h_k,
 //! which keeps a uniform field exactly uniform (Galilean invariance) and is monotone for
 //! sum_k |u_k| dt / h_k <= 1.
@@ -11,11 +18,11 @@
 use crate::fields::FREE;
 use crate::grid::Grid;
 use crate::par::SharedMut;
-use crate::scene::schema::Scheme;
+use crate::scene::schema::{Scheme, VelocityScheme};
 
 /// Advects the nodal velocity; constrained nodes are left for the caller to reset.
 pub fn advect_velocity<const D: usize>(
-    _scheme: Scheme,
+    scheme: VelocityScheme,
     grid: &Grid<D>,
     kind: &[u8],
     v: &mut [Vec<f64>; D],
@@ -27,6 +34,7 @@ pub fn advect_velocity<const D: usize>(
     }
     let out: [SharedMut; D] = std::array::from_fn(|k| SharedMut(v[k].as_mut_ptr()));
     let tmp = &*tmp;
+    let third = scheme == VelocityScheme::Quickest;
     crate::par::for_each_range(grid.nnodes, |range| {
         for a in range {
             if kind[a] != FREE {
@@ -44,8 +52,50 @@ pub fn advect_velocity<const D: usize>(
                     continue;
                 };
                 let c = u[k].abs() * dt / grid.h[k];
+                let far = if third {
+                    let down = grid.node_neighbour(ijk, k, -dir);
+                    let uu = grid.node_neighbour(grid.node_ijk(nb), k, dir);
+                    down.zip(uu)
+                } else {
+                    None
+                };
+                if let Some((dn, uu)) = far {
+                    let (c2, c3) = (0.5 * c * c, c * (1.0 - c * c) / 6.0);
+                    for m in 0..D {
+                        let (vd, vi, vu, vuu) = (tmp[m][dn], tmp[m][a], tmp[m][nb], tmp[m][uu]);
+                        dv[m] += -0.5 * c * (vd - vu)
+                            + c2 * (vd - 2.0 * vi + vu)
+                            + c3 * (vd - 3.0 * vi + 3.0 * vu - vuu);
+                    }
+                    continue;
+                }
                 for m in 0..D {
                     dv[m] += c * (tmp[m][nb] - tmp[m][a]);
+                }
+            }
+            if third {
+                // the cross terms of the time-centring, dt^2 u_k u_l d_k d_l v (central):
+                // without them the unsplit update grows long oblique waves
+                for k in 0..D {
+                    for l in k + 1..D {
+                        let ckl = u[k] * u[l] * dt * dt / (grid.h[k] * grid.h[l]);
+                        if ckl == 0.0 {
+                            continue;
+                        }
+                        let corner = |dk: isize, dl: isize| {
+                            grid.node_neighbour(ijk, k, dk)
+                                .and_then(|n| grid.node_neighbour(grid.node_ijk(n), l, dl))
+                        };
+                        if let (Some(pp), Some(pm), Some(mp), Some(mm)) =
+                            (corner(1, 1), corner(1, -1), corner(-1, 1), corner(-1, -1))
+                        {
+                            for m in 0..D {
+                                dv[m] += 0.25
+                                    * ckl
+                                    * (tmp[m][pp] - tmp[m][pm] - tmp[m][mp] + tmp[m][mm]);
+                            }
+                        }
+                    }
                 }
             }
             for m in 0..D {
@@ -122,4 +172,63 @@ pub fn advect_cells<const D: usize>(
             }
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Mean error of a sine wave of v_y carried once around a periodic box by a uniform
+    /// v_x = 1 at Courant number 0.25 (v_x itself stays exact).
+    fn translate(n: usize, scheme: VelocityScheme) -> f64 {
+        let h = 1.0 / n as f64;
+        let grid = Grid::<2>::new([n, 4], [h, h], [0.0, 0.0], [true, true]);
+        let kind = vec![FREE; grid.nnodes];
+        let wave = |x: f64| (2.0 * std::f64::consts::PI * x).sin();
+        let x: Vec<f64> = (0..grid.nnodes)
+            .map(|a| grid.node_pos(grid.node_ijk(a))[0])
+            .collect();
+        let mut v = [vec![1.0; grid.nnodes], x.iter().map(|&x| wave(x)).collect()];
+        let mut tmp = [vec![0.0; grid.nnodes], vec![0.0; grid.nnodes]];
+        let dt = 0.25 * h;
+        for _ in 0..4 * n {
+            advect_velocity(scheme, &grid, &kind, &mut v, &mut tmp, dt);
+        }
+        assert!(v[0].iter().all(|&u| u == 1.0));
+        v[1].iter()
+            .zip(&x)
+            .map(|(a, &x)| (a - wave(x)).abs())
+            .sum::<f64>()
+            / grid.nnodes as f64
+    }
+
+    /// The QUICKEST velocity update converges at third order (fitted over 32..128, all
+    /// three points), upwind at first, and QUICKEST is the more accurate at every size.
+    #[test]
+    fn quickest_velocity_is_third_order() {
+        let ns = [32usize, 64, 128];
+        let order = |e: &[f64]| {
+            let x: Vec<f64> = ns.iter().map(|&n| (n as f64).ln()).collect();
+            let y: Vec<f64> = e.iter().map(|v| v.ln()).collect();
+            let (mx, my) = (x.iter().sum::<f64>() / 3.0, y.iter().sum::<f64>() / 3.0);
+            let num: f64 = x.iter().zip(&y).map(|(a, b)| (a - mx) * (b - my)).sum();
+            let den: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
+            -num / den
+        };
+        let q: Vec<f64> = ns
+            .iter()
+            .map(|&n| translate(n, VelocityScheme::Quickest))
+            .collect();
+        let u: Vec<f64> = ns
+            .iter()
+            .map(|&n| translate(n, VelocityScheme::Upwind))
+            .collect();
+        let (pq, pu) = (order(&q), order(&u));
+        eprintln!("quickest {pq}: {q:?}; upwind {pu}: {u:?}");
+        assert!(pq > 2.7, "quickest order {pq}: {q:?}");
+        assert!((0.6..1.2).contains(&pu), "upwind order {pu}: {u:?}");
+        for (a, b) in q.iter().zip(&u) {
+            assert!(a < b);
+        }
+    }
 }

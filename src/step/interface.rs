@@ -46,7 +46,8 @@
 //! the paper's scheme) or, with [`Scheme::Tvd`], a second-order time-centred value
 //! `B_d + (1 - nu)/2 psi (B_a - B_d)` with van Leer's limiter psi(r) of one ratio per
 //! sub-field, r = (B_d - B_u) : (B_a - B_d) / |B_a - B_d|^2, so that `B_f` is a convex
-//! combination of two symmetric positive definite tensors. A donor whose upstream cell
+//! combination of two symmetric positive definite tensors; with [`Scheme::Quickest`],
+//! Leonard's unlimited third-order face value (see there). A donor whose upstream cell
 //! holds none of the material (the shaft behind a cut cell) takes the first-order value.
 //! A cell and face without the material carries no B: no B comes out of the shaft, the
 //! housing or the fluid. Where a second-order update would leave B not positive definite,
@@ -298,6 +299,22 @@ fn limited_flux<const D: usize>(
     }
 }
 
+/// A cell whose deformable part is this much one material is away from its interfaces
+/// (the quickest scheme's third-order stencil needs three such cells).
+const FULL: f64 = 1.0 - 1e-9;
+
+/// The third-order B flux of a face, `qf = sf B_f` with Leonard's QUICKEST face value
+/// `B_f = (B_d + B_a)/2 - nu/2 (B_a - B_d) - (1 - nu^2)/6 (B_a - 2 B_d + B_u)` per
+/// component (unlimited).
+#[inline]
+fn quickest_flux(qf: &mut [f64], bd: &[f64], ba: &[f64], bu: &[f64], sf: f64, nu: f64) {
+    let c3 = (1.0 - nu * nu) / 6.0;
+    for j in 0..qf.len() {
+        let (d, a, u) = (bd[j], ba[j], bu[j]);
+        qf[j] = sf * (0.5 * (d + a) - 0.5 * nu * (a - d) - c3 * (a - 2.0 * d + u));
+    }
+}
+
 /// `out = s x` (a first-order B flux).
 #[inline]
 fn scaled(out: &mut [f64], x: &[f64], s: f64) {
@@ -440,7 +457,8 @@ impl<const D: usize> Transport<'_, D> {
         let ns = Grid::<D>::SYM;
         let per = ng * ns;
         let walk = Walk::new(grid);
-        let tvd = self.scheme == Scheme::Tvd;
+        let tvd = self.scheme != Scheme::Upwind;
+        let third = self.scheme == Scheme::Quickest;
         let cell_area = grid.h[0] * grid.h[1];
         // 1. fluxes through the + face of every cell, in blocks of cells that each write
         //    their own cells' fluxes (in parallel on large grids)
@@ -559,7 +577,17 @@ impl<const D: usize> Transport<'_, D> {
                         };
                         let ba = &car.b[a * per..(a + 1) * per];
                         let bu = &car.b[u * per..(u + 1) * per];
-                        limited_flux::<D>(qf, bd, ba, bu, sign * f, nu);
+                        // third order where the stencil's three cells hold no other
+                        // deformable material; at interfaces the bounded tvd value
+                        let full = |c: usize| {
+                            let all: f64 = (0..nm).map(|m| alr[m][c]).sum();
+                            alr[mm][c] >= FULL * all
+                        };
+                        if third && full(d) && full(a) && full(u) {
+                            quickest_flux(qf, bd, ba, bu, sign * f, nu);
+                        } else {
+                            limited_flux::<D>(qf, bd, ba, bu, sign * f, nu);
+                        }
                     }
                     grid.next_cell(&mut ijk);
                 }
@@ -967,7 +995,7 @@ mod tests {
 
     /// The tvd face value is second order for a smooth tensor field carried once around a
     /// periodic box (fitted over 32..128, against about 1 for upwind), and always more
-    /// accurate than upwind.
+    /// accurate than upwind; the quickest face value third order.
     #[test]
     fn tvd_b_is_second_order_for_smooth_fields() {
         let ns = [32, 64, 128];
@@ -994,6 +1022,17 @@ mod tests {
         eprintln!("tvd {pt}: {tvd:?}; upwind {pu}: {up:?}");
         for (t, u) in tvd.iter().zip(&up) {
             assert!(t < u);
+        }
+        // QUICKEST's face value is third order, and more accurate than tvd at every size
+        let q: Vec<f64> = ns
+            .iter()
+            .map(|&n| translate_error(n, Scheme::Quickest))
+            .collect();
+        let pq = fit(&q);
+        eprintln!("quickest {pq}: {q:?}");
+        assert!(pq > 2.5, "quickest order {pq}: {q:?}");
+        for (a, t) in q.iter().zip(&tvd) {
+            assert!(a < t);
         }
     }
 
