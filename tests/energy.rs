@@ -58,8 +58,8 @@ fn elastic_annulus_c_is_all_numerical() {
 /// within 0.03. The budget sees only what the discrete operators fail to conserve: the
 /// dissipation of the discrete velocity field is itself off the exact one (measured at 32
 /// cells: +2.2 %, from the cut cells at the shaft), and that error counts as physical. So
-/// the budget says -0.7 % of C is numerical where the exact C says +1.5 %; at 64 cells
-/// -0.35 % against +0.9 % (gap 0.022 -> 0.012, about first order).
+/// the budget says -1.0 % of C is numerical where the exact C says +1.2 %; at 64 cells
+/// -0.6 % against +0.6 % (gap 0.021 -> 0.012, about first order).
 #[test]
 fn fluid_annulus_dissipation_is_the_exact_c() {
     let rows = verify::annulus_fluid(32, &[]).unwrap();
