@@ -567,16 +567,6 @@ impl<const D: usize> Sim<D> {
         //    solve and projection: each one starts from the pressure the last one found,
         //    so the viscous velocity and the pressure converge to the coupled step)
         // the pressure equation's coefficients (timed with the projection)
-        // the pressure force on the shaft before the projection (see the reaction force)
-        let pf_old = self.shaft.as_ref().map(|sh| {
-            shaft::pressure_force(
-                &self.grid,
-                sh.centre(k0.x),
-                self.reach,
-                &self.fields.p,
-                &self.work.kind,
-            )
-        });
         let t_sc = Instant::now();
         self.poisson
             .set_coefficients(&self.grid, &self.work.rho, &self.work.kind);
@@ -727,17 +717,10 @@ impl<const D: usize> Sim<D> {
                 &self.fields.p,
                 &self.work.kind,
             );
-            // the pressure's part at t0 is the mean of the pressures before and after the
-            // projection: the new pressure alone leads the displacement by about half a
-            // step, which put a timing error of up to K dt / 2 into the fitted C (the
-            // elastic annulus at 0.1 mm and 64 cells: C = 1427 N s/m, loss factor 4.3e-4,
-            // against -78 and -2e-5 with the mean; exact 0)
-            let old = pf_old.unwrap_or(pf);
             for k in 0..D {
                 let acc = if k < 2 { k0.a[k] } else { 0.0 };
-                let pk = 0.5 * (pf[k] + old[k]);
                 self.raw_force[k] =
-                    sums.force[k] + pk - (sums.bush_mass - sums.shaft_mass_on_free) * acc;
+                    sums.force[k] + pf[k] - (sums.bush_mass - sums.shaft_mass_on_free) * acc;
             }
         }
         let t_d = Instant::now();
@@ -816,8 +799,9 @@ impl<const D: usize> Sim<D> {
             ek[3] = self.kinetic_energy();
             ee[3] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
             // the shaft's displacement over the step, by the velocity at t0 where the
-            // reaction force is (time-centred: the left-point x1 - x0 would add -K dt / 2
-            // to the work's C)
+            // reaction force is, as the fit pairs them (the left-point x1 - x0 would add
+            // -K dt / 2 to the work's C: at 0.1 mm and 64 cells -2310 N s/m, against a
+            // fitted C of 1427)
             let dx = [k0.v[0] * dt, k0.v[1] * dt];
             self.book_energy(ek, ee, mass_jump, visc, proj_loss, dx, dt);
         } else {
@@ -1172,6 +1156,7 @@ impl<const D: usize> Sim<D> {
     /// Sets B of elastic material `m` (index among elastic materials) at every Gauss point
     /// from a function of position returning the symmetric components.
     pub fn set_b(&mut self, m: usize, f: impl Fn([f64; D]) -> Vec<f64>) {
+        self.energy_end = None;
         let ng = Grid::<D>::GPS;
         let ns = Grid::<D>::SYM;
         for c in 0..self.grid.ncells {

@@ -2,6 +2,15 @@
 //! purely elastic annulus keeps every joule, so all of its fitted C must be numerical; in
 //! the Stokes annulus the physical dissipation must be the exact C, and the budget's
 //! numerical share what the exact C says.
+//!
+//! What these can and cannot catch: the budget closes by construction (the phases' losses
+//! add up to the work less the viscous dissipation and the energy changes), and the work
+//! pairs the force and the velocity at t0 as the fit does, so for the elastic annulus the
+//! share near 1 says that the run is periodic and the work is the fit's, not that the
+//! phases are booked right. The phase split is checked only by where the loss must be
+//! (the transport and the rigid bodies, not the time integration); the energies
+//! themselves by closed forms (unit tests in src/step/energy.rs); the viscous dissipation
+//! by the exact Stokes C.
 
 use eulerbush::verify;
 use eulerbush::{Scene, Simulation};

@@ -366,8 +366,12 @@ pub enum Scheme {
     /// The default. Third order in space and time: Leonard's QUICKEST face value,
     /// `(B_d + B_a)/2 - nu/2 (B_a - B_d) - (1 - nu^2)/6 (B_a - 2 B_d + B_u)`, unlimited (a
     /// cell it would leave not positive definite takes the first-order update, as with
-    /// tvd). The elastic annulus at 5 mm and 64 cells: loss factor 0.016 against tvd's
-    /// 0.025, K +0.5 % against -0.4 % of the Lagrangian reference.
+    /// tvd); a face whose three stencil cells do not all hold the carrying material alone
+    /// among the deformable ones (an interface with the fluid) takes the bounded tvd value,
+    /// since the unlimited one piles large B into the interface's round-off traces of
+    /// rubber (bush-model1, 48 cells: a largest trace of B over 1e3). The elastic annulus
+    /// at 5 mm and 64 cells: loss factor 0.0165 against tvd's 0.025, K +0.5 % against
+    /// -0.4 % of the Lagrangian reference.
     #[default]
     Quickest,
 }

@@ -9,8 +9,9 @@
 //! number), exact for cubics and for nu = 1; a node without two upstream neighbours and one
 //! downstream (a domain boundary) takes the upwind update. The axes' increments are added
 //! (unsplit) with the cross terms of the time-centring, dt^2 u_k u_l d_k d_l v by central
-//! differences (without them the unsplit update grows long oblique waves: a uniform
-//! velocity carried obliquely with a shaft drifted by 1e-6 m/s in 400 steps). Cell quantities use the face velocities (mean normal velocity of the face's
+//! differences; the third-order mixed terms are left out, so oblique motion converges at
+//! second order (without the cross terms, at first; and a uniform velocity carried
+//! obliquely with a shaft drifted by 1e-6 m/s in 400 steps). Cell quantities use the face velocities (mean normal velocity of the face's
 //! nodes) in the non-conservative upwind form q -= dt sum_k [u-^+ (q - q_-) + u+^- (q_+ - q)]/h_k,
 //! which keeps a uniform field exactly uniform (Galilean invariance) and is monotone for
 //! sum_k |u_k| dt / h_k <= 1.
@@ -178,28 +179,45 @@ pub fn advect_cells<const D: usize>(
 mod tests {
     use super::*;
 
-    /// Mean error of a sine wave of v_y carried once around a periodic box by a uniform
-    /// v_x = 1 at Courant number 0.25 (v_x itself stays exact).
-    fn translate(n: usize, scheme: VelocityScheme) -> f64 {
+    /// Mean error of a wave of v_z carried once around a periodic square by a uniform
+    /// in-plane velocity `u` (3D, one cell thick, so v_z is a passive scalar and the
+    /// in-plane velocity stays exact) at Courant number 0.25 along the faster axis; the
+    /// wave is sin 2 pi (x + y) when both components are set (oblique: the cross terms
+    /// matter), sin 2 pi x otherwise.
+    fn translate_with(n: usize, scheme: VelocityScheme, u: [f64; 2]) -> f64 {
         let h = 1.0 / n as f64;
-        let grid = Grid::<2>::new([n, 4], [h, h], [0.0, 0.0], [true, true]);
+        let grid = Grid::<3>::new([n, n, 1], [h, h, h], [0.0; 3], [true, true, true]);
         let kind = vec![FREE; grid.nnodes];
-        let wave = |x: f64| (2.0 * std::f64::consts::PI * x).sin();
-        let x: Vec<f64> = (0..grid.nnodes)
-            .map(|a| grid.node_pos(grid.node_ijk(a))[0])
+        let oblique = u[1] != 0.0;
+        let wave = |p: [f64; 3]| {
+            let s = if oblique { p[0] + p[1] } else { p[0] };
+            (2.0 * std::f64::consts::PI * s).sin()
+        };
+        let pos: Vec<[f64; 3]> = (0..grid.nnodes)
+            .map(|a| grid.node_pos(grid.node_ijk(a)))
             .collect();
-        let mut v = [vec![1.0; grid.nnodes], x.iter().map(|&x| wave(x)).collect()];
-        let mut tmp = [vec![0.0; grid.nnodes], vec![0.0; grid.nnodes]];
-        let dt = 0.25 * h;
+        let mut v = [
+            vec![u[0]; grid.nnodes],
+            vec![u[1]; grid.nnodes],
+            pos.iter().map(|&p| wave(p)).collect(),
+        ];
+        let mut tmp: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.nnodes]);
+        let umax = u[0].abs().max(u[1].abs());
+        let dt = 0.25 * h / umax;
+        // one period of the wave: a unit length along the faster axis
         for _ in 0..4 * n {
             advect_velocity(scheme, &grid, &kind, &mut v, &mut tmp, dt);
         }
-        assert!(v[0].iter().all(|&u| u == 1.0));
-        v[1].iter()
-            .zip(&x)
-            .map(|(a, &x)| (a - wave(x)).abs())
+        assert!(v[0].iter().all(|&x| x == u[0]) && v[1].iter().all(|&x| x == u[1]));
+        v[2].iter()
+            .zip(&pos)
+            .map(|(a, &p)| (a - wave(p)).abs())
             .sum::<f64>()
             / grid.nnodes as f64
+    }
+
+    fn translate(n: usize, scheme: VelocityScheme) -> f64 {
+        translate_with(n, scheme, [-1.0, 0.0])
     }
 
     /// The QUICKEST velocity update converges at third order (fitted over 32..128, all
@@ -230,5 +248,29 @@ mod tests {
         for (a, b) in q.iter().zip(&u) {
             assert!(a < b);
         }
+    }
+
+    /// Oblique motion (u = (1, 1) carrying sin 2 pi (x + y), a whole period, Courant 0.25):
+    /// with the cross terms of the time-centring the update converges at second order
+    /// (fitted over 32..128: measured 1.99; the third-order mixed terms of the
+    /// time-centring are left out) and is 30 times more accurate than upwind at 32 cells;
+    /// without the cross terms it is first order (measured 1.07, error 0.22 at 32).
+    #[test]
+    fn quickest_velocity_is_accurate_for_oblique_motion() {
+        let ns = [32usize, 64, 128];
+        let e: Vec<f64> = ns
+            .iter()
+            .map(|&n| translate_with(n, VelocityScheme::Quickest, [1.0, 1.0]))
+            .collect();
+        let x: Vec<f64> = ns.iter().map(|&n| (n as f64).ln()).collect();
+        let y: Vec<f64> = e.iter().map(|v| v.ln()).collect();
+        let (mx, my) = (x.iter().sum::<f64>() / 3.0, y.iter().sum::<f64>() / 3.0);
+        let num: f64 = x.iter().zip(&y).map(|(a, b)| (a - mx) * (b - my)).sum();
+        let den: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
+        let p = -num / den;
+        let up = translate_with(32, VelocityScheme::Upwind, [1.0, 1.0]);
+        eprintln!("oblique quickest {p}: {e:?}; upwind at 32: {up}");
+        assert!(p > 1.8, "oblique order {p}: {e:?}");
+        assert!(e[0] < 0.1 * up, "quickest {} against upwind {up}", e[0]);
     }
 }

@@ -17,6 +17,13 @@
 //! cut-cell rule). The shaft's work is not split between its deviatoric and pressure
 //! parts: the pressure's work at the shaft reaches the rubber through the projected
 //! velocity and shows up as elastic energy in the B source.
+//!
+//! The shaft's work is the reaction force at t0 times the shaft's velocity at t0 times the
+//! step, the pairing the K, C fit makes, so that over whole periods of a periodic state
+//! the work as a damping coefficient is the fitted C (to four digits in the runs of
+//! docs/verification.md). The reaction force leaves out the inertia of the shaft material
+//! lumped on free nodes, whose kinetic energy the free nodes hold: that exchange is
+//! periodic and cancels over whole periods.
 
 use crate::fields::{Fields, FREE};
 use crate::grid::Grid;
@@ -40,8 +47,9 @@ pub struct NumericalLoss {
     pub transport: f64,
     /// Transport of velocity.
     pub advection: f64,
-    /// Rigid bodies: nodes joining or leaving the shaft, the masses the moved fractions
-    /// give, and the fill rule.
+    /// Rigid bodies: nodes joining or leaving the shaft, the fill rule, and the kinetic
+    /// energy change from the new lumped masses at the next assembly (the shaft's move,
+    /// and with two deformable materials of different densities also their transport).
     pub rigid: f64,
 }
 
