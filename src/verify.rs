@@ -206,21 +206,6 @@ pub fn annulus_fluid(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
     let truth = (fit.c - ce) / fit.c;
     let share = o.numerical_share_of_c();
     let visc = o.energy.map_or(f64::NAN, |e| e.window.viscous_damping());
-    let budget = Row {
-        case: "annulus-fluid".into(),
-        scheme: scheme_of(&sc),
-        cells: o.cells,
-        steps: o.steps,
-        dt_s: o.dt_mean,
-        wall_s: o.wall_s,
-        error_name: "numerical_share_of_C".into(),
-        error: (share - truth).abs(),
-        observed_order: None,
-        detail: format!(
-            "energy budget: {share:.4} of C numerical, exact C says {truth:.4}; viscous \
-             dissipation as C {visc:.5e} against exact {ce:.5e}"
-        ),
-    };
     let main = Row {
         case: "annulus-fluid".into(),
         scheme: scheme_of(&sc),
@@ -235,6 +220,15 @@ pub fn annulus_fluid(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
             "C = {:.5e}, exact {:.5e}; K = {:.4e}, exact {:.4e}; r2 = {:.6}",
             fit.c, ce, fit.k, ke, fit.r2
         ),
+    };
+    let budget = Row {
+        error_name: "numerical_share_of_C".into(),
+        error: (share - truth).abs(),
+        detail: format!(
+            "energy budget: {share:.4} of C numerical, exact C says {truth:.4}; viscous \
+             dissipation as C {visc:.5e} against exact {ce:.5e}"
+        ),
+        ..main.clone()
     };
     Ok(vec![main, budget])
 }
@@ -640,6 +634,21 @@ pub fn resolutions(case: &str, quick: bool) -> Vec<usize> {
         ("translation" | "vortex-T2" | "vortex-T8" | "zalesak", true) => vec![32, 64, 128],
         _ => vec![],
     }
+}
+
+/// Observed order of convergence over a whole sequence of resolutions: the
+/// least-squares slope of ln E against ln N, negated, over every `(N, E)` point.
+pub fn fitted_order(points: &[(usize, f64)]) -> f64 {
+    let pts: Vec<(f64, f64)> = points
+        .iter()
+        .map(|&(n, e)| ((n as f64).ln(), e.ln()))
+        .collect();
+    let k = pts.len() as f64;
+    let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0, b + p.1));
+    let (mx, my) = (sx / k, sy / k);
+    let num: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let den: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    -num / den
 }
 
 /// Fills `observed_order` between consecutive resolutions of the same case and error.

@@ -7,19 +7,7 @@
 use eulerbush::verify::vof;
 use eulerbush::{Scene, Sim};
 
-/// Least-squares slope of ln E against ln N over the whole sequence.
-fn fitted_order(rows: &[(usize, f64)]) -> f64 {
-    let pts: Vec<(f64, f64)> = rows
-        .iter()
-        .map(|&(n, e)| ((n as f64).ln(), e.ln()))
-        .collect();
-    let k = pts.len() as f64;
-    let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0, b + p.1));
-    let (mx, my) = (sx / k, sy / k);
-    let num: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let den: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    -num / den
-}
+use eulerbush::verify::fitted_order;
 
 fn e1_and_mass(case: &str, n: usize) -> (f64, f64) {
     let rows = vof::case(case, n).unwrap();

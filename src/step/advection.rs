@@ -216,6 +216,12 @@ mod tests {
             / grid.nnodes as f64
     }
 
+    /// The order fitted over every resolution (see [`crate::verify::fitted_order`]).
+    fn order_over(ns: &[usize], e: &[f64]) -> f64 {
+        let pts: Vec<(usize, f64)> = ns.iter().copied().zip(e.iter().copied()).collect();
+        crate::verify::fitted_order(&pts)
+    }
+
     fn translate(n: usize, scheme: VelocityScheme) -> f64 {
         translate_with(n, scheme, [-1.0, 0.0])
     }
@@ -225,14 +231,7 @@ mod tests {
     #[test]
     fn quickest_velocity_is_third_order() {
         let ns = [32usize, 64, 128];
-        let order = |e: &[f64]| {
-            let x: Vec<f64> = ns.iter().map(|&n| (n as f64).ln()).collect();
-            let y: Vec<f64> = e.iter().map(|v| v.ln()).collect();
-            let (mx, my) = (x.iter().sum::<f64>() / 3.0, y.iter().sum::<f64>() / 3.0);
-            let num: f64 = x.iter().zip(&y).map(|(a, b)| (a - mx) * (b - my)).sum();
-            let den: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
-            -num / den
-        };
+        let order = |e: &[f64]| order_over(&ns, e);
         let q: Vec<f64> = ns
             .iter()
             .map(|&n| translate(n, VelocityScheme::Quickest))
@@ -262,12 +261,7 @@ mod tests {
             .iter()
             .map(|&n| translate_with(n, VelocityScheme::Quickest, [1.0, 1.0]))
             .collect();
-        let x: Vec<f64> = ns.iter().map(|&n| (n as f64).ln()).collect();
-        let y: Vec<f64> = e.iter().map(|v| v.ln()).collect();
-        let (mx, my) = (x.iter().sum::<f64>() / 3.0, y.iter().sum::<f64>() / 3.0);
-        let num: f64 = x.iter().zip(&y).map(|(a, b)| (a - mx) * (b - my)).sum();
-        let den: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
-        let p = -num / den;
+        let p = order_over(&ns, &e);
         let up = translate_with(32, VelocityScheme::Upwind, [1.0, 1.0]);
         eprintln!("oblique quickest {p}: {e:?}; upwind at 32: {up}");
         assert!(p > 1.8, "oblique order {p}: {e:?}");

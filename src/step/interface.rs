@@ -998,14 +998,10 @@ mod tests {
     /// accurate than upwind; the quickest face value third order.
     #[test]
     fn tvd_b_is_second_order_for_smooth_fields() {
-        let ns = [32, 64, 128];
+        let ns = [32usize, 64, 128];
         let fit = |e: &[f64]| {
-            let x: Vec<f64> = ns.iter().map(|&n| (n as f64).ln()).collect();
-            let y: Vec<f64> = e.iter().map(|v| v.ln()).collect();
-            let (mx, my) = (x.iter().sum::<f64>() / 3.0, y.iter().sum::<f64>() / 3.0);
-            let num: f64 = x.iter().zip(&y).map(|(a, b)| (a - mx) * (b - my)).sum();
-            let den: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
-            -num / den
+            let pts: Vec<(usize, f64)> = ns.iter().copied().zip(e.iter().copied()).collect();
+            crate::verify::fitted_order(&pts)
         };
         let tvd: Vec<f64> = ns
             .iter()
