@@ -368,6 +368,38 @@ impl<const D: usize> Grid<D> {
         Some(self.node_index(m))
     }
 
+    /// The velocities of a cell's nodes `nodes` (`[node][axis]`, the first
+    /// [`Grid::NODES`] set).
+    #[inline]
+    pub fn cell_velocities(
+        &self,
+        v: &[Vec<f64>; D],
+        nodes: &[usize; MAX_NODES],
+    ) -> [[f64; D]; MAX_NODES] {
+        let mut vel = [[0.0; D]; MAX_NODES];
+        for a in 0..Self::NODES {
+            for k in 0..D {
+                vel[a][k] = v[k][nodes[a]];
+            }
+        }
+        vel
+    }
+
+    /// Velocity gradient L_ij = sum_a v_ai dN_a/dx_j at Gauss point `g` of a cell whose
+    /// node velocities are `vel` (see [`Grid::cell_velocities`]).
+    #[inline]
+    pub fn gauss_gradient(&self, vel: &[[f64; D]; MAX_NODES], g: usize) -> [[f64; D]; D] {
+        let mut l = [[0.0; D]; D];
+        for a in 0..Self::NODES {
+            for i in 0..D {
+                for j in 0..D {
+                    l[i][j] += vel[a][i] * self.dn_gp[g][a][j];
+                }
+            }
+        }
+        l
+    }
+
     /// Position of a node (m).
     #[inline]
     pub fn node_pos(&self, ijk: [usize; D]) -> [f64; D] {

@@ -165,8 +165,6 @@ pub struct Sim<const D: usize> {
     cut_scratch: momentum::CutCellScratch,
     reach: f64,
     force_scale: f64,
-    /// Whether each step measures its energy budget (`output.energy_budget`).
-    pub energy_on: bool,
     /// The last step's energy budget (zero when it is not measured).
     pub energy: EnergyBudget,
     /// Kinetic energy at the end of the last step, with that step's masses, and elastic
@@ -360,7 +358,6 @@ impl<const D: usize> Sim<D> {
             cut_scratch: momentum::CutCellScratch::default(),
             reach,
             force_scale,
-            energy_on: scene.output.energy_budget,
             energy: EnergyBudget::default(),
             energy_end: None,
         };
@@ -544,7 +541,7 @@ impl<const D: usize> Sim<D> {
         // the energy budget (see step::energy): kinetic energy with this step's masses,
         // the change from the last step's masses (booked to the rigid bodies), and the
         // viscous dissipation of the velocity the explicit forces were assembled from
-        let on = self.energy_on;
+        let on = self.scene.output.energy_budget;
         let rule = momentum::CutCellRule::from_spec(&self.scene.solver);
         let mut ek = [0.0; 4];
         let mut ee = [0.0; 4];
@@ -857,7 +854,7 @@ impl<const D: usize> Sim<D> {
     /// the scene has moving walls).
     fn energy_report(&self, sums: [EnergyBudget; 2]) -> Option<EnergyReport> {
         let walls = self.work.base_kind.iter().any(|&k| k >= MOVING);
-        if !self.energy_on || walls {
+        if !self.scene.output.energy_budget || walls {
             return None;
         }
         let s = self.force_scale;
@@ -1263,7 +1260,7 @@ impl<const D: usize> Sim<D> {
             }
             let f = self.force();
             let fd = f[0] * dir[0] + f[1] * dir[1];
-            if self.energy_on {
+            if self.scene.output.energy_budget {
                 energy_run.add(&self.energy);
                 if t0 >= fit_start - eps {
                     energy_window.add(&self.energy);

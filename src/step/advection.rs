@@ -3,16 +3,19 @@
 //!
 //! Velocity is advected on the node lattice, non-conservatively, with the node's own
 //! velocity (`solver.velocity_scheme`): first-order upwind (the paper's scheme, the
-//! default), or with [`VelocityScheme::Quickest`] the third-order upwind-biased, time-centred update along each axis,
-//! `v_i - nu (v_d - v_u)/2 + nu^2/2 (v_d - 2 v_i + v_u) + nu (1 - nu^2)/6 (v_d - 3 v_i +
-//! 3 v_u - v_uu)` (d downstream, u and uu the two nodes upstream, nu the node's Courant
-//! number), exact for cubics and for nu = 1; a node without two upstream neighbours and one
-//! downstream (a domain boundary) takes the upwind update. The axes' increments are added
-//! (unsplit) with the cross terms of the time-centring, dt^2 u_k u_l d_k d_l v by central
-//! differences; the third-order mixed terms are left out, so oblique motion converges at
-//! second order (without the cross terms, at first; and a uniform velocity carried
-//! obliquely with a shaft drifted by 1e-6 m/s in 400 steps). Cell quantities use the face velocities (mean normal velocity of the face's
-//! nodes) in the non-conservative upwind form q -= dt sum_k [u-^+ (q - q_-) + u+^- (q_+ - q)]/h_k,
+//! default), or with [`VelocityScheme::Quickest`] the third-order upwind-biased,
+//! time-centred update along each axis, `v_i - nu (v_d - v_u)/2 + nu^2/2 (v_d - 2 v_i +
+//! v_u) + nu (1 - nu^2)/6 (v_d - 3 v_i + 3 v_u - v_uu)` (d downstream, u and uu the two
+//! nodes upstream, nu the node's Courant number), exact for cubics and for nu = 1; a node
+//! without two upstream neighbours and one downstream (a domain boundary) takes the upwind
+//! update. The axes' increments are added (unsplit) with the cross terms of the
+//! time-centring, dt^2 u_k u_l d_k d_l v by central differences; the third-order mixed
+//! terms are left out, so oblique motion converges at second order (without the cross
+//! terms, at first; and a uniform velocity carried obliquely with a shaft drifted by 1e-6
+//! m/s in 400 steps).
+//!
+//! Cell quantities use the face velocities (mean normal velocity of the face's nodes) in
+//! the non-conservative upwind form q -= dt sum_k [u-^+ (q - q_-) + u+^- (q_+ - q)]/h_k,
 //! which keeps a uniform field exactly uniform (Galilean invariance) and is monotone for
 //! sum_k |u_k| dt / h_k <= 1.
 

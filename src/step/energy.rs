@@ -28,7 +28,7 @@
 use crate::fields::{Fields, FREE};
 use crate::grid::Grid;
 use crate::material::{Law, Material};
-use crate::step::momentum::{fractions, stress_weights, CutCellRule};
+use crate::step::momentum::{elastic_energy_weight, fractions, stress_weights, CutCellRule};
 
 /// Energy a step (or a run) lost to the numerics, by phase (J; positive: dissipated).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -148,21 +148,22 @@ impl EnergyBudget {
     }
 }
 
-/// Kinetic energy of the free nodes, with the lumped masses `mass`.
-pub fn kinetic<const D: usize>(mass: &[f64], kind: &[u8], v: &[Vec<f64>; D]) -> f64 {
+/// Half the sum over the free nodes of the lumped mass times `sq(node)`.
+fn free_half_mass_sum(mass: &[f64], kind: &[u8], sq: impl Fn(usize) -> f64 + Sync) -> f64 {
     crate::par::sum_ranges(mass.len(), |r| {
         let mut s = 0.0;
         for a in r {
             if kind[a] == FREE {
-                let mut q = 0.0;
-                for vk in v.iter() {
-                    q += vk[a] * vk[a];
-                }
-                s += mass[a] * q;
+                s += mass[a] * sq(a);
             }
         }
         0.5 * s
     })
+}
+
+/// Kinetic energy of the free nodes, with the lumped masses `mass`.
+pub fn kinetic<const D: usize>(mass: &[f64], kind: &[u8], v: &[Vec<f64>; D]) -> f64 {
+    free_half_mass_sum(mass, kind, |a| v.iter().map(|vk| vk[a] * vk[a]).sum())
 }
 
 /// Kinetic energy of the free nodes' velocity change from `v0` to `v`: what a projection
@@ -174,20 +175,22 @@ pub fn kinetic_of_change<const D: usize>(
     v: &[Vec<f64>; D],
     v0: &[Vec<f64>; D],
 ) -> f64 {
-    crate::par::sum_ranges(mass.len(), |r| {
-        let mut s = 0.0;
-        for a in r {
-            if kind[a] == FREE {
-                let mut q = 0.0;
-                for k in 0..D {
-                    let d = v[k][a] - v0[k][a];
-                    q += d * d;
-                }
-                s += mass[a] * q;
-            }
-        }
-        0.5 * s
+    free_half_mass_sum(mass, kind, |a| {
+        (0..D).map(|k| (v[k][a] - v0[k][a]).powi(2)).sum()
     })
+}
+
+/// D : D of the rate of strain D = (L + L^T) / 2 of a velocity gradient L.
+#[inline]
+pub fn strain_rate_squared<const D: usize>(l: &[[f64; D]; D]) -> f64 {
+    let mut dd = 0.0;
+    for i in 0..D {
+        for j in 0..D {
+            let d = 0.5 * (l[i][j] + l[j][i]);
+            dd += d * d;
+        }
+    }
+    dd
 }
 
 /// Elastic energy of the neo-Hookean materials, G/2 (tr B - D) per unit volume of the
@@ -217,8 +220,8 @@ pub fn elastic<const D: usize>(
         total += crate::par::sum_ranges(grid.ncells, |r| {
             let mut s = 0.0;
             for c in r {
-                // the weight, (phi_m / phi_def) max(phi_def, floor) or phi_m (see
-                // elastic_weights), written out for the one-material case
+                // the fractions read directly (as `fractions` does), for the speed of a
+                // pass over every cell
                 let (own, rest) = if ndef == 1 {
                     let def = 1.0 - sh.map_or(0.0, |p| p[c]) - ho.map_or(0.0, |p| p[c]);
                     (def, def)
@@ -228,11 +231,7 @@ pub fn elastic<const D: usize>(
                 if own <= 0.0 {
                     continue;
                 }
-                let wt = match (rule.concentrate, ndef) {
-                    (false, _) => own,
-                    (true, 1) => own.max(rule.floor),
-                    (true, _) => own / rest * rest.max(rule.floor),
-                };
+                let wt = elastic_energy_weight(&rule, own, rest);
                 let cell = &b[c * ng * nsym..(c + 1) * ng * nsym];
                 let mut tr = 0.0;
                 for q in cell.chunks_exact(nsym) {
@@ -259,7 +258,6 @@ pub fn viscous_power<const D: usize>(
     if mats.iter().all(|m| m.viscosity() <= 0.0) {
         return 0.0;
     }
-    let nn = Grid::<D>::NODES;
     let ng = Grid::<D>::GPS;
     let ndef = mats.len();
     let w = grid.vol / ng as f64;
@@ -276,25 +274,9 @@ pub fn viscous_power<const D: usize>(
             if mu <= 0.0 {
                 continue;
             }
-            let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            let vel = grid.cell_velocities(&fields.v, &grid.cell_nodes(grid.cell_ijk(c)));
             for q in 0..ng {
-                let mut l = [[0.0; D]; D];
-                for a in 0..nn {
-                    for i in 0..D {
-                        let vi = fields.v[i][nodes[a]];
-                        for j in 0..D {
-                            l[i][j] += vi * grid.dn_gp[q][a][j];
-                        }
-                    }
-                }
-                let mut dd = 0.0;
-                for i in 0..D {
-                    for j in 0..D {
-                        let d = 0.5 * (l[i][j] + l[j][i]);
-                        dd += d * d;
-                    }
-                }
-                s += 2.0 * mu * dd;
+                s += 2.0 * mu * strain_rate_squared(&grid.gauss_gradient(&vel, q));
             }
         }
         w * s

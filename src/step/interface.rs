@@ -457,7 +457,8 @@ impl<const D: usize> Transport<'_, D> {
         let ns = Grid::<D>::SYM;
         let per = ng * ns;
         let walk = Walk::new(grid);
-        let tvd = self.scheme != Scheme::Upwind;
+        // tvd or quickest: face values above first order (quickest falls back to tvd's)
+        let higher = self.scheme != Scheme::Upwind;
         let third = self.scheme == Scheme::Quickest;
         let cell_area = grid.h[0] * grid.h[1];
         // 1. fluxes through the + face of every cell, in blocks of cells that each write
@@ -570,7 +571,7 @@ impl<const D: usize> Transport<'_, D> {
                             continue;
                         }
                         let bd = &car.b[d * per..(d + 1) * per];
-                        let up = uu.filter(|&u| tvd && alr[mm][a] > EMPTY && alr[mm][u] > EMPTY);
+                        let up = uu.filter(|&u| higher && alr[mm][a] > EMPTY && alr[mm][u] > EMPTY);
                         let Some(u) = up else {
                             scaled(qf, bd, sign * f);
                             continue;
@@ -652,7 +653,7 @@ impl<const D: usize> Transport<'_, D> {
                         let qin = cm.map(|n| &qf[n * per..(n + 1) * per]);
                         flux_update(b, own, qin, qout, keep, inv);
                         let mut ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
-                        if tvd && !ok {
+                        if higher && !ok {
                             // this cell takes first-order fluxes on its two faces
                             counts.0 += 1;
                             let fin = cm.map_or(0.0, |n| flux[mm][n]);

@@ -81,6 +81,20 @@ pub fn elastic_weights(fr: &CutCellRule, f: &CellFractions) -> ([f64; 2], f64) {
     }
 }
 
+/// The weight of a material's elastic energy density G/2 (tr B - D) in a cell, as a share
+/// of the cell's volume, from its fraction `own` and the deformable fraction `rest`: the
+/// stress weight over the rate factor of [`elastic_weights`], `(phi_m / phi_def)
+/// max(phi_def, floor)` with the concentrated rule and `phi_m` with Voigt's, so that the B
+/// source's change of this energy is the stress power of the assembled forces.
+#[inline]
+pub fn elastic_energy_weight(fr: &CutCellRule, own: f64, rest: f64) -> f64 {
+    if fr.concentrate && rest > 0.0 {
+        own / rest * rest.max(fr.floor)
+    } else {
+        own
+    }
+}
+
 /// The cut-cell rule in force.
 #[derive(Debug, Clone, Copy)]
 pub struct CutCellRule {
@@ -321,30 +335,15 @@ pub fn assemble<const D: usize>(
                 return (rho, flag, 0.0);
             }
             let mut power = 0.0;
-            let mut vel = [[0.0; D]; 8];
-            for a in 0..nn {
-                for k in 0..D {
-                    vel[a][k] = fields.v[k][nodes[a]];
-                }
-            }
+            let vel = grid.cell_velocities(&fields.v, nodes);
             for g in 0..ng {
                 let mut sig = [0.0; 6];
                 if mu > 0.0 {
-                    // L_ij = sum_a v_i dN_a/dx_j ; sigma = mu (L + L^T)
-                    let mut l = [[0.0; D]; D];
-                    for a in 0..nn {
-                        for i in 0..D {
-                            for j in 0..D {
-                                l[i][j] += vel[a][i] * grid.dn_gp[g][a][j];
-                            }
-                        }
-                    }
+                    // sigma = mu (L + L^T)
+                    let l = grid.gauss_gradient(&vel, g);
+                    power += 2.0 * mu * crate::step::energy::strain_rate_squared(&l);
                     for i in 0..D {
                         sig[i] = 2.0 * mu * l[i][i];
-                        for j in 0..D {
-                            let d = 0.5 * (l[i][j] + l[j][i]);
-                            power += 2.0 * mu * d * d;
-                        }
                     }
                     if D == 2 {
                         sig[2] = mu * (l[0][1] + l[1][0]);
@@ -599,7 +598,6 @@ pub fn update_b<const D: usize>(
     dt: f64,
 ) -> u64 {
     let bad = std::sync::atomic::AtomicU64::new(0);
-    let nn = Grid::<D>::NODES;
     let ng = Grid::<D>::GPS;
     let nsym = Grid::<D>::SYM;
     let ndef = mats.len();
@@ -625,22 +623,10 @@ pub fn update_b<const D: usize>(
                 }
                 let (_, rate) = elastic_weights(&rule, &cf);
                 let nodes = grid.cell_nodes(grid.cell_ijk(c));
-                let mut vel = [[0.0; D]; 8];
-                for a in 0..nn {
-                    for k in 0..D {
-                        vel[a][k] = fr.v[k][nodes[a]];
-                    }
-                }
+                let vel = grid.cell_velocities(&fr.v, &nodes);
                 for g in 0..ng {
                     let b = &mut bc[g * nsym..(g + 1) * nsym];
-                    let mut l = [[0.0; D]; D];
-                    for a in 0..nn {
-                        for i in 0..D {
-                            for j in 0..D {
-                                l[i][j] += vel[a][i] * grid.dn_gp[g][a][j];
-                            }
-                        }
-                    }
+                    let l = grid.gauss_gradient(&vel, g);
                     // F = I + dt (W + rate D)
                     let mut f = [[0.0; D]; D];
                     for i in 0..D {
