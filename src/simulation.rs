@@ -99,6 +99,9 @@ pub struct RunStats {
     pub viscous_passes_unconverged: u64,
     /// The largest relative residual such a solve ended with (0 when none).
     pub poisson_residual_worst: f64,
+    /// Largest share of a step's divergence along the consistent operator's null modes
+    /// (removed by the flux correction, not by the pressure).
+    pub null_share_max: f64,
     /// Gauss-point B tensors of cells holding their material found with det B <= 0 (not
     /// a deformation), by the B source and after the transport; any stops the step.
     pub b_det_nonpositive: u64,
@@ -142,6 +145,8 @@ pub struct Sim<const D: usize> {
     dp: Vec<f64>,
     /// The last step's pressure correction (the next step's starting guess).
     dp_last: Vec<f64>,
+    /// The compact correction of the face fluxes after a consistent projection (scratch).
+    flux_dp: Vec<f64>,
     rhs: Vec<f64>,
     /// Time (s).
     pub time: f64,
@@ -342,6 +347,7 @@ impl<const D: usize> Sim<D> {
             iwork: interface::InterfaceWork::default(),
             dp: vec![0.0; ncells],
             dp_last: vec![0.0; ncells],
+            flux_dp: vec![0.0; ncells],
             rhs: vec![0.0; ncells],
             time: 0.0,
             kin: Kinematics::default(),
@@ -570,7 +576,9 @@ impl<const D: usize> Sim<D> {
         let set_coeff = t_sc.elapsed().as_secs_f64();
         let mut its = 0;
         let mut res = 0.0;
-        let consistent = solver.projection == crate::scene::schema::Projection::Consistent;
+        let mut null_share: f64 = 0.0;
+        let consistent =
+            solver.projection.resolve(D) == crate::scene::schema::Projection::Consistent;
         let transport = self.needs_transport();
         let outer = if self.implicit.is_some() {
             VISCOUS_PASSES
@@ -625,6 +633,7 @@ impl<const D: usize> Sim<D> {
                 }
                 its += st.iterations;
                 res = st.relative_residual;
+                null_share = null_share.max(st.null_share);
                 // a solve that stopped above its tolerance (the iteration cap, or a CG
                 // breakdown p.Ap <= 0 before convergence) is counted, not passed over; far
                 // above it, the step cannot be trusted
@@ -694,9 +703,36 @@ impl<const D: usize> Sim<D> {
                 sums.force[k] += f[k];
             }
         }
+        self.stats.null_share_max = self.stats.null_share_max.max(null_share);
         if transport && consistent {
-            // the consistent projection makes the nodal Q1 velocity divergence-free
+            // the consistent projection makes the nodal Q1 velocity divergence-free, but
+            // for the part of the divergence along its spurious modes (moving walls meeting
+            // fixed ones inject it): where that is above the solver's tolerance, the face
+            // fluxes take the compact correction of what is left, as the compact
+            // projection's do
             interface::face_courant(&self.grid, &self.fields.v, 1.0, &mut self.iwork.cour);
+            if null_share > solver.poisson_tolerance {
+                projection::divergence(&self.grid, &self.fields.v, &mut self.rhs);
+                for r in self.rhs.iter_mut() {
+                    *r = -*r / kick;
+                }
+                let st = self.poisson.solve_with(
+                    &mut self.rhs,
+                    &mut self.flux_dp,
+                    solver.poisson_tolerance,
+                    solver.poisson_max_iterations,
+                    None,
+                    false,
+                );
+                its += st.iterations;
+                projection::add_correction_flux(
+                    &self.grid,
+                    &self.poisson,
+                    &self.flux_dp,
+                    kick,
+                    &mut self.iwork.cour,
+                );
+            }
         }
         projection::divergence(&self.grid, &self.fields.v, &mut self.rhs);
         let (div_max, div_rms) =
@@ -1181,8 +1217,9 @@ impl<const D: usize> Sim<D> {
             .iter()
             .map(|(_, b)| b)
             .sum();
-        // dp, dp_last, rhs, and the transport's scratch
-        let solver = 8 * (self.dp.len() + self.dp_last.len() + self.rhs.len()) + self.iwork.bytes();
+        // dp, dp_last, flux_dp, rhs, and the transport's scratch
+        let solver = 8 * (self.dp.len() + self.dp_last.len() + self.flux_dp.len() + self.rhs.len())
+            + self.iwork.bytes();
         let all = state + self.work.bytes() + self.poisson.bytes() + solver;
         let n = self.grid.ncells as f64;
         (state as f64 / n, all as f64 / n)

@@ -434,11 +434,26 @@ pub enum ViscousIntegration {
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum Projection {
-    /// Cell-centred compact finite differences (approximate projection).
+    /// `consistent` in 2D, `compact` in 3D, where the Q1-P0 operator has whole lines of
+    /// spurious modes that the preconditioner does not see (docs/verification.md).
     #[default]
+    Auto,
+    /// Cell-centred compact finite differences (approximate projection).
     Compact,
-    /// D M^-1 D^T of the Q1-P0 pair (exact discrete projection), MG-preconditioned CG.
+    /// D M^-1 D^T of the Q1-P0 pair (exact discrete projection), CG preconditioned with the
+    /// compact multigrid and its checkerboard-modulated copies.
     Consistent,
+}
+
+impl Projection {
+    /// The equation solved in `dimension` dimensions (`Auto` resolved).
+    pub fn resolve(self, dimension: usize) -> Projection {
+        match self {
+            Projection::Auto if dimension == 2 => Projection::Consistent,
+            Projection::Auto => Projection::Compact,
+            p => p,
+        }
+    }
 }
 
 /// Numerical settings.
@@ -508,7 +523,7 @@ impl Default for SolverSpec {
             poisson_fail_residual: default_fail_residual(),
             projection_sweeps: default_sweeps(),
             poisson_warm_start: true,
-            projection: Projection::Compact,
+            projection: Projection::Auto,
             reconcile_passes: default_reconcile(),
         }
     }

@@ -10,7 +10,7 @@
 //! nodes are all constrained drop out.
 
 use crate::fields::{Work, FREE};
-use crate::grid::Grid;
+use crate::grid::{Grid, MAX_NODES};
 use crate::par::{self, SharedMut, CHUNK};
 use rayon::prelude::*;
 
@@ -324,6 +324,18 @@ pub struct Poisson<const D: usize> {
     mask: Vec<f64>,
     /// Multigrid pre- and post-smoothing sweeps.
     pub sweeps: usize,
+    /// Signs (-1)^(m . ijk) of the fine cells for each spurious pressure mode m of the
+    /// Q1-P0 pair (m in {0, 1}^D with at least two axes set): the preconditioner of the
+    /// consistent operator adds one compact solve per mode, modulated by these signs.
+    modes: Vec<Vec<f64>>,
+    /// Whether the consistent operator's preconditioner adds the modulated solves (true;
+    /// false leaves the compact V-cycle alone, for comparison).
+    pub modulated: bool,
+    /// Accumulator of the modulated solves.
+    acc: Vec<f64>,
+    /// Orthonormal, mean-free basis of the spurious modes that lie in the null space of
+    /// the consistent operator this step (set by [`Poisson::set_null_space`]).
+    null: Vec<Vec<f64>>,
 }
 
 /// What one solve did.
@@ -333,6 +345,9 @@ pub struct SolveStats {
     pub iterations: u32,
     /// Final relative residual ||r|| / ||b||.
     pub relative_residual: f64,
+    /// ||P b|| / ||b|| with P the projection on the operator's spurious null modes (the
+    /// consistent operator only): the share of the divergence that no pressure removes.
+    pub null_share: f64,
 }
 
 impl<const D: usize> Poisson<D> {
@@ -377,6 +392,26 @@ impl<const D: usize> Poisson<D> {
             levels.push(coarse);
         }
         let n = grid.ncells;
+        let modes = (0..1usize << D)
+            .filter(|m| m.count_ones() >= 2)
+            // a mode along an odd periodic axis does not close on itself
+            .filter(|m| {
+                (0..D).all(|k| m >> k & 1 == 0 || !grid.periodic[k] || grid.n[k].is_multiple_of(2))
+            })
+            .map(|m| {
+                (0..n)
+                    .map(|c| {
+                        let ijk = grid.cell_ijk(c);
+                        let s: usize = (0..D).filter(|k| m >> k & 1 == 1).map(|k| ijk[k]).sum();
+                        if s.is_multiple_of(2) {
+                            1.0
+                        } else {
+                            -1.0
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
         Poisson {
             levels,
             r: vec![0.0; n],
@@ -385,6 +420,10 @@ impl<const D: usize> Poisson<D> {
             q: vec![0.0; n],
             mask: vec![0.0; n],
             sweeps: 2,
+            modes,
+            modulated: true,
+            acc: vec![0.0; n],
+            null: vec![],
         }
     }
 
@@ -522,6 +561,75 @@ impl<const D: usize> Poisson<D> {
         self.z.copy_from_slice(&self.levels[0].x);
     }
 
+    /// Finds which spurious modes (restricted to the active cells) the consistent operator
+    /// `op` maps to zero: those whose every free node has all its 2^D cells (no free node
+    /// on an open, non-periodic domain face). The solve keeps the right-hand side, the
+    /// residual and the iterates orthogonal to them: a divergence along such a mode is one
+    /// that no pressure corrects, and CG on it would diverge.
+    pub fn set_null_space(&mut self, op: &mut Consistent<'_, D>) {
+        let mask = std::mem::take(&mut self.mask);
+        let mut basis: Vec<Vec<f64>> = vec![];
+        for s in &self.modes {
+            let mut w: Vec<f64> = s
+                .iter()
+                .zip(&mask)
+                .map(|(&sg, &m)| if m > 0.0 { sg } else { 0.0 })
+                .collect();
+            remove_masked_mean(&mut w, &mask);
+            for q in &basis {
+                let d = par::dot(q, &w);
+                w.iter_mut().zip(q).for_each(|(x, &y)| *x -= d * y);
+            }
+            let wn = par::dot(&w, &w).sqrt();
+            if wn == 0.0 {
+                continue;
+            }
+            op.apply(&w, &mut self.q);
+            let aw = par::dot(&self.q, &self.q).sqrt();
+            self.levels[0].apply(&w, &mut self.q);
+            let cw = par::dot(&self.q, &self.q).sqrt();
+            if aw <= 1e-10 * cw {
+                w.iter_mut().for_each(|x| *x /= wn);
+                basis.push(w);
+            }
+        }
+        self.mask = mask;
+        self.null = basis;
+    }
+
+    /// z = P^-1 r for the consistent operator D M^-1 D^T: the compact V-cycle plus, for each
+    /// spurious mode S, S V (S r) (each input and output with its mean over the active cells
+    /// removed, so that the sum stays symmetric). On a uniform periodic grid the symbol of
+    /// D M^-1 D^T vanishes at the modes' wave numbers as well as at zero, where the compact
+    /// Laplacian's is largest; the modulated solves supply the inverse there, and the
+    /// preconditioned symbol lies in [1, 2] in 2D.
+    fn precondition_consistent(&mut self) {
+        self.precondition();
+        if self.modes.is_empty() || !self.modulated {
+            return;
+        }
+        self.acc.copy_from_slice(&self.z);
+        let mask = std::mem::take(&mut self.mask);
+        let modes = std::mem::take(&mut self.modes);
+        for s in &modes {
+            let fine = &mut self.levels[0];
+            for ((b, &r), &sg) in fine.b.iter_mut().zip(&self.r).zip(s) {
+                *b = sg * r;
+            }
+            remove_masked_mean(&mut fine.b, &mask);
+            fine.x.fill(0.0);
+            self.vcycle(0);
+            let fine = &mut self.levels[0];
+            remove_masked_mean(&mut fine.x, &mask);
+            for ((a, &x), &sg) in self.acc.iter_mut().zip(&fine.x).zip(s) {
+                *a += sg * x;
+            }
+        }
+        self.mask = mask;
+        self.modes = modes;
+        self.z.copy_from_slice(&self.acc);
+    }
+
     /// Solves A x = b (the system is singular with Neumann faces: b's mean over active cells
     /// is removed and x is returned with zero mean there). `x` is overwritten.
     pub fn solve(&mut self, b: &mut [f64], x: &mut [f64], tol: f64, max_iter: u32) -> SolveStats {
@@ -558,15 +666,37 @@ impl<const D: usize> Poisson<D> {
                     }
                 });
         };
+        let null = if op.is_some() {
+            std::mem::take(&mut self.null)
+        } else {
+            vec![]
+        };
+        let deflate = |v: &mut [f64]| {
+            let mut removed = 0.0;
+            remove_mean(v);
+            for q in &null {
+                let d = par::dot(q, v);
+                removed += d * d;
+                v.iter_mut().zip(q).for_each(|(x, &y)| *x -= d * y);
+            }
+            removed
+        };
         remove_mean(b);
+        let b_full = par::dot(b, b).sqrt();
+        let null_share = if b_full > 0.0 {
+            deflate(b).sqrt() / b_full
+        } else {
+            0.0
+        };
         let bnorm = par::dot(b, b).sqrt();
         if bnorm == 0.0 {
             x.fill(0.0);
             self.mask = mask;
+            self.null = null;
             return SolveStats::default();
         }
         if warm {
-            remove_mean(x);
+            deflate(x);
             match op.as_deref_mut() {
                 Some(o) => o.apply(x, &mut self.q),
                 None => self.levels[0].apply(x, &mut self.q),
@@ -582,22 +712,30 @@ impl<const D: usize> Poisson<D> {
             let rn = par::dot(&self.r, &self.r).sqrt();
             if rn <= tol * bnorm {
                 self.mask = mask;
+                self.null = null;
                 return SolveStats {
                     iterations: 0,
                     relative_residual: rn / bnorm,
+                    null_share,
                 };
             }
         } else {
             x.fill(0.0);
             self.r.copy_from_slice(b);
         }
-        self.precondition();
-        remove_mean(&mut self.z);
+        let consistent = op.is_some();
+        if consistent {
+            self.precondition_consistent();
+        } else {
+            self.precondition();
+        }
+        deflate(&mut self.z);
         self.p.copy_from_slice(&self.z);
         let mut rz: f64 = par::dot(&self.r, &self.z);
         let mut stats = SolveStats {
             iterations: 0,
             relative_residual: 1.0,
+            null_share,
         };
         for it in 1..=max_iter {
             match op.as_deref_mut() {
@@ -622,12 +760,17 @@ impl<const D: usize> Poisson<D> {
             stats = SolveStats {
                 iterations: it,
                 relative_residual: rn / bnorm,
+                null_share,
             };
             if rn <= tol * bnorm {
                 break;
             }
-            self.precondition();
-            remove_mean(&mut self.z);
+            if consistent {
+                self.precondition_consistent();
+            } else {
+                self.precondition();
+            }
+            deflate(&mut self.z);
             let rz_new: f64 = par::dot(&self.r, &self.z);
             let beta = rz_new / rz;
             rz = rz_new;
@@ -640,8 +783,9 @@ impl<const D: usize> Poisson<D> {
                     }
                 });
         }
-        remove_mean(x);
+        deflate(x);
         self.mask = mask;
+        self.null = null;
         stats
     }
 
@@ -654,6 +798,15 @@ impl<const D: usize> Poisson<D> {
     /// nodes are all constrained), as the compact operator uses it.
     pub fn face_conductance(&self, k: usize) -> &[f64] {
         &self.levels[0].cond[k]
+    }
+}
+
+/// Removes from `v` its mean over the cells where `mask` > 0 and zeroes it elsewhere.
+fn remove_masked_mean(v: &mut [f64], mask: &[f64]) {
+    let (s, n) = par::masked_sum(v, mask);
+    let m = s / n.max(1) as f64;
+    for (x, &a) in v.iter_mut().zip(mask) {
+        *x = if a > 0.0 { *x - m } else { 0.0 };
     }
 }
 
@@ -702,12 +855,38 @@ pub fn add_pressure_force<const D: usize>(grid: &Grid<D>, p: &[f64], f: &mut [Ve
     }
 }
 
+/// Offsets of a cell's 2^D nodes from its corner-0 node, and of the 2^D cells around a
+/// node from the cell whose corner 0 it is (corner o is the cell at the node's multi-index
+/// less o's bits), where no periodic axis wraps.
+fn stencil_offsets<const D: usize>(grid: &Grid<D>) -> ([usize; MAX_NODES], [usize; MAX_NODES]) {
+    let (mut nodes, mut cells) = ([0; MAX_NODES], [0; MAX_NODES]);
+    for o in 0..Grid::<D>::NODES {
+        let (mut ns, mut cs) = (1, 1);
+        for k in 0..D {
+            if o >> k & 1 == 1 {
+                nodes[o] += ns;
+                cells[o] += cs;
+            }
+            ns *= grid.nn[k];
+            cs *= grid.n[k];
+        }
+    }
+    (nodes, cells)
+}
+
 /// Volume-integrated Q1 divergence of the nodal velocity in every cell, into `div`.
 pub fn divergence<const D: usize>(grid: &Grid<D>, v: &[Vec<f64>; D], div: &mut [f64]) {
+    let (noff, _) = stencil_offsets(grid);
     par::for_each_chunk(div, |ci, ds| {
-        for (j, d) in ds.iter_mut().enumerate() {
-            let c = ci * CHUNK + j;
-            let nodes = grid.cell_nodes(grid.cell_ijk(c));
+        let mut ijk = grid.cell_ijk(ci * CHUNK);
+        for d in ds.iter_mut() {
+            let wraps = (0..D).any(|k| grid.periodic[k] && ijk[k] + 1 == grid.nn[k]);
+            let nodes = if wraps {
+                grid.cell_nodes(ijk)
+            } else {
+                let base = grid.node_index(ijk);
+                std::array::from_fn(|a| base + noff[a])
+            };
             let mut s = 0.0;
             for a in 0..Grid::<D>::NODES {
                 for k in 0..D {
@@ -715,6 +894,7 @@ pub fn divergence<const D: usize>(grid: &Grid<D>, v: &[Vec<f64>; D], div: &mut [
                 }
             }
             *d = s * grid.vol;
+            grid.next_cell(&mut ijk);
         }
     });
 }
@@ -756,37 +936,56 @@ impl<'a, const D: usize> Consistent<'a, D> {
         }
     }
 
-    /// y = D M^-1 D^T x.
+    /// y = D M^-1 D^T x: each free node gathers the pressure force of its cells (in a
+    /// fixed order, so that the bits do not depend on the thread count), divided by its
+    /// mass; then the cell divergence.
     pub fn apply(&mut self, x: &[f64], y: &mut [f64]) {
         let grid = self.grid;
-        for gk in self.g.iter_mut() {
-            gk.fill(0.0);
-        }
-        for c in 0..grid.ncells {
-            let xc = x[c];
-            if xc == 0.0 {
-                continue;
-            }
-            let nodes = grid.cell_nodes(grid.cell_ijk(c));
-            for a in 0..Grid::<D>::NODES {
-                for k in 0..D {
-                    self.g[k][nodes[a]] += xc * grid.vol * grid.dn_c[a][k];
+        let work = self.work;
+        let out: [SharedMut; D] = std::array::from_fn(|k| SharedMut(self.g[k].as_mut_ptr()));
+        let (_, coff) = stencil_offsets(grid);
+        par::for_each_range(grid.nnodes, |range| {
+            let mut ijk = grid.node_ijk(range.start);
+            for a in range {
+                let mut g = [0.0; D];
+                if work.kind[a] == FREE {
+                    if (0..D).all(|k| ijk[k] >= 1 && ijk[k] < grid.n[k]) {
+                        // all 2^D cells, none across a periodic wrap: in decreasing corner
+                        // number, increasing cell index, as corner_cells lists them
+                        let base: usize = grid.cell_index(ijk);
+                        for o in (0..Grid::<D>::NODES).rev() {
+                            let xc = x[base - coff[o]];
+                            for k in 0..D {
+                                g[k] += xc * grid.dn_c[o][k];
+                            }
+                        }
+                    } else {
+                        let (pairs, np) = grid.corner_cells(ijk);
+                        for &(c, o) in &pairs[..np] {
+                            let xc = x[c];
+                            for k in 0..D {
+                                g[k] += xc * grid.dn_c[o][k];
+                            }
+                        }
+                    }
+                    let s = grid.vol / work.mass[a];
+                    for gk in g.iter_mut() {
+                        *gk *= s;
+                    }
                 }
+                for k in 0..D {
+                    // SAFETY: each node is written by its own block only
+                    unsafe { out[k].write(a, g[k]) };
+                }
+                grid.next_node(&mut ijk);
             }
-        }
-        for a in 0..grid.nnodes {
-            let s = if self.work.kind[a] == FREE {
-                1.0 / self.work.mass[a]
-            } else {
-                0.0
-            };
-            for k in 0..D {
-                self.g[k][a] *= s;
-            }
-        }
+        });
         divergence(grid, &self.g, y);
     }
 }
+
+/// Relative size below which the discrete divergence is taken as round-off of its terms.
+const ROUND_OFF: f64 = 1e-13;
 
 /// One SMAC projection: solves for the pressure correction (from the guess in `dp` when
 /// `warm`, else from zero), corrects free nodes, adds the correction to `p`. With `consistent`, the equation is the Q1-P0 one (D M^-1 D^T, with the
@@ -808,11 +1007,24 @@ pub fn project<const D: usize>(
     warm: bool,
 ) -> SolveStats {
     divergence(grid, v, rhs);
+    // a divergence at the round-off of its own terms (|v| V / h per cell) has nothing to
+    // project: the consistent operator's CG cannot reduce noise that lies in its null
+    // space (it breaks down), and the compact one would only stir it
+    let vmax = v
+        .iter()
+        .flat_map(|vk| vk.iter())
+        .fold(0.0f64, |m, x| m.max(x.abs()));
+    let terms = vmax * grid.vol / grid.h_min() * (grid.ncells as f64).sqrt();
+    if par::dot(rhs, rhs).sqrt() <= ROUND_OFF * terms {
+        dp.fill(0.0);
+        return SolveStats::default();
+    }
     for r in rhs.iter_mut() {
         *r = -*r / dt;
     }
     let stats = if consistent {
         let mut op = Consistent::new(grid, work);
+        poisson.set_null_space(&mut op);
         poisson.solve_with(rhs, dp, tol, max_iter, Some(&mut op), warm)
     } else {
         poisson.solve_with(rhs, dp, tol, max_iter, None, warm)
@@ -900,5 +1112,84 @@ mod tests {
         // mesh-independent convergence (within a few iterations)
         assert!(its[1] <= its[0] + 6, "{its:?}");
         assert!(its[1] < 40, "{its:?}");
+    }
+
+    /// The consistent operator D M^-1 D^T with a rigid disc (density contrast 1000 around
+    /// it) and walls: with the modulated preconditioner CG reaches 1e-10 in a number of
+    /// iterations that does not grow with N, and the solution satisfies A x = b; the compact
+    /// V-cycle alone, which does not see the checkerboard end of the spectrum, needs several
+    /// times as many and more with every refinement (measured: 25, 26, 26 against 197, 368,
+    /// 742 at N = 32, 64, 128).
+    #[test]
+    fn consistent_operator_preconditioned_by_modulated_vcycles() {
+        use crate::fields::FIXED;
+        let mut with = vec![];
+        let mut without = vec![];
+        for n in [32usize, 64, 128] {
+            let h = 1.0 / n as f64;
+            let grid = Grid::<2>::new([n, n], [h, h], [0.0, 0.0], [false, false]);
+            let inside = |x: [f64; 2], r: f64| (x[0] - 0.45).powi(2) + (x[1] - 0.5).powi(2) < r * r;
+            let rho: Vec<f64> = (0..grid.ncells)
+                .map(|c| {
+                    if inside(grid.cell_centre(grid.cell_ijk(c)), 0.3) {
+                        1000.0
+                    } else {
+                        1.0
+                    }
+                })
+                .collect();
+            let mut work = Work::<2>::new(&grid);
+            for a in 0..grid.nnodes {
+                let ijk = grid.node_ijk(a);
+                let x = [ijk[0] as f64 * h, ijk[1] as f64 * h];
+                if ijk[0] == 0 || ijk[1] == 0 || ijk[0] == n || ijk[1] == n || inside(x, 0.13) {
+                    work.kind[a] = FIXED;
+                }
+                let (cells, nc) = grid.node_cells(ijk);
+                work.mass[a] = cells[..nc].iter().map(|&c| rho[c] * grid.vol / 4.0).sum();
+            }
+            // b = D v of a smooth velocity on the free nodes: in the operator's range
+            let mut v: [Vec<f64>; 2] = std::array::from_fn(|_| vec![0.0; grid.nnodes]);
+            for a in 0..grid.nnodes {
+                if work.kind[a] == FREE {
+                    let ijk = grid.node_ijk(a);
+                    let (x, y) = (ijk[0] as f64 * h, ijk[1] as f64 * h);
+                    v[0][a] = (3.0 * x).sin() * (2.0 * y).cos();
+                    v[1][a] = x * y + (5.0 * y).sin();
+                }
+            }
+            for modulated in [true, false] {
+                let mut ps = Poisson::new(&grid);
+                ps.modulated = modulated;
+                ps.set_coefficients(&grid, &rho, &work.kind);
+                let mut b = vec![0.0; grid.ncells];
+                divergence(&grid, &v, &mut b);
+                let b0 = b.clone();
+                let mut op = Consistent::new(&grid, &work);
+                ps.set_null_space(&mut op);
+                let mut x = vec![0.0; grid.ncells];
+                let st = ps.solve_with(&mut b, &mut x, 1e-10, 2000, Some(&mut op), false);
+                assert!(st.relative_residual <= 1e-10, "{n} {modulated}: {st:?}");
+                let mut y = vec![0.0; grid.ncells];
+                op.apply(&x, &mut y);
+                let err = y
+                    .iter()
+                    .zip(&b0)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                let bmax = b0.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                assert!(err < 1e-8 * bmax, "{n} {modulated}: {err} vs {bmax}");
+                if modulated {
+                    with.push(st.iterations);
+                } else {
+                    without.push(st.iterations);
+                }
+            }
+        }
+        eprintln!("with {with:?}, without {without:?}");
+        assert!(with.iter().all(|&i| i <= 30), "{with:?}");
+        assert!(with[2] <= with[0] + 3, "{with:?}");
+        assert!(without[2] >= 3 * with[2], "{with:?} {without:?}");
+        assert!(without[2] > without[0], "{without:?}");
     }
 }
