@@ -41,10 +41,14 @@ pub struct Row {
 /// The cases `verify` knows, in order.
 pub const CASES: &[&str] = &[
     "annulus-elastic",
+    "annulus-elastic-compact",
     "annulus-elastic-5mm",
     "annulus-elastic-5mm-upwind",
     "annulus-elastic-5mm-tvd",
     "annulus-fluid",
+    "annulus-paper-fluid-200",
+    "annulus-paper-fluid-300",
+    "annulus-paper-fluid-400",
     "kv-annulus",
     "couette-sandwich",
     "couette-sandwich-midcell",
@@ -61,8 +65,14 @@ fn run_scene(scene: &Scene) -> Result<crate::Outputs> {
     Simulation::new(scene)?.run(&mut |_, _| {})
 }
 
+/// The row's numerical setting: the B transport scheme and the projection that ran.
 fn scheme_of(scene: &Scene) -> String {
-    format!("{:?}", scene.solver.scheme).to_lowercase()
+    format!(
+        "{:?}/{:?}",
+        scene.solver.scheme,
+        scene.solver.projection.resolve(scene.dimension as usize)
+    )
+    .to_lowercase()
 }
 
 /// The Lagrangian finite-element K of the elastic annulus at 5 mm, 200 Hz (REFERENCE.md
@@ -231,6 +241,69 @@ pub fn annulus_fluid(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
         ..main.clone()
     };
     Ok(vec![main, budget])
+}
+
+/// The paper's fluid (REFERENCE.md section 1): density (kg/m^3) and viscosity (Pa s).
+pub const PAPER_FLUID: (f64, f64) = (500.0, 7.7e-3);
+
+/// annulus-paper-fluid-F: the paper's fluid between the rigid shaft and housing, 0.01 mm at
+/// F Hz, 3 periods (fit over the last two). Its Stokes layer, sqrt(2 mu / (rho w)), is
+/// 0.11 to 0.16 mm: C against the exact oscillatory solution (8.2275, 10.051, 11.587
+/// N s/m per m at 200, 300, 400 Hz) measures how well the grid resolves it, and K (the
+/// added mass's -m w^2, nearly inviscid) the pressure's share.
+pub fn annulus_paper_fluid(cells: usize, frequency: f64, sets: &[String]) -> Result<Vec<Row>> {
+    let (rho, mu) = PAPER_FLUID;
+    let mut s = vec![
+        format!("grid.cells={cells}"),
+        format!("materials.fluid.density={rho}"),
+        format!("materials.fluid.viscosity={mu}"),
+        format!("drive.frequency={frequency}"),
+        "drive.amplitude=1e-5".into(),
+        "drive.periods=3".into(),
+    ];
+    s.extend_from_slice(sets);
+    let sc = Scene::load("annulus-fluid", &s)?;
+    let o = run_scene(&sc)?;
+    let name = format!("annulus-paper-fluid-{frequency}");
+    let fit = o
+        .fit
+        .ok_or_else(|| Error::Invalid(format!("{name}: no fit")))?;
+    let a = sc.shaft.as_ref().unwrap().radius;
+    let b = sc.housing.as_ref().unwrap().radius;
+    let (ke, ce) = exact::annulus_dynamic(0.0, mu, rho, frequency, a, b);
+    let (ke, ce) = (ke * sc.axial_length, ce * sc.axial_length);
+    let w = 2.0 * PI * frequency;
+    let delta = (2.0 * mu / (rho * w)).sqrt();
+    let h = (sc.grid.max[0] - sc.grid.min[0]) / cells as f64;
+    let main = Row {
+        case: name,
+        scheme: scheme_of(&sc),
+        cells: o.cells,
+        steps: o.steps,
+        dt_s: o.dt_mean,
+        wall_s: o.wall_s,
+        error_name: "C_rel".into(),
+        error: (fit.c / ce - 1.0).abs(),
+        observed_order: None,
+        detail: format!(
+            "C = {:.5e}, exact {:.5e} ({:+.2} %); K = {:.5e}, exact {:.5e}; Stokes layer / h = {:.2}; \
+             numerical share of C (budget) {:.3}; r2 = {:.6}",
+            fit.c,
+            ce,
+            100.0 * (fit.c / ce - 1.0),
+            fit.k,
+            ke,
+            delta / h,
+            o.numerical_share_of_c(),
+            fit.r2
+        ),
+    };
+    let k = Row {
+        error_name: "K_rel".into(),
+        error: (fit.k / ke - 1.0).abs(),
+        ..main.clone()
+    };
+    Ok(vec![main, k])
 }
 
 /// Parameters of the soft Kelvin-Voigt annulus: G = 100 kPa, mu = 30 Pa s, rho = 1000,
@@ -584,12 +657,18 @@ pub fn cavity_disc(cells: usize) -> Result<Vec<Row>> {
 pub fn run_case(case: &str, cells: usize) -> Result<Vec<Row>> {
     match case {
         "annulus-elastic" => annulus_elastic(cells, &[]),
+        "annulus-elastic-compact" => {
+            annulus_elastic(cells, &["solver.projection=\"compact\"".into()])
+        }
         "annulus-elastic-5mm" => annulus_elastic_5mm(cells, &[]),
         "annulus-elastic-5mm-upwind" => {
             annulus_elastic_5mm(cells, &["solver.scheme=\"upwind\"".into()])
         }
         "annulus-elastic-5mm-tvd" => annulus_elastic_5mm(cells, &["solver.scheme=\"tvd\"".into()]),
         "annulus-fluid" => annulus_fluid(cells, &[]),
+        "annulus-paper-fluid-200" => annulus_paper_fluid(cells, 200.0, &[]),
+        "annulus-paper-fluid-300" => annulus_paper_fluid(cells, 300.0, &[]),
+        "annulus-paper-fluid-400" => annulus_paper_fluid(cells, 400.0, &[]),
         "kv-annulus" => kv_annulus(cells, &[]),
         "couette-sandwich" | "couette-sandwich-midcell" => sandwich(cells, &[]),
         "slab-3d" => slab_3d(cells, &[]),
@@ -606,8 +685,8 @@ pub fn run_case(case: &str, cells: usize) -> Result<Vec<Row>> {
 /// Resolutions of each case (cells along the longest side).
 pub fn resolutions(case: &str, quick: bool) -> Vec<usize> {
     match (case, quick) {
-        ("annulus-elastic", false) => vec![24, 32, 48, 64, 96],
-        ("annulus-elastic", true) => vec![16, 24, 32, 48],
+        ("annulus-elastic" | "annulus-elastic-compact", false) => vec![24, 32, 48, 64, 72, 96, 128],
+        ("annulus-elastic" | "annulus-elastic-compact", true) => vec![24, 32, 48, 64],
         (
             "annulus-elastic-5mm" | "annulus-elastic-5mm-upwind" | "annulus-elastic-5mm-tvd",
             false,
@@ -618,6 +697,14 @@ pub fn resolutions(case: &str, quick: bool) -> Vec<usize> {
         ) => vec![32, 48],
         ("annulus-fluid", false) => vec![24, 32, 48, 64],
         ("annulus-fluid", true) => vec![16, 20, 24, 32],
+        (
+            "annulus-paper-fluid-200" | "annulus-paper-fluid-300" | "annulus-paper-fluid-400",
+            false,
+        ) => vec![64, 128, 256, 512],
+        (
+            "annulus-paper-fluid-200" | "annulus-paper-fluid-300" | "annulus-paper-fluid-400",
+            true,
+        ) => vec![32, 64, 128],
         ("kv-annulus", false) => vec![24, 32, 48, 64],
         ("kv-annulus", true) => vec![16, 24, 32, 48],
         ("couette-sandwich", false) => vec![16, 32, 64, 128],
@@ -715,7 +802,129 @@ observed order p = ln(e_coarse / e_fine) / ln(N_fine / N_coarse) between consecu
             r.detail
         ));
     }
+    s.push_str(&fitted_orders_table(rows));
+    s.push_str(&cost_table(rows));
     s.push_str("\n![error against run time](error_vs_runtime.png)\n");
+    s
+}
+
+/// The grid-alignment class of a resolution: the annulus cases (a = 10 mm, b = 30 mm in a
+/// 64 mm box) have rows of nodes on both rigid surfaces when N is a multiple of 32
+/// ("on nodes") and not otherwise ("off nodes"); their errors are comparable only within a
+/// class. The other cases have one class.
+pub fn alignment_class(case: &str, cells: usize) -> &'static str {
+    let annulus = case.starts_with("annulus") || case == "kv-annulus" || case == "slab-3d";
+    match (annulus, cells.is_multiple_of(32)) {
+        (false, _) => "all",
+        (true, true) => "on nodes",
+        (true, false) => "off nodes",
+    }
+}
+
+/// The rows of one convergence sequence: one case, scheme, error and alignment class.
+struct Sequence {
+    case: String,
+    scheme: String,
+    error: String,
+    class: &'static str,
+    /// (cells, error) in the rows' order.
+    points: Vec<(usize, f64)>,
+}
+
+fn sequences(rows: &[Row]) -> Vec<Sequence> {
+    let mut out: Vec<Sequence> = vec![];
+    for r in rows {
+        let class = alignment_class(&r.case, r.cells);
+        match out.iter_mut().find(|g| {
+            g.case == r.case && g.scheme == r.scheme && g.error == r.error_name && g.class == class
+        }) {
+            Some(g) => g.points.push((r.cells, r.error)),
+            None => out.push(Sequence {
+                case: r.case.clone(),
+                scheme: r.scheme.clone(),
+                error: r.error_name.clone(),
+                class,
+                points: vec![(r.cells, r.error)],
+            }),
+        }
+    }
+    out
+}
+
+/// Markdown: the observed order fitted over each whole sequence of one alignment class
+/// (least squares of ln E on ln N), where it has three or more resolutions.
+pub fn fitted_orders_table(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "\n## Fitted orders\n\nLeast-squares slope of ln E against ln N over every resolution of one \
+         alignment class (three or more; errors at round-off and conservation checks left out).\n\n\
+         | case | scheme | error | class | resolutions | fitted order |\n|---|---|---|---|---|---|\n",
+    );
+    for q in sequences(rows) {
+        let p = &q.points;
+        if p.len() < 3
+            || q.error == "mass"
+            || q.error == "invariance"
+            || p.iter().any(|p| p.1.is_nan() || p.1 <= 1e-14)
+        {
+            continue;
+        }
+        let ns: Vec<String> = p.iter().map(|p| p.0.to_string()).collect();
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {:.2} |\n",
+            q.case,
+            q.scheme,
+            q.error,
+            q.class,
+            ns.join(", "),
+            fitted_order(p)
+        ));
+    }
+    s
+}
+
+/// The relative errors for which "1 %" has a meaning (the loss factor is w C / K, whose
+/// exact value is 0: a share of K).
+const RELATIVE_ERRORS: &[&str] = &[
+    "K_rel",
+    "C_rel",
+    "Z_rel",
+    "u_L2",
+    "K_3d_vs_2d",
+    "loss_factor",
+    "area_rel",
+];
+
+/// Markdown: for each case and relative error, the cheapest run (least wall time, any
+/// scheme and resolution) that reaches 1 %, 5 % and 10 %.
+pub fn cost_table(rows: &[Row]) -> String {
+    let mut s = String::from(
+        "\n## Cheapest setting for 1, 5 and 10 %\n\nThe run with the least wall time whose error is \
+         at most the target (cells, scheme, wall time); `-`: no run reached it.\n\n\
+         | case | error | 10 % | 5 % | 1 % |\n|---|---|---|---|---|\n",
+    );
+    let mut keys: Vec<(String, String)> = vec![];
+    for r in rows {
+        let k = (r.case.clone(), r.error_name.clone());
+        if RELATIVE_ERRORS.contains(&r.error_name.as_str()) && !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    for (case, err) in keys {
+        let cell = |target: f64| {
+            rows.iter()
+                .filter(|r| r.case == case && r.error_name == err && r.error <= target)
+                .min_by(|a, b| a.wall_s.total_cmp(&b.wall_s))
+                .map_or("-".to_string(), |r| {
+                    format!("{} cells, {}, {:.1} s", r.cells, r.scheme, r.wall_s)
+                })
+        };
+        s.push_str(&format!(
+            "| {case} | {err} | {} | {} | {} |\n",
+            cell(0.1),
+            cell(0.05),
+            cell(0.01)
+        ));
+    }
     s
 }
 
