@@ -87,13 +87,16 @@ fn solve4(mut a: [[C64; 4]; 4], mut b: [C64; 4]) -> [C64; 4] {
 /// Dynamic stiffness per unit length Z = K + i w C of a bonded Kelvin-Voigt annulus
 /// (G* = G + i w mu) with inertia, the rigid shaft (radius a) oscillating along x inside
 /// a fixed housing (radius b). Returns (K, C) in N/m per m and N s/m per m.
-/// Valid while |k| b stays within the power series' range (|k| b below about 15); NaN
-/// beyond it (see [`annulus_potential`] for the thin-Stokes-layer limit of a fluid).
+/// By the power series while |k| b is below 15, by Hankel's asymptotic expansion, scaled
+/// so that nothing overflows, where |k| a is 20 or more (a thin Stokes layer); NaN between.
 pub fn annulus_dynamic(g: f64, mu: f64, rho: f64, freq: f64, a: f64, b: f64) -> (f64, f64) {
     let w = 2.0 * PI * freq;
     let gs = C64::new(g, w * mu);
     let k = (C64::new(rho * w * w, 0.0) / gs).sqrt();
     let kb = k.norm() * b;
+    if k.norm() * a >= 20.0 {
+        return annulus_dynamic_thin_layer(gs, k, rho, w, a, b);
+    }
     if kb.is_nan() || kb > 15.0 {
         return (f64::NAN, f64::NAN);
     }
@@ -133,6 +136,78 @@ pub fn annulus_dynamic(g: f64, mu: f64, rho: f64, freq: f64, a: f64, b: f64) -> 
     let fpp: C64 = (0..4).map(|i| coef[i] * ddfa[i]).sum();
     let force = (gs * fpp - rho * w * w * (coef[0] * a - coef[1] / a)) * (PI * a);
     let z = -force / x;
+    (z.re, z.im / w)
+}
+
+/// Hankel's asymptotic series of order `nu` (0 or 1): S(z) = sum_m (+-i)^m a_m / z^m, with
+/// H^(1,2)_nu(z) = sqrt(2 / (pi z)) exp(+-i (z - nu pi/2 - pi/4)) S(z) (`sign` +1 for the
+/// first kind, -1 for the second), summed until the terms stop decreasing or reach 1e-17.
+fn hankel_series(nu: u32, z: C64, sign: f64) -> C64 {
+    let mu = 4.0 * (nu * nu) as f64;
+    let mut term = C64::new(1.0, 0.0);
+    let mut sum = term;
+    let unit = C64::new(0.0, sign);
+    for m in 1..60 {
+        let mf = m as f64;
+        let next = term * (mu - (2.0 * mf - 1.0).powi(2)) / (8.0 * mf) * unit / z;
+        if next.norm() >= term.norm() {
+            break;
+        }
+        term = next;
+        sum += term;
+        if term.norm() < 1e-17 {
+            break;
+        }
+    }
+    sum
+}
+
+/// H^(kind)_nu(z) / H^(kind)_1(z0), from the asymptotic series, without forming either
+/// (each alone overflows or underflows for a thin Stokes layer).
+fn hankel_ratio(nu: u32, z: C64, z0: C64, sign: f64) -> C64 {
+    let phase = C64::new(0.0, sign) * (z - z0 + (1.0 - nu as f64) * PI / 2.0);
+    (z0 / z).sqrt() * phase.exp() * hankel_series(nu, z, sign) / hankel_series(1, z0, sign)
+}
+
+/// [`annulus_dynamic`] for a thin Stokes layer (|k| a >= 20): the basis
+/// f = A r + B / r + C H1(k r) / H1(k b) + D H2(k r) / H2(k a), each Hankel function
+/// normalised where it is largest on [a, b].
+fn annulus_dynamic_thin_layer(gs: C64, k: C64, rho: f64, w: f64, a: f64, b: f64) -> (f64, f64) {
+    let one = C64::new(1.0, 0.0);
+    // value, first and second r-derivatives of H_1(k r) / H_1(k r0) of one kind
+    let hankel = |r: f64, r0: f64, sign: f64| {
+        let z = k * r;
+        let h1 = hankel_ratio(1, z, k * r0, sign);
+        let h0 = hankel_ratio(0, z, k * r0, sign);
+        let d1 = h0 - h1 / z;
+        let dd1 = -d1 / z - (one - one / (z * z)) * h1;
+        (h1, k * d1, k * k * dd1)
+    };
+    let row = |r: f64| {
+        let (c, dc, ddc) = hankel(r, b, 1.0);
+        let (d, dd, ddd) = hankel(r, a, -1.0);
+        let f = [C64::new(r, 0.0), C64::new(1.0 / r, 0.0), c, d];
+        let df = [one, C64::new(-1.0 / (r * r), 0.0), dc, dd];
+        let ddf = [
+            C64::new(0.0, 0.0),
+            C64::new(2.0 / (r * r * r), 0.0),
+            ddc,
+            ddd,
+        ];
+        (f, df, ddf)
+    };
+    let (fa, dfa, ddfa) = row(a);
+    let (fb, dfb, _) = row(b);
+    let rhs = [
+        C64::new(a, 0.0),
+        one,
+        C64::new(0.0, 0.0),
+        C64::new(0.0, 0.0),
+    ];
+    let coef = solve4([fa, dfa, fb, dfb], rhs);
+    let fpp: C64 = (0..4).map(|i| coef[i] * ddfa[i]).sum();
+    let force = (gs * fpp - rho * w * w * (coef[0] * a - coef[1] / a)) * (PI * a);
+    let z = -force;
     (z.re, z.im / w)
 }
 
@@ -248,6 +323,27 @@ mod tests {
                 "{z}: {w} vs {want}"
             );
         }
+    }
+
+    /// The thin-layer branch (Hankel asymptotics): REFERENCE.md's figures for the paper's
+    /// fluid (|k| b about 330), the potential-flow added mass as mu -> 0, and a layer
+    /// damping that scales as sqrt(mu) there (the Stokes layer's shear stress).
+    #[test]
+    fn annulus_thin_stokes_layer() {
+        for (f, kr, cr) in [
+            (200.0, -3.2026e5, 8.2275),
+            (300.0, -7.1637e5, 10.051),
+            (400.0, -1.26908e6, 11.587),
+        ] {
+            let (k, c) = annulus_dynamic(0.0, 7.7e-3, 500.0, f, 0.01, 0.03);
+            assert!((k / kr - 1.0).abs() < 1e-4, "{f}: {k}");
+            assert!((c / cr - 1.0).abs() < 1e-4, "{f}: {c}");
+        }
+        let (kp, _) = annulus_potential(500.0, 300.0, 0.01, 0.03);
+        let (k1, c1) = annulus_dynamic(0.0, 1e-10, 500.0, 300.0, 0.01, 0.03);
+        let (_, c4) = annulus_dynamic(0.0, 4e-10, 500.0, 300.0, 0.01, 0.03);
+        assert!((k1 / kp - 1.0).abs() < 1e-3, "{k1} vs {kp}");
+        assert!((c4 / c1 - 2.0).abs() < 1e-3, "{c1} {c4}");
     }
 
     /// The REFERENCE.md table (a = 10 mm, b = 30 mm).
