@@ -1,11 +1,12 @@
 //! Verification against the exact solutions of REFERENCE.md at CI-sized resolutions. Each
-//! test asserts an error bound and an observed order between two resolutions; the bounds
-//! are the measured errors (see docs/verification.md) with a margin, and the orders are
-//! what the scheme must at least deliver (first order at rigid boundaries, second order
-//! for the sandwich with the interface on a face). The annulus errors are not monotone in
-//! N: they depend on how the circles cut the grid (docs/verification.md), so the pairs here
-//! are ones whose alignment is comparable, and their order bounds sit below the orders
-//! those pairs were measured to give (0.95 for 24/48 elastic, 6 for 16/24 fluid).
+//! test asserts error bounds and an observed order. Where the error depends on how the
+//! rigid circles cut the grid (the annuli: rows of nodes lie on both surfaces when N is a
+//! multiple of 32), the order is the least-squares fit over a whole sequence of one
+//! alignment class (`verify::fitted_order`), never one chosen pair; the bounds are the
+//! measured errors (docs/verification.md) with a margin, and the orders sit below the
+//! measured fits. The fluid and Kelvin-Voigt annuli keep a two-resolution check: their
+//! one-class sequences (32, 64, 96) cost minutes each at the viscous step limit and run in
+//! `eulerbush verify`.
 
 use eulerbush::verify::{self, Row};
 
@@ -17,21 +18,64 @@ fn pick<'a>(rows: &'a [Row], name: &str) -> &'a Row {
     rows.iter().find(|r| r.error_name == name).unwrap()
 }
 
-/// K of the bonded elastic annulus against the exact plane-strain solution (4.2070e9 N/m
-/// per m at 200 Hz), and the numerical loss factor w C / K (exactly 0).
-#[test]
-fn annulus_elastic_stiffness_converges() {
-    let r24 = verify::annulus_elastic(24, &[]).unwrap();
-    let r48 = verify::annulus_elastic(48, &[]).unwrap();
-    let (k24, k48) = (pick(&r24, "K_rel"), pick(&r48, "K_rel"));
-    eprintln!("{} | {}", k24.detail, k48.detail);
-    assert!(k24.error < 0.04, "24 cells: {}", k24.detail);
-    assert!(k48.error < 0.02, "48 cells: {}", k48.detail);
-    assert!(order(k24, k48) > 0.6, "order {}", order(k24, k48));
-    for r in [&r24, &r48] {
-        let l = pick(r, "loss_factor");
-        assert!(l.error < 3e-3, "{}", l.detail);
+/// K_rel of annulus-elastic over `cells` with `sets`: the (N, error) points and the
+/// rows' details.
+fn stiffness_sequence(cells: &[usize], sets: &[String]) -> (Vec<(usize, f64)>, Vec<Row>) {
+    let mut pts = vec![];
+    let mut rows = vec![];
+    for &n in cells {
+        let r = verify::annulus_elastic(n, sets).unwrap();
+        let k = pick(&r, "K_rel").clone();
+        eprintln!("{n}: {}", k.detail);
+        pts.push((n, k.error));
+        rows.extend(r);
     }
+    (pts, rows)
+}
+
+/// K of the bonded elastic annulus against the exact plane-strain solution (4.2070e9 N/m
+/// per m at 200 Hz), on the grids whose nodes lie on both circles (32, 64, 96), with each
+/// projection; and the numerical loss factor w C / K (exactly 0).
+///
+/// - The compact projection converges: -0.37 %, +0.14 %, +0.054 %, fitted order 1.72.
+/// - The consistent one (the 2D default) does not, over this sequence: +0.27 %, +0.38 %,
+///   +0.18 % (fitted order 0.30), always stiffer than exact. An exactly incompressible
+///   cell with constrained corners locks its free node to the shaft's motion, so the
+///   staircase adds up to a cell of rigid material, by an amount that depends on how the
+///   circle cuts each grid; the test bounds it instead of fitting it.
+#[test]
+fn annulus_elastic_stiffness_on_nodes() {
+    let on = [32, 64, 96];
+    let (compact, rows_c) = stiffness_sequence(&on, &["solver.projection=\"compact\"".into()]);
+    let p = verify::fitted_order(&compact);
+    eprintln!("compact fitted order {p:.2}");
+    assert!(p > 1.0, "compact: fitted order {p} over {compact:?}");
+    assert!(compact[2].1 < 1.5e-3, "{compact:?}");
+    let (consistent, rows) = stiffness_sequence(&on, &[]);
+    eprintln!(
+        "consistent fitted order {:.2}",
+        verify::fitted_order(&consistent)
+    );
+    assert!(consistent.iter().all(|p| p.1 < 6e-3), "{consistent:?}");
+    for r in rows
+        .iter()
+        .chain(&rows_c)
+        .filter(|r| r.error_name == "loss_factor")
+    {
+        assert!(r.error < 3e-3, "{}", r.detail);
+    }
+}
+
+/// The same off the nodes (24, 48, 72 cells, the consistent projection): -1.9 %, -1.0 %,
+/// -0.033 %, fitted order 3.4 (the last point is small by the class's cut pattern; the
+/// bound on the order is well below).
+#[test]
+fn annulus_elastic_stiffness_off_nodes() {
+    let (pts, _) = stiffness_sequence(&[24, 48, 72], &[]);
+    let p = verify::fitted_order(&pts);
+    eprintln!("fitted order {p:.2}");
+    assert!(p > 1.2, "fitted order {p} over {pts:?}");
+    assert!(pts[0].1 < 0.03 && pts[2].1 < 4e-3, "{pts:?}");
 }
 
 /// C of the viscous annulus against the exact oscillatory Stokes damping (4.2083e3 N s/m
