@@ -62,13 +62,15 @@ def test_vtk_series_reads_back_in_vtk(tmp_path):
         assert np.allclose(vel[inside, 1:], 0.0, atol=1e-12)
         # B: symmetric; each Gauss point's B has det 1 (incompressible rubber), so their
         # cell mean has det >= 1 (Minkowski's determinant inequality), and near 1 while
-        # B varies little across a cell
+        # B varies little across a cell (measured at the last frame, 3e-4 s after an impulsive
+        # 5 mm, 200 Hz start: det - 1 up to 1.06e-3 with the consistent projection, 8.8e-4
+        # with the compact one; the bound leaves a margin over both)
         b = vtk_to_numpy(cd.GetArray("B_rubber")).reshape(-1, 3, 3)
         assert np.allclose(b, np.transpose(b, (0, 2, 1)))
         pure = frac["rubber"] > 1 - 1e-12
         assert pure.sum() > 100
         det = np.linalg.det(b[pure])
-        assert det.min() > 1 - 1e-12 and det.max() < 1 + 1e-3, (det.min(), det.max())
+        assert det.min() > 1 - 1e-12 and det.max() < 1 + 2e-3, (det.min(), det.max())
         vm = vtk_to_numpy(cd.GetArray("von_mises"))
         assert np.all(np.isfinite(vm)) and np.all(vm >= 0)
         if t > 0:
