@@ -336,6 +336,8 @@ pub struct Poisson<const D: usize> {
     /// Orthonormal, mean-free basis of the spurious modes that lie in the null space of
     /// the consistent operator this step (set by [`Poisson::set_null_space`]).
     null: Vec<Vec<f64>>,
+    /// How many of `null` hold modes this step (the rest are kept as storage).
+    null_count: usize,
 }
 
 /// What one solve did.
@@ -424,6 +426,7 @@ impl<const D: usize> Poisson<D> {
             modulated: true,
             acc: vec![0.0; n],
             null: vec![],
+            null_count: 0,
         }
     }
 
@@ -568,33 +571,44 @@ impl<const D: usize> Poisson<D> {
     /// that no pressure corrects, and CG on it would diverge.
     pub fn set_null_space(&mut self, op: &mut Consistent<'_, D>) {
         let mask = std::mem::take(&mut self.mask);
-        let mut basis: Vec<Vec<f64>> = vec![];
+        let mut basis = std::mem::take(&mut self.null);
+        let mut found = 0;
         for s in &self.modes {
-            let mut w: Vec<f64> = s
-                .iter()
-                .zip(&mask)
-                .map(|(&sg, &m)| if m > 0.0 { sg } else { 0.0 })
-                .collect();
-            remove_masked_mean(&mut w, &mask);
-            for q in &basis {
-                let d = par::dot(q, &w);
+            if basis.len() == found {
+                basis.push(vec![0.0; mask.len()]);
+            }
+            let (done, rest) = basis.split_at_mut(found);
+            let w = &mut rest[0];
+            for ((x, &sg), &m) in w.iter_mut().zip(s).zip(&mask) {
+                *x = if m > 0.0 { sg } else { 0.0 };
+            }
+            remove_masked_mean(w, &mask);
+            for q in done.iter() {
+                let d = par::dot(q, w);
                 w.iter_mut().zip(q).for_each(|(x, &y)| *x -= d * y);
             }
-            let wn = par::dot(&w, &w).sqrt();
+            let wn = par::dot(w, w).sqrt();
             if wn == 0.0 {
                 continue;
             }
-            op.apply(&w, &mut self.q);
+            // |A w| against the scale of A on w: the compact operator's diagonal (the same
+            // V / (rho h^2) scale)
+            op.apply(w, &mut self.q);
             let aw = par::dot(&self.q, &self.q).sqrt();
-            self.levels[0].apply(&w, &mut self.q);
-            let cw = par::dot(&self.q, &self.q).sqrt();
-            if aw <= 1e-10 * cw {
+            let scale: f64 = w
+                .iter()
+                .zip(&mask)
+                .map(|(x, d)| (x * d).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if aw <= 1e-10 * scale {
                 w.iter_mut().for_each(|x| *x /= wn);
-                basis.push(w);
+                found += 1;
             }
         }
         self.mask = mask;
         self.null = basis;
+        self.null_count = found;
     }
 
     /// z = P^-1 r for the consistent operator D M^-1 D^T: the compact V-cycle plus, for each
@@ -666,15 +680,12 @@ impl<const D: usize> Poisson<D> {
                     }
                 });
         };
-        let null = if op.is_some() {
-            std::mem::take(&mut self.null)
-        } else {
-            vec![]
-        };
+        let null = std::mem::take(&mut self.null);
+        let n_null = if op.is_some() { self.null_count } else { 0 };
         let deflate = |v: &mut [f64]| {
             let mut removed = 0.0;
             remove_mean(v);
-            for q in &null {
+            for q in &null[..n_null] {
                 let d = par::dot(q, v);
                 removed += d * d;
                 v.iter_mut().zip(q).for_each(|(x, &y)| *x -= d * y);
@@ -729,7 +740,7 @@ impl<const D: usize> Poisson<D> {
         } else {
             self.precondition();
         }
-        deflate(&mut self.z);
+        remove_mean(&mut self.z);
         self.p.copy_from_slice(&self.z);
         let mut rz: f64 = par::dot(&self.r, &self.z);
         let mut stats = SolveStats {
@@ -770,7 +781,9 @@ impl<const D: usize> Poisson<D> {
             } else {
                 self.precondition();
             }
-            deflate(&mut self.z);
+            // the null modes' part of z is not removed: r is orthogonal to them, so it
+            // changes neither r.z nor A p, and x is deflated at the end
+            remove_mean(&mut self.z);
             let rz_new: f64 = par::dot(&self.r, &self.z);
             let beta = rz_new / rz;
             rz = rz_new;
