@@ -725,6 +725,13 @@ impl<const D: usize> Sim<D> {
                     false,
                 );
                 its += st.iterations;
+                // counted like the projection's own solves
+                if st.relative_residual > solver.poisson_tolerance || st.relative_residual.is_nan()
+                {
+                    self.stats.poisson_unconverged += 1;
+                    self.stats.poisson_residual_worst =
+                        self.stats.poisson_residual_worst.max(st.relative_residual);
+                }
                 projection::add_correction_flux(
                     &self.grid,
                     &self.poisson,

@@ -37,7 +37,9 @@ fn stiffness_sequence(cells: &[usize], sets: &[String]) -> (Vec<(usize, f64)>, V
 /// per m at 200 Hz), on the grids whose nodes lie on both circles (32, 64, 96), with each
 /// projection; and the numerical loss factor w C / K (exactly 0).
 ///
-/// - The compact projection converges: -0.37 %, +0.14 %, +0.054 %, fitted order 1.72.
+/// - The compact projection converges: -0.37 %, +0.14 %, +0.054 %, fitted order 1.72 of
+///   the error's size (it changes sign after the first point, so this is a rate of the
+///   magnitude, not a clean asymptotic order).
 /// - The consistent one (the 2D default) does not, over this sequence: +0.27 %, +0.38 %,
 ///   +0.18 % (fitted order 0.30), always stiffer than exact. An exactly incompressible
 ///   cell with constrained corners locks its free node to the shaft's motion, so the
@@ -66,9 +68,11 @@ fn annulus_elastic_stiffness_on_nodes() {
     }
 }
 
-/// The same off the nodes (24, 48, 72 cells, the consistent projection): -1.9 %, -1.0 %,
-/// -0.033 %, fitted order 3.4 (the last point is small by the class's cut pattern; the
-/// bound on the order is well below).
+/// The same off the nodes (24, 48, 72 cells, the "off" class, the consistent
+/// projection): -1.9 %, -1.0 %, -0.033 %, fitted order 3.4. The class is loose: the
+/// circles sit 0.75, 0.5 and 0.25 of a cell off the nodes at these sizes, and the fit is
+/// carried by the small 72-cell point (24 -> 48 alone gives 0.93). The bound on the order
+/// sits well below, and the error bounds are the measured ones with a margin.
 #[test]
 fn annulus_elastic_stiffness_off_nodes() {
     let (pts, _) = stiffness_sequence(&[24, 48, 72], &[]);

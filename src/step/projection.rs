@@ -338,6 +338,8 @@ pub struct Poisson<const D: usize> {
     null: Vec<Vec<f64>>,
     /// How many of `null` hold modes this step (the rest are kept as storage).
     null_count: usize,
+    /// Nodal scratch of the consistent operator, kept between steps.
+    node_scratch: Vec<Vec<f64>>,
 }
 
 /// What one solve did.
@@ -395,11 +397,10 @@ impl<const D: usize> Poisson<D> {
         }
         let n = grid.ncells;
         let modes = (0..1usize << D)
+            // along an odd periodic axis the pattern does not close on itself: it is no
+            // null mode there (set_null_space finds that), but S V S stays symmetric and
+            // positive, and still helps the preconditioner
             .filter(|m| m.count_ones() >= 2)
-            // a mode along an odd periodic axis does not close on itself
-            .filter(|m| {
-                (0..D).all(|k| m >> k & 1 == 0 || !grid.periodic[k] || grid.n[k].is_multiple_of(2))
-            })
             .map(|m| {
                 (0..n)
                     .map(|c| {
@@ -427,6 +428,7 @@ impl<const D: usize> Poisson<D> {
             acc: vec![0.0; n],
             null: vec![],
             null_count: 0,
+            node_scratch: vec![],
         }
     }
 
@@ -700,11 +702,17 @@ impl<const D: usize> Poisson<D> {
             0.0
         };
         let bnorm = par::dot(b, b).sqrt();
-        if bnorm == 0.0 {
+        // nothing left once the null modes are off (or only their round-off: CG cannot
+        // reduce that below a tolerance relative to itself)
+        if bnorm <= DEFLATED_ROUND_OFF * b_full {
             x.fill(0.0);
             self.mask = mask;
             self.null = null;
-            return SolveStats::default();
+            return SolveStats {
+                iterations: 0,
+                relative_residual: 0.0,
+                null_share,
+            };
         }
         if warm {
             deflate(x);
@@ -936,17 +944,28 @@ pub fn divergence_norms<const D: usize>(grid: &Grid<D>, div: &[f64], active: &[f
 pub struct Consistent<'a, const D: usize> {
     grid: &'a Grid<D>,
     work: &'a Work<D>,
-    g: [Vec<f64>; D],
+    g: Vec<Vec<f64>>,
 }
 
 impl<'a, const D: usize> Consistent<'a, D> {
     /// The operator of the current mass and node kinds.
     pub fn new(grid: &'a Grid<D>, work: &'a Work<D>) -> Self {
-        Consistent {
-            grid,
-            work,
-            g: std::array::from_fn(|_| vec![0.0; grid.nnodes]),
+        Self::with_scratch(grid, work, vec![])
+    }
+
+    /// The same, with nodal scratch from an earlier operator (resized as needed), so that
+    /// a step allocates nothing.
+    pub fn with_scratch(grid: &'a Grid<D>, work: &'a Work<D>, mut g: Vec<Vec<f64>>) -> Self {
+        g.resize(D, vec![]);
+        for gk in g.iter_mut() {
+            gk.resize(grid.nnodes, 0.0);
         }
+        Consistent { grid, work, g }
+    }
+
+    /// Gives the scratch back.
+    pub fn into_scratch(self) -> Vec<Vec<f64>> {
+        self.g
     }
 
     /// y = D M^-1 D^T x: each free node gathers the pressure force of its cells (in a
@@ -993,9 +1012,14 @@ impl<'a, const D: usize> Consistent<'a, D> {
                 grid.next_node(&mut ijk);
             }
         });
-        divergence(grid, &self.g, y);
+        let g: &[Vec<f64>; D] = self.g.as_slice().try_into().expect("D nodal arrays");
+        divergence(grid, g, y);
     }
 }
+
+/// Relative size, against the right-hand side before deflation, below which what is left
+/// after it is round-off.
+const DEFLATED_ROUND_OFF: f64 = 1e-12;
 
 /// Relative size below which the discrete divergence is taken as round-off of its terms.
 const ROUND_OFF: f64 = 1e-13;
@@ -1036,9 +1060,12 @@ pub fn project<const D: usize>(
         *r = -*r / dt;
     }
     let stats = if consistent {
-        let mut op = Consistent::new(grid, work);
+        let scratch = std::mem::take(&mut poisson.node_scratch);
+        let mut op = Consistent::with_scratch(grid, work, scratch);
         poisson.set_null_space(&mut op);
-        poisson.solve_with(rhs, dp, tol, max_iter, Some(&mut op), warm)
+        let st = poisson.solve_with(rhs, dp, tol, max_iter, Some(&mut op), warm);
+        poisson.node_scratch = op.into_scratch();
+        st
     } else {
         poisson.solve_with(rhs, dp, tol, max_iter, None, warm)
     };
