@@ -61,6 +61,30 @@ pub const CASES: &[&str] = &[
     "cavity-disc",
 ];
 
+/// A row for a case run through [`Simulation`]: the run's size, steps and time from its
+/// outputs, the setting from its scene.
+fn run_row(
+    case: String,
+    sc: &Scene,
+    o: &crate::Outputs,
+    error_name: &str,
+    error: f64,
+    detail: String,
+) -> Row {
+    Row {
+        case,
+        scheme: scheme_of(sc),
+        cells: o.cells,
+        steps: o.steps,
+        dt_s: o.dt_mean,
+        wall_s: o.wall_s,
+        error_name: error_name.into(),
+        error,
+        observed_order: None,
+        detail,
+    }
+}
+
 fn run_scene(scene: &Scene) -> Result<crate::Outputs> {
     Simulation::new(scene)?.run(&mut |_, _| {})
 }
@@ -97,24 +121,20 @@ pub fn annulus_elastic_5mm(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
     let w = 2.0 * PI * sc.drive.as_ref().unwrap().frequency;
     let kref = K_LAGRANGIAN_5MM * sc.axial_length;
     let eta = w * fit.c / fit.k;
-    let base = Row {
-        case: "annulus-elastic-5mm".into(),
-        scheme: scheme_of(&sc),
-        cells: o.cells,
-        steps: o.steps,
-        dt_s: o.dt_mean,
-        wall_s: o.wall_s,
-        error_name: "K_rel".into(),
-        error: (fit.k / kref - 1.0).abs(),
-        observed_order: None,
-        detail: format!(
+    let base = run_row(
+        "annulus-elastic-5mm".to_string(),
+        &sc,
+        &o,
+        "K_rel",
+        (fit.k / kref - 1.0).abs(),
+        format!(
             "K = {:.5e}, Lagrangian {:.5e} ({:+.2} %), w C / K = {eta:.3e}, r2 = {:.6}",
             fit.k,
             kref,
             100.0 * (fit.k / kref - 1.0),
             fit.r2
         ),
-    };
+    );
     let loss = Row {
         error_name: "loss_factor".into(),
         error: eta.abs(),
@@ -172,21 +192,17 @@ pub fn annulus_elastic(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
     let (ke, _) = exact::annulus_dynamic(g, 0.0, rho, d.frequency, a, b);
     let ke = ke * sc.axial_length;
     let w = 2.0 * PI * d.frequency;
-    let base = Row {
-        case: "annulus-elastic".into(),
-        scheme: scheme_of(&sc),
-        cells: o.cells,
-        steps: o.steps,
-        dt_s: o.dt_mean,
-        wall_s: o.wall_s,
-        error_name: "K_rel".into(),
-        error: (fit.k / ke - 1.0).abs(),
-        observed_order: None,
-        detail: format!(
+    let base = run_row(
+        "annulus-elastic".to_string(),
+        &sc,
+        &o,
+        "K_rel",
+        (fit.k / ke - 1.0).abs(),
+        format!(
             "K = {:.5e}, exact {:.5e}, C = {:.4e}, r2 = {:.6}",
             fit.k, ke, fit.c, fit.r2
         ),
-    };
+    );
     let loss = Row {
         error_name: "loss_factor".into(),
         error: (w * fit.c / fit.k).abs(),
@@ -216,21 +232,17 @@ pub fn annulus_fluid(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
     let truth = (fit.c - ce) / fit.c;
     let share = o.numerical_share_of_c();
     let visc = o.energy.map_or(f64::NAN, |e| e.window.viscous_damping());
-    let main = Row {
-        case: "annulus-fluid".into(),
-        scheme: scheme_of(&sc),
-        cells: o.cells,
-        steps: o.steps,
-        dt_s: o.dt_mean,
-        wall_s: o.wall_s,
-        error_name: "C_rel".into(),
-        error: (fit.c / ce - 1.0).abs(),
-        observed_order: None,
-        detail: format!(
+    let main = run_row(
+        "annulus-fluid".to_string(),
+        &sc,
+        &o,
+        "C_rel",
+        (fit.c / ce - 1.0).abs(),
+        format!(
             "C = {:.5e}, exact {:.5e}; K = {:.4e}, exact {:.4e}; r2 = {:.6}",
             fit.c, ce, fit.k, ke, fit.r2
         ),
-    };
+    );
     let budget = Row {
         error_name: "numerical_share_of_C".into(),
         error: (share - truth).abs(),
@@ -275,17 +287,7 @@ pub fn annulus_paper_fluid(cells: usize, frequency: f64, sets: &[String]) -> Res
     let w = 2.0 * PI * frequency;
     let delta = (2.0 * mu / (rho * w)).sqrt();
     let h = (sc.grid.max[0] - sc.grid.min[0]) / cells as f64;
-    let main = Row {
-        case: name,
-        scheme: scheme_of(&sc),
-        cells: o.cells,
-        steps: o.steps,
-        dt_s: o.dt_mean,
-        wall_s: o.wall_s,
-        error_name: "C_rel".into(),
-        error: (fit.c / ce - 1.0).abs(),
-        observed_order: None,
-        detail: format!(
+    let main = run_row(name, &sc, &o, "C_rel", (fit.c / ce - 1.0).abs(), format!(
             "C = {:.5e}, exact {:.5e} ({:+.2} %); K = {:.5e}, exact {:.5e}; Stokes layer / h = {:.2}; \
              numerical share of C (budget) {:.3}; r2 = {:.6}",
             fit.c,
@@ -296,8 +298,7 @@ pub fn annulus_paper_fluid(cells: usize, frequency: f64, sets: &[String]) -> Res
             delta / h,
             o.numerical_share_of_c(),
             fit.r2
-        ),
-    };
+        ));
     let k = Row {
         error_name: "K_rel".into(),
         error: (fit.k / ke - 1.0).abs(),
@@ -334,17 +335,13 @@ pub fn kv_annulus(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
     let w = 2.0 * PI * f;
     let err = ((fit.k - ke).powi(2) + (w * (fit.c - ce)).powi(2)).sqrt()
         / (ke * ke + (w * ce).powi(2)).sqrt();
-    Ok(vec![Row {
-        case: "kv-annulus".into(),
-        scheme: scheme_of(&sc),
-        cells: o.cells,
-        steps: o.steps,
-        dt_s: o.dt_mean,
-        wall_s: o.wall_s,
-        error_name: "Z_rel".into(),
-        error: err,
-        observed_order: None,
-        detail: format!(
+    Ok(vec![run_row(
+        "kv-annulus".to_string(),
+        &sc,
+        &o,
+        "Z_rel",
+        err,
+        format!(
             "K = {:.5e} (exact {:.5e}), C = {:.5e} (exact {:.5e}), |k| b = {:.2}",
             fit.k,
             ke,
@@ -352,7 +349,7 @@ pub fn kv_annulus(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
             ce,
             w * (rho / (g * g + (w * mu).powi(2)).sqrt()).sqrt() * b
         ),
-    }])
+    )])
 }
 
 /// couette-sandwich: relative L2 error of u(y, t) over one period, started from the exact
