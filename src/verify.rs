@@ -735,6 +735,12 @@ pub fn fitted_order(points: &[(usize, f64)]) -> f64 {
     -num / den
 }
 
+/// [`fitted_order`] of the errors `e` at the resolutions `ns` (same length).
+pub fn fitted_order_over(ns: &[usize], e: &[f64]) -> f64 {
+    let pts: Vec<(usize, f64)> = ns.iter().copied().zip(e.iter().copied()).collect();
+    fitted_order(&pts)
+}
+
 /// Fills `observed_order` between consecutive resolutions of the same case and error.
 pub fn fill_orders(rows: &mut [Row]) {
     for i in 0..rows.len() {

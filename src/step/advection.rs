@@ -220,10 +220,7 @@ mod tests {
     }
 
     /// The order fitted over every resolution (see [`crate::verify::fitted_order`]).
-    fn order_over(ns: &[usize], e: &[f64]) -> f64 {
-        let pts: Vec<(usize, f64)> = ns.iter().copied().zip(e.iter().copied()).collect();
-        crate::verify::fitted_order(&pts)
-    }
+    use crate::verify::fitted_order_over as order_over;
 
     fn translate(n: usize, scheme: VelocityScheme) -> f64 {
         translate_with(n, scheme, [-1.0, 0.0])

@@ -1000,10 +1000,7 @@ mod tests {
     #[test]
     fn tvd_b_is_second_order_for_smooth_fields() {
         let ns = [32usize, 64, 128];
-        let fit = |e: &[f64]| {
-            let pts: Vec<(usize, f64)> = ns.iter().copied().zip(e.iter().copied()).collect();
-            crate::verify::fitted_order(&pts)
-        };
+        let fit = |e: &[f64]| crate::verify::fitted_order_over(&ns, e);
         let tvd: Vec<f64> = ns
             .iter()
             .map(|&n| translate_error(n, Scheme::Tvd))

@@ -667,21 +667,7 @@ impl<const D: usize> Poisson<D> {
     ) -> SolveStats {
         let mask = std::mem::take(&mut self.mask);
         let active = &mask;
-        let remove_mean = |v: &mut [f64]| {
-            let (s, n) = par::masked_sum(v, active);
-            let m = s / n.max(1) as f64;
-            v.par_chunks_mut(CHUNK)
-                .zip(active.par_chunks(CHUNK))
-                .for_each(|(xs, am)| {
-                    for (x, &a) in xs.iter_mut().zip(am) {
-                        if a > 0.0 {
-                            *x -= m;
-                        } else {
-                            *x = 0.0;
-                        }
-                    }
-                });
-        };
+        let remove_mean = |v: &mut [f64]| remove_masked_mean(v, active);
         let null = std::mem::take(&mut self.null);
         let n_null = if op.is_some() { self.null_count } else { 0 };
         let deflate = |v: &mut [f64]| {
@@ -826,9 +812,13 @@ impl<const D: usize> Poisson<D> {
 fn remove_masked_mean(v: &mut [f64], mask: &[f64]) {
     let (s, n) = par::masked_sum(v, mask);
     let m = s / n.max(1) as f64;
-    for (x, &a) in v.iter_mut().zip(mask) {
-        *x = if a > 0.0 { *x - m } else { 0.0 };
-    }
+    v.par_chunks_mut(CHUNK)
+        .zip(mask.par_chunks(CHUNK))
+        .for_each(|(xs, am)| {
+            for (x, &a) in xs.iter_mut().zip(am) {
+                *x = if a > 0.0 { *x - m } else { 0.0 };
+            }
+        });
 }
 
 /// Adds to the face Courant numbers per unit time (`u / h_k` on the + face of each cell)
