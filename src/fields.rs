@@ -116,8 +116,12 @@ pub struct Work<const D: usize> {
     pub kind: Vec<u8>,
     /// Node kinds from walls and housing alone (static).
     pub base_kind: Vec<u8>,
-    /// Cell mixture density.
+    /// Cell mixture density (rigid bodies included), for the compact projection's faces.
     pub rho: Vec<f64>,
+    /// Cell density of the deformable materials alone, `sum_m phi_m rho_m`: what the free
+    /// nodes' lumped mass is made of (a rigid body's part of a cut cell moves with the
+    /// body, not with the cell's free nodes).
+    pub rho_def: Vec<f64>,
     /// Copy of the velocity for advection.
     pub vtmp: [Vec<f64>; D],
     /// Copy of a cell field for advection.
@@ -138,6 +142,7 @@ impl<const D: usize> Work<D> {
             kind: vec![FREE; grid.nnodes],
             base_kind: vec![FREE; grid.nnodes],
             rho: vec![0.0; grid.ncells],
+            rho_def: vec![0.0; grid.ncells],
             vtmp: std::array::from_fn(|_| vec![0.0; grid.nnodes]),
             qtmp: vec![0.0; grid.ncells],
             // sized by the parallel assembly when it first runs
@@ -153,7 +158,10 @@ impl<const D: usize> Work<D> {
 
     /// Bytes allocated.
     pub fn bytes(&self) -> usize {
-        8 * (self.mass.len() * (1 + 2 * D) + self.rho.len() + self.qtmp.len() + self.fcell.len())
+        8 * (self.mass.len() * (1 + 2 * D)
+            + 2 * self.rho.len()
+            + self.qtmp.len()
+            + self.fcell.len())
             + self.kind.len() * 2
             + self.cell_flag.len()
     }

@@ -13,7 +13,7 @@ use crate::step::energy::{self, EnergyBudget};
 use crate::step::momentum::{self, RigidDensities};
 use crate::step::projection::{self, Poisson};
 use crate::step::shaft::{self, Kinematics, Motion, Shaft};
-use crate::step::{advection, interface, viscous};
+use crate::step::{advection, interface, viscous, walls};
 use std::time::Instant;
 
 /// One row of the force history (all at the same instant).
@@ -165,6 +165,11 @@ pub struct Sim<const D: usize> {
     dt_material: f64,
     /// The implicit viscous solve, where the scene integrates viscosity implicitly.
     implicit: Option<viscous::Implicit<D>>,
+    /// The cut-cell rule in force (`solver.cut_cell` resolved for the materials).
+    pub rule: momentum::CutCellRule,
+    /// The edge rule's scales of the cells the rigid surfaces cut (empty with the other
+    /// rules), for the geometry the next step starts from.
+    pub edges: walls::WallEdges<D>,
     /// The cut-cell stable step of the current geometry (before the safety factor).
     dt_cut: f64,
     cut_scratch: momentum::CutCellScratch,
@@ -215,9 +220,11 @@ impl<const D: usize> Sim<D> {
                 density: scene.materials[&s.material].density,
             }
         });
+        let rule = momentum::CutCellRule::from_spec(&scene.solver);
         let rigid = RigidDensities {
             shaft: shaft.as_ref().map_or(0.0, |s| s.density),
             housing: scene.housing.as_ref().map_or(0.0, |h| h.density),
+            on_free: scene.solver.cut_cell_mass == crate::scene::schema::CutCellMass::Mixture,
         };
         let mut fields = Fields::new(&grid, &mats, shaft.is_some(), scene.housing.is_some());
         let mut work = Work::new(&grid);
@@ -362,6 +369,8 @@ impl<const D: usize> Sim<D> {
             implicit: implicit.then(viscous::Implicit::default),
             dt_cut: f64::INFINITY,
             cut_scratch: momentum::CutCellScratch::default(),
+            rule,
+            edges: walls::WallEdges::default(),
             reach,
             force_scale,
             energy: EnergyBudget::default(),
@@ -480,15 +489,39 @@ impl<const D: usize> Sim<D> {
 
     /// Recomputes [`Sim::cut_cell_dt`] after the fractions or node kinds changed.
     fn refresh_cut_cell_dt(&mut self) {
+        let rule = self.rule;
+        if rule.edges {
+            let shaft = self.shaft.as_ref().map(|s| {
+                (
+                    walls::Circle {
+                        centre: s.centre(self.kin.x),
+                        radius: s.radius,
+                    },
+                    self.reach,
+                )
+            });
+            let housing = self.scene.housing.as_ref().map(|h| walls::Circle {
+                centre: h.centre,
+                radius: h.radius,
+            });
+            self.edges.rebuild(
+                &self.grid,
+                &self.work.kind,
+                shaft,
+                housing,
+                self.scene.solver.cut_cell_min_fraction,
+            );
+        }
         self.dt_cut = momentum::cut_cell_step(
             &self.grid,
             &self.mats,
             self.rigid,
-            momentum::CutCellRule::from_spec(&self.scene.solver),
+            self.rule,
             &self.fields,
             &self.work.kind,
             self.implicit.is_none(),
             &mut self.cut_scratch,
+            &self.edges,
         );
     }
 
@@ -548,7 +581,7 @@ impl<const D: usize> Sim<D> {
         // the change from the last step's masses (booked to the rigid bodies), and the
         // viscous dissipation of the velocity the explicit forces were assembled from
         let on = self.scene.output.energy_budget;
-        let rule = momentum::CutCellRule::from_spec(&self.scene.solver);
+        let rule = self.rule;
         let mut ek = [0.0; 4];
         let mut ee = [0.0; 4];
         let mut mass_jump = 0.0;
@@ -572,7 +605,7 @@ impl<const D: usize> Sim<D> {
         // the pressure equation's coefficients (timed with the projection)
         let t_sc = Instant::now();
         self.poisson
-            .set_coefficients(&self.grid, &self.work.rho, &self.work.kind);
+            .set_coefficients_from_mass(&self.grid, &self.work.mass, &self.work.kind);
         let set_coeff = t_sc.elapsed().as_secs_f64();
         let mut its = 0;
         let mut res = 0.0;
@@ -694,11 +727,18 @@ impl<const D: usize> Sim<D> {
                     &self.work.vtmp,
                 );
             } else {
-                visc = dt * energy::viscous_power(&self.grid, &self.mats, rule, &self.fields);
+                visc = dt
+                    * energy::viscous_power(
+                        &self.grid,
+                        &self.mats,
+                        rule,
+                        &self.fields,
+                        &self.edges,
+                    );
             }
         }
         if let Some(imp) = self.implicit.as_mut() {
-            let f = imp.shaft_force(&self.grid, &self.work.kind, &self.fields.v);
+            let f = imp.shaft_force(&self.grid, &self.work.kind, &self.fields.v, &self.edges);
             for k in 0..D {
                 sums.force[k] += f[k];
             }
@@ -747,7 +787,8 @@ impl<const D: usize> Sim<D> {
         let t_c = Instant::now();
 
         // reaction force at t0: deviatoric + pressure on shaft nodes, less the inertia of
-        // bush material lumped on shaft nodes, plus that of shaft material lumped on free nodes
+        // bush material lumped on shaft nodes, plus that of shaft material lumped on free
+        // nodes (with the mixture mass)
         if let Some(sh) = &self.shaft {
             let centre = sh.centre(k0.x);
             let pf = shaft::pressure_force(
@@ -769,9 +810,10 @@ impl<const D: usize> Sim<D> {
         let mut bad_det = momentum::update_b(
             &self.grid,
             &self.mats,
-            momentum::CutCellRule::from_spec(&self.scene.solver),
+            self.rule,
             &mut self.fields,
             dt,
+            &self.edges,
         );
         if on {
             ee[1] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
@@ -969,13 +1011,7 @@ impl<const D: usize> Sim<D> {
         if pass == 0 {
             imp.begin_step(&self.fields.v, &self.fields.p);
             self.apply_constraints(tm, vm);
-            momentum::cell_viscosity(
-                &self.grid,
-                &self.mats,
-                momentum::CutCellRule::from_spec(&self.scene.solver),
-                &self.fields,
-                &mut imp.mu,
-            );
+            momentum::cell_viscosity(&self.grid, &self.mats, self.rule, &self.fields, &mut imp.mu);
         } else {
             // the other forces with the pressure of the last pass
             imp.next_pass(&self.fields.p, &mut self.dp);
@@ -990,6 +1026,7 @@ impl<const D: usize> Sim<D> {
             kick,
             VISCOUS_TOLERANCE,
             VISCOUS_MAX_ITERATIONS,
+            &self.edges,
         );
         self.stats.viscous_iterations += u64::from(rep.iterations);
         self.stats.viscous_iterations_max = self.stats.viscous_iterations_max.max(rep.iterations);
@@ -1134,10 +1171,11 @@ impl<const D: usize> Sim<D> {
             &self.grid,
             &self.mats,
             self.rigid,
-            momentum::CutCellRule::from_spec(&self.scene.solver),
+            self.rule,
             &self.fields,
             &mut self.work,
             self.implicit.is_none(),
+            &self.edges,
         )
     }
 

@@ -49,6 +49,9 @@ pub const CASES: &[&str] = &[
     "annulus-paper-fluid-200",
     "annulus-paper-fluid-300",
     "annulus-paper-fluid-400",
+    "annulus-paper-fluid-200-edge",
+    "annulus-paper-fluid-300-edge",
+    "annulus-paper-fluid-400-edge",
     "kv-annulus",
     "couette-sandwich",
     "couette-sandwich-midcell",
@@ -89,14 +92,32 @@ fn run_scene(scene: &Scene) -> Result<crate::Outputs> {
     Simulation::new(scene)?.run(&mut |_, _| {})
 }
 
-/// The row's numerical setting: the B transport scheme and the projection that ran.
+/// The row's numerical setting: the B transport scheme and the projection that ran, and
+/// the cut-cell rule and mass where they are not the defaults.
 fn scheme_of(scene: &Scene) -> String {
-    format!(
+    use crate::scene::schema::{CutCell, CutCellMass};
+    let mut s = format!(
         "{:?}/{:?}",
         scene.solver.scheme,
         scene.solver.projection.resolve(scene.dimension as usize)
-    )
-    .to_lowercase()
+    );
+    if scene.solver.cut_cell != CutCell::default() {
+        s += &format!("/{:?}", scene.solver.cut_cell);
+    }
+    if scene.solver.cut_cell_mass != CutCellMass::default() {
+        s += &format!("/{:?}-mass", scene.solver.cut_cell_mass);
+    }
+    s.to_lowercase()
+}
+
+/// The settings of the `-edge` paper-fluid cases: the edge cut-cell rule and the
+/// deformable mass, which together resolve the Stokes layer at a rigid wall between
+/// nodes (see [`crate::step::walls`]).
+pub fn wall_sets() -> Vec<String> {
+    vec![
+        "solver.cut_cell=\"edge\"".into(),
+        "solver.cut_cell_mass=\"deformable\"".into(),
+    ]
 }
 
 /// The Lagrangian finite-element K of the elastic annulus at 5 mm, 200 Hz (REFERENCE.md
@@ -276,7 +297,11 @@ pub fn annulus_paper_fluid(cells: usize, frequency: f64, sets: &[String]) -> Res
     s.extend_from_slice(sets);
     let sc = Scene::load("annulus-fluid", &s)?;
     let o = run_scene(&sc)?;
-    let name = format!("annulus-paper-fluid-{frequency}");
+    let edge = sc.solver.cut_cell == crate::scene::schema::CutCell::Edge;
+    let name = format!(
+        "annulus-paper-fluid-{frequency}{}",
+        if edge { "-edge" } else { "" }
+    );
     let fit = o
         .fit
         .ok_or_else(|| Error::Invalid(format!("{name}: no fit")))?;
@@ -666,6 +691,9 @@ pub fn run_case(case: &str, cells: usize) -> Result<Vec<Row>> {
         "annulus-paper-fluid-200" => annulus_paper_fluid(cells, 200.0, &[]),
         "annulus-paper-fluid-300" => annulus_paper_fluid(cells, 300.0, &[]),
         "annulus-paper-fluid-400" => annulus_paper_fluid(cells, 400.0, &[]),
+        "annulus-paper-fluid-200-edge" => annulus_paper_fluid(cells, 200.0, &wall_sets()),
+        "annulus-paper-fluid-300-edge" => annulus_paper_fluid(cells, 300.0, &wall_sets()),
+        "annulus-paper-fluid-400-edge" => annulus_paper_fluid(cells, 400.0, &wall_sets()),
         "kv-annulus" => kv_annulus(cells, &[]),
         "couette-sandwich" | "couette-sandwich-midcell" => sandwich(cells, &[]),
         "slab-3d" => slab_3d(cells, &[]),
@@ -695,11 +723,21 @@ pub fn resolutions(case: &str, quick: bool) -> Vec<usize> {
         ("annulus-fluid", false) => vec![24, 32, 48, 64],
         ("annulus-fluid", true) => vec![16, 20, 24, 32],
         (
-            "annulus-paper-fluid-200" | "annulus-paper-fluid-300" | "annulus-paper-fluid-400",
+            "annulus-paper-fluid-200"
+            | "annulus-paper-fluid-300"
+            | "annulus-paper-fluid-400"
+            | "annulus-paper-fluid-200-edge"
+            | "annulus-paper-fluid-300-edge"
+            | "annulus-paper-fluid-400-edge",
             false,
         ) => vec![64, 128, 256, 512],
         (
-            "annulus-paper-fluid-200" | "annulus-paper-fluid-300" | "annulus-paper-fluid-400",
+            "annulus-paper-fluid-200"
+            | "annulus-paper-fluid-300"
+            | "annulus-paper-fluid-400"
+            | "annulus-paper-fluid-200-edge"
+            | "annulus-paper-fluid-300-edge"
+            | "annulus-paper-fluid-400-edge",
             true,
         ) => vec![32, 64, 128],
         ("kv-annulus", false) => vec![24, 32, 48, 64],

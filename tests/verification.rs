@@ -166,3 +166,25 @@ fn consistent_projection_is_divergence_free() {
     assert!(consistent < 1e-4, "{consistent}");
     assert!(compact > 1e3 * consistent, "{compact} vs {consistent}");
 }
+
+/// The paper's fluid in the annulus at 300 Hz, 0.01 mm (exact C = 10.051 N s/m per m,
+/// K = -7.164e5 N/m per m; Stokes layer 0.13 mm, 0.5 and 1 cell at 128 and 256 cells).
+/// With the deformable mass the free nodes next to the shaft no longer carry the shaft's
+/// steel: K is within 2 % at both sizes (measured +0.4 and -0.7 %; with the mixture mass
+/// -4.9 and -3.8 %, so this fails without it). With the edge rule as well, C is within 5 %
+/// at 256 cells (measured -2.5 %; the concentrated rule gives +15 %, and the mixture mass
+/// with it -35 %), and much closer than at 128 cells (-38 %).
+#[test]
+fn paper_fluid_stokes_layer_with_the_edge_rule_and_deformable_mass() {
+    let sets = verify::wall_sets();
+    let r128 = verify::annulus_paper_fluid(128, 300.0, &sets).unwrap();
+    let r256 = verify::annulus_paper_fluid(256, 300.0, &sets).unwrap();
+    for r in [&r128, &r256] {
+        eprintln!("{}: {}", r[0].cells, r[0].detail);
+        assert_eq!(r[0].case, "annulus-paper-fluid-300-edge");
+        assert!(pick(r, "K_rel").error < 0.02, "{}", r[0].detail);
+    }
+    let (c128, c256) = (pick(&r128, "C_rel").error, pick(&r256, "C_rel").error);
+    assert!(c256 < 0.05, "{}", r256[0].detail);
+    assert!(c256 < 0.25 * c128, "{c128} then {c256}");
+}

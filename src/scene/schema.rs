@@ -401,6 +401,33 @@ pub enum CutCell {
     Concentrated,
     /// Plain volume-fraction (Voigt) weighting of Eq. 11.
     Voigt,
+    /// No-slip where the rigid surface crosses each cell edge: an edge from a rigid node
+    /// to a free one has its velocity difference divided by the fraction of it outside
+    /// the body (floored at `cut_cell_min_fraction`), and the stress is weighted by the
+    /// deformable fractions (see `step::walls`). It resolves the paper fluid's thin
+    /// Stokes layer (C at 300 Hz: -38, -2.5, +0.4 % at 128, 256, 512 cells, against -22,
+    /// +15, +8 % concentrated) but is less accurate where the incompressibility next to
+    /// the wall dominates (the thick fluid's C, the elastic annulus's K), because the
+    /// divergence is still the plain Q1 one (docs/verification.md).
+    Edge,
+}
+
+/// Which mass a free node of a cell cut by a rigid body carries.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum CutCellMass {
+    /// The paper's mixture mass: the body's share of a cut cell is lumped onto its free
+    /// nodes too, and its inertia is taken out of the reaction force as if it moved with
+    /// the shaft. The default: bonded rubber moves with the body at the surface, so this
+    /// costs it little (K and C of bush-model1 at 48 cells within 0.5 and 1.7 % of
+    /// `deformable`), while `deformable` lets the rubber's thin cut-cell slivers set a
+    /// step 2.2 times shorter. For a fluid that slips against the body in a resolved
+    /// Stokes layer it is the largest error (docs/verification.md).
+    #[default]
+    Mixture,
+    /// The deformable materials' mass alone: the body's share of a cut cell moves with
+    /// the body, not with the free nodes.
+    Deformable,
 }
 
 fn default_cut_min() -> f64 {
@@ -463,7 +490,11 @@ pub struct SolverSpec {
     /// Stress weighting in cells cut by the shaft or housing.
     #[serde(default)]
     pub cut_cell: CutCell,
-    /// Floor of the deformable fraction in the concentrated rule (0 < f <= 1).
+    /// The lumped mass of free nodes in cells cut by a rigid body.
+    #[serde(default)]
+    pub cut_cell_mass: CutCellMass,
+    /// Floor of the deformable fraction in the concentrated rule, and of the edge fraction
+    /// in the edge rule (0 < f <= 1).
     #[serde(default = "default_cut_min")]
     pub cut_cell_min_fraction: f64,
     /// A node within this many cells outside a rigid surface counts as on it and moves with
@@ -513,6 +544,7 @@ impl Default for SolverSpec {
     fn default() -> Self {
         SolverSpec {
             cut_cell: CutCell::Concentrated,
+            cut_cell_mass: CutCellMass::Mixture,
             cut_cell_min_fraction: default_cut_min(),
             node_snap: default_snap(),
             scheme: Scheme::Quickest,

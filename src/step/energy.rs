@@ -29,6 +29,7 @@ use crate::fields::{Fields, FREE};
 use crate::grid::Grid;
 use crate::material::{Law, Material};
 use crate::step::momentum::{elastic_energy_weight, fractions, stress_weights, CutCellRule};
+use crate::step::walls::{self, WallEdges};
 
 /// Energy a step (or a run) lost to the numerics, by phase (J; positive: dissipated).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -248,12 +249,14 @@ pub fn elastic<const D: usize>(
 }
 
 /// Physical viscous dissipation rate (W for the grid's volume), the integral of 2 mu D:D
-/// with the viscosities and weights the force assembly uses and the velocity `v`.
+/// with the viscosities, weights and edge scales the force assembly uses and the
+/// velocity `v`.
 pub fn viscous_power<const D: usize>(
     grid: &Grid<D>,
     mats: &[Material],
     rule: CutCellRule,
     fields: &Fields<D>,
+    edges: &WallEdges<D>,
 ) -> f64 {
     if mats.iter().all(|m| m.viscosity() <= 0.0) {
         return 0.0;
@@ -275,8 +278,9 @@ pub fn viscous_power<const D: usize>(
                 continue;
             }
             let vel = grid.cell_velocities(&fields.v, &grid.cell_nodes(grid.cell_ijk(c)));
+            let sc = edges.scales(c);
             for q in 0..ng {
-                s += 2.0 * mu * strain_rate_squared(&grid.gauss_gradient(&vel, q));
+                s += 2.0 * mu * strain_rate_squared(&walls::gradient(grid, &vel, q, sc));
             }
         }
         w * s
@@ -324,7 +328,7 @@ mod tests {
             s.fields.v[0][a] = rate * p[1];
             s.fields.v[1][a] = 0.0;
         }
-        let rule = CutCellRule::from_spec(&scene.solver);
+        let rule = s.rule;
         let vols = s.material_volumes();
         let names: Vec<&str> = s.mats.iter().map(|m| m.name.as_str()).collect();
         let r = names.iter().position(|n| *n == "rubber").unwrap();
@@ -333,7 +337,7 @@ mod tests {
         let e = elastic(&s.grid, &s.mats, rule, &s.fields);
         let want = 0.5 * g * gamma * gamma * vols[r];
         assert!((e / want - 1.0).abs() < 1e-12, "elastic {e} against {want}");
-        let p = viscous_power(&s.grid, &s.mats, rule, &s.fields);
+        let p = viscous_power(&s.grid, &s.mats, rule, &s.fields, &s.edges);
         let want =
             rate * rate * (s.mats[r].viscosity() * vols[r] + s.mats[f].viscosity() * vols[f]);
         assert!((p / want - 1.0).abs() < 1e-12, "viscous {p} against {want}");
@@ -346,6 +350,7 @@ mod tests {
             &s.fields,
             &mut s.work,
             true,
+            &s.edges,
         );
         let q = sums.viscous_power;
         assert!(

@@ -9,3 +9,4 @@ pub mod momentum;
 pub mod projection;
 pub mod shaft;
 pub mod viscous;
+pub mod walls;

@@ -9,6 +9,7 @@ use crate::fields::{Fields, Work, FREE, SHAFT};
 use crate::grid::{Grid, MAX_NODES};
 use crate::material::{neo_hookean_dev, normalise_det, Law, Material};
 use crate::par::CHUNK;
+use crate::step::walls::{self, WallEdges};
 
 /// Volume fractions of one cell.
 #[derive(Debug, Clone, Copy)]
@@ -45,6 +46,9 @@ pub struct RigidDensities {
     pub shaft: f64,
     /// Housing density.
     pub housing: f64,
+    /// Whether the free nodes of a cut cell carry the bodies' share of its mass too (the
+    /// mixture mass, `solver.cut_cell_mass`), or only the deformable materials'.
+    pub on_free: bool,
 }
 
 /// Stress weights of the deformable materials in a cell: Voigt (phi_m) or concentrated
@@ -100,6 +104,9 @@ pub fn elastic_energy_weight(fr: &CutCellRule, own: f64, rest: f64) -> f64 {
 pub struct CutCellRule {
     /// Concentrate the deformable stress (true) or plain Voigt weights (false).
     pub concentrate: bool,
+    /// Scale the gradients along the edges the rigid surfaces cross (the edge rule, with
+    /// Voigt weights; see [`crate::step::walls`]).
+    pub edges: bool,
     /// Floor of the deformable fraction.
     pub floor: f64,
 }
@@ -107,8 +114,11 @@ pub struct CutCellRule {
 impl CutCellRule {
     /// The rule a scene's solver settings select.
     pub fn from_spec(s: &crate::scene::schema::SolverSpec) -> Self {
+        use crate::scene::schema::CutCell;
+        let r = s.cut_cell;
         CutCellRule {
-            concentrate: s.cut_cell == crate::scene::schema::CutCell::Concentrated,
+            concentrate: r == CutCell::Concentrated,
+            edges: r == CutCell::Edge,
             floor: s.cut_cell_min_fraction,
         }
     }
@@ -134,12 +144,12 @@ pub fn material_step(lam: f64, g: f64, nu: f64) -> f64 {
 
 /// The stable step at the free nodes next to rigid bodies, where the pure materials'
 /// limit does not hold: a cut cell's stress is concentrated into its deformable part (up
-/// to `1 / floor` times the material's), while its mass mixes in the rigid body's density,
-/// which may be far lighter than the material's. At each free node of a cell that a rigid
+/// to `1 / floor` times the material's), while its mass is only the deformable part's,
+/// down to about half of a full node's. At each free node of a cell that a rigid
 /// body touches, the stiffness and viscosity per unit mass are the sums over the node's
 /// cells of the effective moduli (the weights the assembly uses) over the sum of their
-/// mixture densities (a row-sum estimate that reduces to the pure material's limit on a
-/// uniform grid). `explicit_viscosity` false leaves the viscous term out (it is then
+/// deformable densities, the mass the assembly lumps (a row-sum estimate that reduces to
+/// the pure material's limit on a uniform grid). `explicit_viscosity` false leaves the viscous term out (it is then
 /// integrated implicitly). Infinity where no rigid body touches a free node.
 #[allow(clippy::too_many_arguments)] // the assembly's inputs, read-only, and a scratch
 pub fn cut_cell_step<const D: usize>(
@@ -151,6 +161,7 @@ pub fn cut_cell_step<const D: usize>(
     kind: &[u8],
     explicit_viscosity: bool,
     scratch: &mut CutCellScratch,
+    edges: &WallEdges<D>,
 ) -> f64 {
     let (sh, ho) = (&fields.phi_shaft, &fields.phi_housing);
     if sh.is_none() && ho.is_none() {
@@ -158,10 +169,14 @@ pub fn cut_cell_step<const D: usize>(
     }
     let ndef = mats.len();
     let lam = grid.lambda_max();
+    // [g, mu, deformable density, mixture density]
     let moduli_of = |c: usize| {
         let fr = fractions(fields, ndef, c);
-        let rho = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
-        cell_moduli(&rule, mats, &fr, rho)
+        let [g, mu, rho] = cell_moduli(&rule, mats, &fr, 0.0);
+        let mix = rho + fr.shaft * rigid.shaft + fr.housing * rigid.housing;
+        // the edge rule's scales multiply the stiffness of the scaled edges' terms
+        let s2 = edges.max_scale(c).powi(2);
+        [g * s2, mu * s2, if rigid.on_free { mix } else { rho }, mix]
     };
     scratch.begin(grid.ncells, grid.nnodes);
     let gen = scratch.generation;
@@ -179,17 +194,20 @@ pub fn cut_cell_step<const D: usize>(
             }
             scratch.node_seen[a] = gen;
             let (cells, count) = grid.node_cells(grid.node_ijk(a));
-            let mut sum = [0.0; 3];
+            let mut sum = [0.0; 4];
             for &cc in cells.iter().take(count) {
                 if scratch.cell_seen[cc] != gen {
                     scratch.cell_seen[cc] = gen;
                     scratch.moduli[cc] = moduli_of(cc);
                 }
-                for q in 0..3 {
+                for q in 0..4 {
                     sum[q] += scratch.moduli[cc][q];
                 }
             }
-            let [g, mu, rho] = sum;
+            // the mass the assembly lumps: the deformable materials', or the mixture's
+            // where the node's cells hold none (see `mixture_mass_where_empty`)
+            let [g, mu, rho_def, rho_mix] = sum;
+            let rho = if rho_def > 0.0 { rho_def } else { rho_mix };
             if rho > 0.0 {
                 let nu = if explicit_viscosity { mu / rho } else { 0.0 };
                 dt = dt.min(material_step(lam, g / rho, nu));
@@ -206,7 +224,7 @@ pub struct CutCellScratch {
     generation: u32,
     cell_seen: Vec<u32>,
     node_seen: Vec<u32>,
-    moduli: Vec<[f64; 3]>,
+    moduli: Vec<[f64; 4]>,
 }
 
 impl CutCellScratch {
@@ -214,7 +232,7 @@ impl CutCellScratch {
         if self.cell_seen.len() != ncells || self.node_seen.len() != nnodes {
             self.cell_seen = vec![0; ncells];
             self.node_seen = vec![0; nnodes];
-            self.moduli = vec![[0.0; 3]; ncells];
+            self.moduli = vec![[0.0; 4]; ncells];
             self.generation = 0;
         }
         self.generation = self.generation.wrapping_add(1);
@@ -264,7 +282,7 @@ pub struct ShaftSums<const D: usize> {
     pub force: [f64; D],
     /// Mass of rubber and fluid lumped onto shaft nodes.
     pub bush_mass: f64,
-    /// Mass of shaft material lumped onto free nodes (cells the shaft cuts); it moves
+    /// Mass of shaft material lumped onto free nodes (the mixture mass only); it moves
     /// (nearly) with the shaft, and its inertia is the shaft's, not the bush's.
     pub shaft_mass_on_free: f64,
     /// Power of the explicit viscous stress, the integral of 2 mu D:D (W per metre in
@@ -285,6 +303,7 @@ pub struct ShaftSums<const D: usize> {
 /// forces in increasing cell order; the shaft sums over the cells that touch the shaft,
 /// in cell order. Every sum is taken in the order of the one-pass cell loop, so the
 /// result is the same bits for any thread count.
+#[allow(clippy::too_many_arguments)] // the state, read-only, the scratch and two settings
 pub fn assemble<const D: usize>(
     grid: &Grid<D>,
     mats: &[Material],
@@ -293,6 +312,7 @@ pub fn assemble<const D: usize>(
     fields: &Fields<D>,
     work: &mut Work<D>,
     viscous: bool,
+    edges: &WallEdges<D>,
 ) -> ShaftSums<D> {
     use rayon::prelude::*;
     let nn = Grid::<D>::NODES;
@@ -314,71 +334,76 @@ pub fn assemble<const D: usize>(
     // the forces of one cell on its nodes into `fa`; its density, and flags: bit 0 it
     // holds deformable material, bit 1 it touches the shaft
     let kind = &work.kind;
-    let one_cell =
-        |c: usize, nodes: &[usize; MAX_NODES], fa: &mut [[f64; D]; MAX_NODES]| -> (f64, u8, f64) {
-            let fr = fractions(fields, ndef, c);
-            let mut rho = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
-            let wt = stress_weights(&rule, &fr);
-            let (wel, _) = elastic_weights(&rule, &fr);
-            let mut mu = 0.0;
+    let one_cell = |c: usize,
+                    nodes: &[usize; MAX_NODES],
+                    fa: &mut [[f64; D]; MAX_NODES]|
+     -> (f64, f64, u8, f64) {
+        let fr = fractions(fields, ndef, c);
+        let wt = stress_weights(&rule, &fr);
+        let (wel, _) = elastic_weights(&rule, &fr);
+        let mut mu = 0.0;
+        let mut rho_def = 0.0;
+        for (m, mat) in mats.iter().enumerate() {
+            rho_def += fr.def[m] * mat.density;
+            if viscous {
+                mu += wt[m] * mat.viscosity();
+            }
+        }
+        let rho = rho_def + fr.shaft * rigid.shaft + fr.housing * rigid.housing;
+        let touches = fr.shaft > 0.0 || nodes[..nn].iter().any(|&a| kind[a] == SHAFT);
+        let has_def = fr.def[0] + fr.def[1] > 0.0;
+        let flag = u8::from(has_def) | (u8::from(touches) << 1);
+        *fa = [[0.0; D]; MAX_NODES];
+        if !has_def {
+            return (rho, rho_def, flag, 0.0);
+        }
+        let mut power = 0.0;
+        let vel = grid.cell_velocities(&fields.v, nodes);
+        let sc = edges.scales(c);
+        for g in 0..ng {
+            let mut sig = [0.0; 6];
+            let dn = walls::shape_gradients(grid, g, sc);
+            if mu > 0.0 {
+                // sigma = mu (L + L^T)
+                let l = walls::gradient(grid, &vel, g, sc);
+                power += 2.0 * mu * crate::step::energy::strain_rate_squared(&l);
+                for i in 0..D {
+                    sig[i] = 2.0 * mu * l[i][i];
+                }
+                if D == 2 {
+                    sig[2] = mu * (l[0][1] + l[1][0]);
+                } else {
+                    sig[3] = mu * (l[0][1] + l[1][0]);
+                    sig[4] = mu * (l[1][2] + l[2][1]);
+                    sig[5] = mu * (l[0][2] + l[2][0]);
+                }
+            }
             for (m, mat) in mats.iter().enumerate() {
-                rho += fr.def[m] * mat.density;
-                if viscous {
-                    mu += wt[m] * mat.viscosity();
-                }
-            }
-            let touches = fr.shaft > 0.0 || nodes[..nn].iter().any(|&a| kind[a] == SHAFT);
-            let has_def = fr.def[0] + fr.def[1] > 0.0;
-            let flag = u8::from(has_def) | (u8::from(touches) << 1);
-            *fa = [[0.0; D]; MAX_NODES];
-            if !has_def {
-                return (rho, flag, 0.0);
-            }
-            let mut power = 0.0;
-            let vel = grid.cell_velocities(&fields.v, nodes);
-            for g in 0..ng {
-                let mut sig = [0.0; 6];
-                if mu > 0.0 {
-                    // sigma = mu (L + L^T)
-                    let l = grid.gauss_gradient(&vel, g);
-                    power += 2.0 * mu * crate::step::energy::strain_rate_squared(&l);
-                    for i in 0..D {
-                        sig[i] = 2.0 * mu * l[i][i];
-                    }
-                    if D == 2 {
-                        sig[2] = mu * (l[0][1] + l[1][0]);
-                    } else {
-                        sig[3] = mu * (l[0][1] + l[1][0]);
-                        sig[4] = mu * (l[1][2] + l[2][1]);
-                        sig[5] = mu * (l[0][2] + l[2][0]);
-                    }
-                }
-                for (m, mat) in mats.iter().enumerate() {
-                    if let Law::NeoHookean { g: gm, .. } = mat.law {
-                        if fr.def[m] > 0.0 {
-                            let off = (c * ng + g) * nsym;
-                            let b = &fields.b[bidx[m]][off..off + nsym];
-                            let mut s = [0.0; 6];
-                            neo_hookean_dev::<D>(gm * wel[m], b, &mut s);
-                            for q in 0..nsym {
-                                sig[q] += s[q];
-                            }
+                if let Law::NeoHookean { g: gm, .. } = mat.law {
+                    if fr.def[m] > 0.0 {
+                        let off = (c * ng + g) * nsym;
+                        let b = &fields.b[bidx[m]][off..off + nsym];
+                        let mut s = [0.0; 6];
+                        neo_hookean_dev::<D>(gm * wel[m], b, &mut s);
+                        for q in 0..nsym {
+                            sig[q] += s[q];
                         }
                     }
                 }
-                let full = crate::material::sym_to_full::<D>(&sig);
-                for a in 0..nn {
-                    for i in 0..D {
-                        let mut s = 0.0;
-                        for j in 0..D {
-                            s += full[i][j] * grid.dn_gp[g][a][j];
-                        }
-                        fa[a][i] -= w * s;
+            }
+            let full = crate::material::sym_to_full::<D>(&sig);
+            for a in 0..nn {
+                for i in 0..D {
+                    let mut s = 0.0;
+                    for j in 0..D {
+                        s += full[i][j] * dn[a][j];
                     }
+                    fa[a][i] -= w * s;
                 }
             }
-            (rho, flag, w * power)
-        };
+        }
+        (rho, rho_def, flag, w * power)
+    };
     // the shaft sums of one cell, in the order of a serial cell loop
     let shaft_sums = |c: usize,
                       nodes: &[usize; MAX_NODES],
@@ -391,7 +416,7 @@ pub fn assemble<const D: usize>(
         for &node in nodes.iter().take(nn) {
             if kind[node] == SHAFT {
                 sums.bush_mass += nonshaft_mass;
-            } else if kind[node] == FREE {
+            } else if kind[node] == FREE && rigid.on_free {
                 sums.shaft_mass_on_free += shaft * rigid.shaft * lumped;
             }
         }
@@ -422,15 +447,17 @@ pub fn assemble<const D: usize>(
         for c in 0..grid.ncells {
             let nodes = grid.cell_nodes(grid.cell_ijk(c));
             let mut fa = [[0.0; D]; MAX_NODES];
-            let (rho, flag, pw) = one_cell(c, &nodes, &mut fa);
+            let (rho, rho_def, flag, pw) = one_cell(c, &nodes, &mut fa);
             block_power += pw;
             if (c + 1) % CHUNK == 0 || c + 1 == grid.ncells {
                 sums.viscous_power += block_power;
                 block_power = 0.0;
             }
             work.rho[c] = rho;
+            work.rho_def[c] = rho_def;
+            let lump = if rigid.on_free { rho } else { rho_def };
             for &node in nodes.iter().take(nn) {
-                work.mass[node] += rho * lumped;
+                work.mass[node] += lump * lumped;
             }
             if flag & 2 != 0 {
                 shaft_sums(c, &nodes, rho, flag, &|a, i| fa[a][i], &mut sums);
@@ -452,26 +479,29 @@ pub fn assemble<const D: usize>(
                 }
             }
         }
+        mixture_mass_where_empty(grid, work);
         return sums;
     }
     // in parallel: 1. each cell's density and forces into `fcell`
     work.fcell.resize(grid.ncells * per, 0.0);
     work.cell_flag.resize(grid.ncells, 0);
     {
-        let (rho, fcell, flag) = (&mut work.rho, &mut work.fcell, &mut work.cell_flag);
+        let (rho, rho_def) = (&mut work.rho, &mut work.rho_def);
+        let (fcell, flag) = (&mut work.fcell, &mut work.cell_flag);
         let powers: Vec<f64> = rho
             .par_chunks_mut(CHUNK)
+            .zip(rho_def.par_chunks_mut(CHUNK))
             .zip(fcell.par_chunks_mut(CHUNK * per))
             .zip(flag.par_chunks_mut(CHUNK))
             .enumerate()
-            .map(|(b, ((r, f), g))| {
+            .map(|(b, (((r, rd), f), g))| {
                 let mut power = 0.0;
                 for j in 0..r.len() {
                     let c = b * CHUNK + j;
                     let nodes = grid.cell_nodes(grid.cell_ijk(c));
                     let mut fa = [[0.0; D]; MAX_NODES];
                     let pw;
-                    (r[j], g[j], pw) = one_cell(c, &nodes, &mut fa);
+                    (r[j], rd[j], g[j], pw) = one_cell(c, &nodes, &mut fa);
                     power += pw;
                     for a in 0..nn {
                         f[j * per + a * D..j * per + (a + 1) * D].copy_from_slice(&fa[a]);
@@ -487,7 +517,12 @@ pub fn assemble<const D: usize>(
     // 2. each node gathers its cells' mass and forces in increasing cell order (the
     //    order of the one-pass scatter, so the same bits)
     {
-        let (rho, fcell, flag) = (&work.rho, &work.fcell, &work.cell_flag);
+        let rho = if rigid.on_free {
+            &work.rho
+        } else {
+            &work.rho_def
+        };
+        let (fcell, flag) = (&work.fcell, &work.cell_flag);
         let mut outs: Vec<&mut [f64]> = vec![&mut work.mass[..]];
         outs.extend(work.f.iter_mut().map(|f| &mut f[..]));
         let node_pass = |a0: usize, outs: &mut [&mut [f64]]| {
@@ -566,7 +601,22 @@ pub fn assemble<const D: usize>(
             );
         }
     }
+    mixture_mass_where_empty(grid, work);
     sums
+}
+
+/// A free node whose cells hold no deformable material (only where two rigid bodies
+/// leave less than a cell between them) takes its cells' mixture mass instead of none, so
+/// that it moves with its neighbours rather than dividing by zero; its step limit is then
+/// the one [`cut_cell_step`] computes from the same mixture.
+fn mixture_mass_where_empty<const D: usize>(grid: &Grid<D>, work: &mut Work<D>) {
+    let lumped = grid.vol / Grid::<D>::NODES as f64;
+    for a in 0..grid.nnodes {
+        if work.mass[a] == 0.0 && work.kind[a] == FREE {
+            let (cells, count) = grid.node_cells(grid.node_ijk(a));
+            work.mass[a] = cells[..count].iter().map(|&c| work.rho[c] * lumped).sum();
+        }
+    }
 }
 
 /// v* = v + dt M^-1 f on free nodes.
@@ -587,8 +637,8 @@ pub fn predict<const D: usize>(work: &Work<D>, v: &mut [Vec<f64>; D], dt: f64) {
 }
 
 /// Upper-convected source of B at every Gauss point: B <- F B F^T, F = I + dt (W + s D)
-/// with W and D the spin and rate of strain of v and s the cut-cell rule's rate factor
-/// ([`elastic_weights`]), then det B = 1. Cells without the material keep their B (the
+/// with W and D the spin and rate of strain of v (with the edge rule's scales, `edges`)
+/// and s the cut-cell rule's rate factor ([`elastic_weights`]), then det B = 1. Cells without the material keep their B (the
 /// last material's; it carries nothing until material comes back).
 pub fn update_b<const D: usize>(
     grid: &Grid<D>,
@@ -596,6 +646,7 @@ pub fn update_b<const D: usize>(
     rule: CutCellRule,
     fields: &mut Fields<D>,
     dt: f64,
+    edges: &WallEdges<D>,
 ) -> u64 {
     let bad = std::sync::atomic::AtomicU64::new(0);
     let ng = Grid::<D>::GPS;
@@ -624,9 +675,10 @@ pub fn update_b<const D: usize>(
                 let (_, rate) = elastic_weights(&rule, &cf);
                 let nodes = grid.cell_nodes(grid.cell_ijk(c));
                 let vel = grid.cell_velocities(&fr.v, &nodes);
+                let sc = edges.scales(c);
                 for g in 0..ng {
                     let b = &mut bc[g * nsym..(g + 1) * nsym];
-                    let l = grid.gauss_gradient(&vel, g);
+                    let l = walls::gradient(grid, &vel, g, sc);
                     // F = I + dt (W + rate D)
                     let mut f = [[0.0; D]; D];
                     for i in 0..D {

@@ -1,10 +1,13 @@
 //! SMAC pressure projection: a cell-centred, variable-coefficient Poisson equation for the
-//! pressure correction (finite differences, harmonic face averages of 1/rho), solved by
+//! pressure correction (finite differences, face averages of the inverse nodal mass), solved by
 //! conjugate gradients preconditioned with a geometric multigrid V-cycle, then the nodal
 //! velocity correction with the Q1-P0 pressure gradient.
 //!
-//! Face conductance between cells c and n along axis k:
-//! `c_f = (free nodes on the face / nodes on the face) * 2 / (rho_c + rho_n) * V / h_k^2`.
+//! Face conductance between cells c and n along axis k: the mean over the face's nodes of
+//! `V / M_a` (0 at constrained nodes), times `V / h_k^2`, with M_a the lumped mass the
+//! velocity correction divides by; on a uniform material `(free nodes on the face / nodes
+//! on the face) / rho * V / h_k^2`. (Tests and benchmarks set it from a cell density:
+//! `2 / (rho_c + rho_n)` in place of the mean.)
 //! Faces whose nodes are all constrained (walls, housing, shaft interior) carry no
 //! correction and so no flux: the equation sees them as Neumann boundaries. Cells whose
 //! nodes are all constrained drop out.
@@ -459,13 +462,49 @@ impl<const D: usize> Poisson<D> {
         lv + 8 * (5 * self.r.len())
     }
 
-    /// Sets the fine-level conductances from the mixture density and the node kinds, and
-    /// rebuilds the coarse levels (sum of the fine faces over a coarse face, divided by the
-    /// coarsening ratio across it).
+    /// Sets the fine-level conductances from the cells' density and the node kinds
+    /// (`c_f = free share of the face * 2 / (rho_c + rho_n) * V / h_k^2`), and rebuilds the
+    /// coarse levels (sum of the fine faces over a coarse face, divided by the coarsening
+    /// ratio across it).
     pub fn set_coefficients(&mut self, grid: &Grid<D>, rho: &[f64], kind: &[u8]) {
+        let face_nodes = (Grid::<D>::NODES / 2) as f64;
+        self.set_faces(grid, |c, nb, k, nodes| {
+            let free = (0..Grid::<D>::NODES)
+                .filter(|&a| a >> k & 1 == 1 && kind[nodes[a]] == FREE)
+                .count();
+            free as f64 / face_nodes * 2.0 / (rho[c] + rho[nb]) * grid.vol / (grid.h[k] * grid.h[k])
+        });
+    }
+
+    /// Sets the conductances from the lumped nodal masses `mass` that the velocity
+    /// correction divides by: `c_f = mean over the face's nodes of (V / M_a, 0 where a is
+    /// constrained) * V / h_k^2`, so that the compact equation sees the same inertia as
+    /// the correction (on a uniform material, the density form). Rebuilds the coarse
+    /// levels.
+    pub fn set_coefficients_from_mass(&mut self, grid: &Grid<D>, mass: &[f64], kind: &[u8]) {
+        let face_nodes = (Grid::<D>::NODES / 2) as f64;
+        self.set_faces(grid, |_, _, k, nodes| {
+            let mut s = 0.0;
+            for (a, &node) in nodes.iter().enumerate().take(Grid::<D>::NODES) {
+                if a >> k & 1 == 1 && kind[node] == FREE {
+                    s += grid.vol / mass[node];
+                }
+            }
+            s / face_nodes * grid.vol / (grid.h[k] * grid.h[k])
+        });
+    }
+
+    /// Fine-level conductances from `face(c, n, k, nodes of c)`, the conductance of the
+    /// face between cell c and its + neighbour n along k; then the coarse levels.
+    fn set_faces(
+        &mut self,
+        grid: &Grid<D>,
+        face: impl Fn(usize, usize, usize, &[usize; MAX_NODES]) -> f64 + Sync,
+    ) {
         let fine = &mut self.levels[0];
         for k in 0..D {
             let ip = &fine.ip[k];
+            let face = &face;
             par::for_each_chunk(&mut fine.cond[k], |ci, out| {
                 let c0 = ci * CHUNK;
                 let mut ijk = grid.cell_ijk(c0);
@@ -475,19 +514,7 @@ impl<const D: usize> Poisson<D> {
                     grid.next_cell(&mut ijk);
                     // the + neighbour (the cell itself at a wall)
                     let nb = ip[c] as usize;
-                    if nb == c {
-                        *o = 0.0;
-                        continue;
-                    }
-                    // nodes on the + face along k: those with bit k set
-                    let mut free = 0;
-                    for (a, &node) in nodes.iter().enumerate().take(Grid::<D>::NODES) {
-                        if a >> k & 1 == 1 && kind[node] == FREE {
-                            free += 1;
-                        }
-                    }
-                    let frac = free as f64 / (Grid::<D>::NODES / 2) as f64;
-                    *o = frac * 2.0 / (rho[c] + rho[nb]) * grid.vol / (grid.h[k] * grid.h[k]);
+                    *o = if nb == c { 0.0 } else { face(c, nb, k, &nodes) };
                 }
             });
         }

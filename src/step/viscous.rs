@@ -12,6 +12,7 @@
 
 use crate::fields::{FREE, SHAFT};
 use crate::grid::Grid;
+use crate::step::walls::{self, WallEdges};
 
 /// Weight of the viscous term of the pressure update (see [`Implicit::correct_pressure`]).
 pub const UZAWA_WEIGHT: f64 = 1.5;
@@ -46,8 +47,14 @@ pub struct SolveReport {
 }
 
 /// out = K v: the nodal viscous forces with their sign reversed (`K` is positive
-/// semi-definite), over the cells with a viscosity.
-pub fn apply<const D: usize>(grid: &Grid<D>, mu: &[f64], v: &[Vec<f64>], out: &mut [Vec<f64>]) {
+/// semi-definite), over the cells with a viscosity, with the edge rule's scales `edges`.
+pub fn apply<const D: usize>(
+    grid: &Grid<D>,
+    mu: &[f64],
+    v: &[Vec<f64>],
+    out: &mut [Vec<f64>],
+    edges: &WallEdges<D>,
+) {
     let nn = Grid::<D>::NODES;
     let ng = Grid::<D>::GPS;
     let w = grid.vol / ng as f64;
@@ -68,7 +75,7 @@ pub fn apply<const D: usize>(grid: &Grid<D>, mu: &[f64], v: &[Vec<f64>], out: &m
         }
         let mut fa = [[0.0; D]; 8];
         for g in 0..ng {
-            let dn = &grid.dn_gp[g];
+            let dn = &walls::shape_gradients(grid, g, edges.scales(c));
             let mut l = [[0.0; D]; D];
             for a in 0..nn {
                 for i in 0..D {
@@ -177,6 +184,7 @@ impl<const D: usize> Implicit<D> {
         dt: f64,
         tolerance: f64,
         max_iterations: u32,
+        edges: &WallEdges<D>,
     ) -> SolveReport {
         let n = grid.nnodes;
         self.ensure(n);
@@ -194,12 +202,13 @@ impl<const D: usize> Implicit<D> {
                 continue;
             }
             let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            let sc = edges.scales(c);
             for a in 0..nn {
                 let mut sq = 0.0;
                 let mut comp = [0.0; D];
                 for g in 0..ng {
                     for j in 0..D {
-                        let d = grid.dn_gp[g][a][j];
+                        let d = grid.dn_gp[g][a][j] * sc.map_or(1.0, |s| s[a][j]);
                         sq += d * d;
                         comp[j] += d * d;
                     }
@@ -210,7 +219,7 @@ impl<const D: usize> Implicit<D> {
             }
         }
         // b = M v0 + dt f - dt/2 K v0, and r = b - A x with x = v (free: v0)
-        apply(grid, &self.mu, &self.v0, &mut self.q);
+        apply(grid, &self.mu, &self.v0, &mut self.q, edges);
         for k in 0..D {
             for a in 0..n {
                 if kind[a] == FREE {
@@ -219,7 +228,7 @@ impl<const D: usize> Implicit<D> {
             }
         }
         // z = K x
-        apply(grid, &self.mu, &v[..], &mut self.z);
+        apply(grid, &self.mu, &v[..], &mut self.z, edges);
         let mut bnorm = 0.0;
         for k in 0..D {
             for a in 0..n {
@@ -255,7 +264,7 @@ impl<const D: usize> Implicit<D> {
         let mut rz = dot::<D>(&self.r, &self.z, kind);
         let mut res = dot::<D>(&self.r, &self.r, kind).sqrt() / bnorm;
         while res > tolerance && rep.iterations < max_iterations {
-            apply(grid, &self.mu, &self.p, &mut self.q);
+            apply(grid, &self.mu, &self.p, &mut self.q, edges);
             for k in 0..D {
                 for a in 0..n {
                     self.q[k][a] = if kind[a] == FREE {
@@ -319,7 +328,13 @@ impl<const D: usize> Implicit<D> {
     /// `v`: the viscous stress that pairs with the rotationally corrected pressure (the
     /// predicted velocity's would pair with the uncorrected one; mixing the two leaves a
     /// force error of the order of the step over the viscous time h^2 / nu).
-    pub fn shaft_force(&mut self, grid: &Grid<D>, kind: &[u8], v: &[Vec<f64>; D]) -> [f64; D] {
+    pub fn shaft_force(
+        &mut self,
+        grid: &Grid<D>,
+        kind: &[u8],
+        v: &[Vec<f64>; D],
+        edges: &WallEdges<D>,
+    ) -> [f64; D] {
         let n = grid.nnodes;
         self.ensure(n);
         for k in 0..D {
@@ -327,7 +342,7 @@ impl<const D: usize> Implicit<D> {
                 self.p[k][a] = 0.5 * (v[k][a] + self.v0[k][a]);
             }
         }
-        apply(grid, &self.mu, &self.p, &mut self.q);
+        apply(grid, &self.mu, &self.p, &mut self.q, edges);
         let mut out = [0.0; D];
         for a in 0..n {
             if kind[a] == SHAFT {
@@ -362,8 +377,8 @@ mod tests {
         let (u, v) = (field(0.7), field(1.3));
         let mut ku = vec![vec![0.0; g.nnodes]; 2];
         let mut kv = ku.clone();
-        apply(&g, &mu, &u, &mut ku);
-        apply(&g, &mu, &v, &mut kv);
+        apply(&g, &mu, &u, &mut ku, &WallEdges::default());
+        apply(&g, &mu, &v, &mut kv, &WallEdges::default());
         let d = |a: &[Vec<f64>], b: &[Vec<f64>]| -> f64 {
             (0..2)
                 .map(|k| a[k].iter().zip(&b[k]).map(|(x, y)| x * y).sum::<f64>())
@@ -391,7 +406,7 @@ mod tests {
             })
             .collect();
         let mut kr = ku.clone();
-        apply(&g, &mu, &rigid, &mut kr);
+        apply(&g, &mu, &rigid, &mut kr, &WallEdges::default());
         let worst = kr.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
         let scale = kv.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
         assert!(worst < 1e-12 * scale, "{worst:e} against {scale:e}");

@@ -1,0 +1,295 @@
+//! The `edge` cut-cell rule: no-slip at a rigid surface that cuts the cells, placed where
+//! the surface crosses each cell edge rather than at the rigid nodes.
+//!
+//! A Q1 velocity gradient is a weighted sum of differences along the cell's edges (along
+//! axis j, of the edges parallel to j). Where an edge joins a rigid node (inside the shaft,
+//! or in the housing) to a free one, the rigid node's velocity is the body's, but the body
+//! ends where its surface crosses the edge, a fraction `e` of the edge away from the free
+//! node: the velocity goes from the body's to the free node's over `e h`, not over `h`.
+//! The rule divides that edge's difference by `e` (floored at
+//! `solver.cut_cell_min_fraction`), which is the rigid node's velocity replaced by the
+//! linear extrapolation through the body's velocity at the crossing (a ghost value). The
+//! forces are the transpose (the same scaled shape-function gradients), so the
+//! dissipation is the stress power. The stress is then weighted by the deformable
+//! fractions (Voigt), since the scaled gradient is already the material's own.
+//!
+//! In one dimension, with the lumped mass of the deformable materials alone, this is
+//! Shortley and Weller's second-order difference at a wall between nodes.
+
+use crate::fields::{FIXED, FREE, SHAFT};
+use crate::grid::{Grid, MAX_NODES};
+
+/// A circle in the (x, y) plane (a cylinder along z in 3D).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Circle {
+    /// Centre (m).
+    pub centre: [f64; 2],
+    /// Radius (m).
+    pub radius: f64,
+}
+
+/// Per-edge scales of the cells whose edges a rigid surface crosses between a rigid and a
+/// free node: `scales(c)[a][j]` multiplies dN_a/dx_j in cell c (1 elsewhere).
+#[derive(Debug, Clone, Default)]
+pub struct WallEdges<const D: usize> {
+    /// Per cell: index into `scales`, or `u32::MAX` (empty without the rule).
+    index: Vec<u32>,
+    /// Scales of the listed cells.
+    scales: Vec<[[f64; D]; MAX_NODES]>,
+    /// The listed cells (to reset `index`).
+    listed: Vec<usize>,
+    /// Cells the housing's bore cuts (static; found on the first rebuild).
+    housing_cells: Option<Vec<usize>>,
+}
+
+/// Fraction of the edge from `free` to `rigid` (node positions, along axis `j < 2`) that
+/// lies before the circle's boundary: the smallest positive crossing, or `None` when the
+/// edge's line misses the circle or crosses it only past the rigid node by more than half
+/// an edge (a node snapped onto the surface from outside).
+fn crossing(free: [f64; 2], rigid: [f64; 2], j: usize, circle: &Circle) -> Option<f64> {
+    let o = 1 - j;
+    let dy = free[o] - circle.centre[o];
+    let disc = circle.radius * circle.radius - dy * dy;
+    if disc < 0.0 {
+        return None;
+    }
+    let len = rigid[j] - free[j];
+    let root = disc.sqrt();
+    let mut best: Option<f64> = None;
+    for x in [circle.centre[j] - root, circle.centre[j] + root] {
+        let t = (x - free[j]) / len;
+        if t > 0.0 && t <= 1.5 && best.is_none_or(|b| t < b) {
+            best = Some(t);
+        }
+    }
+    best
+}
+
+impl<const D: usize> WallEdges<D> {
+    /// The scales of cell `c`, if any of its edges is scaled.
+    #[inline]
+    pub fn scales(&self, c: usize) -> Option<&[[f64; D]; MAX_NODES]> {
+        match self.index.get(c) {
+            Some(&i) if i != u32::MAX => Some(&self.scales[i as usize]),
+            _ => None,
+        }
+    }
+
+    /// Number of cells with scaled edges.
+    pub fn len(&self) -> usize {
+        self.listed.len()
+    }
+
+    /// Whether no edge is scaled.
+    pub fn is_empty(&self) -> bool {
+        self.listed.is_empty()
+    }
+
+    /// The largest scale of cell `c` (1 where none).
+    #[inline]
+    pub fn max_scale(&self, c: usize) -> f64 {
+        self.scales(c).map_or(1.0, |s| {
+            s.iter()
+                .take(Grid::<D>::NODES)
+                .flat_map(|r| r.iter())
+                .fold(1.0, |m: f64, &x| m.max(x))
+        })
+    }
+
+    /// Recomputes the scales for the node kinds `kind`, the shaft's circle (its nodes are
+    /// [`SHAFT`]) within `reach` of its centre, and the housing's bore (its nodes are
+    /// [`FIXED`] outside the bore); `floor` bounds the edge fraction from below.
+    pub fn rebuild(
+        &mut self,
+        grid: &Grid<D>,
+        kind: &[u8],
+        shaft: Option<(Circle, f64)>,
+        housing: Option<Circle>,
+        floor: f64,
+    ) {
+        if self.index.len() != grid.ncells {
+            self.index = vec![u32::MAX; grid.ncells];
+        }
+        for &c in &self.listed {
+            self.index[c] = u32::MAX;
+        }
+        self.listed.clear();
+        self.scales.clear();
+        if let (Some(ho), None) = (housing, &self.housing_cells) {
+            // cells with a node at or outside the bore and one inside it
+            let mut cells = Vec::new();
+            let r2 = ho.radius * ho.radius;
+            for c in 0..grid.ncells {
+                let nodes = grid.cell_nodes(grid.cell_ijk(c));
+                let (mut inside, mut out) = (false, false);
+                for &a in nodes.iter().take(Grid::<D>::NODES) {
+                    let p = grid.node_pos(grid.node_ijk(a));
+                    let d2 = (p[0] - ho.centre[0]).powi(2) + (p[1] - ho.centre[1]).powi(2);
+                    if d2 < r2 {
+                        inside = true;
+                    } else {
+                        out = true;
+                    }
+                }
+                if inside && out {
+                    cells.push(c);
+                }
+            }
+            self.housing_cells = Some(cells);
+        }
+        let hcells = self.housing_cells.take().unwrap_or_default();
+        for &c in &hcells {
+            self.add_cell(grid, kind, c, None, housing, floor);
+        }
+        self.housing_cells = Some(hcells);
+        if let Some((sh, reach)) = shaft {
+            let range = |k: usize| {
+                let lo = ((sh.centre[k] - reach - grid.min[k]) / grid.h[k])
+                    .floor()
+                    .max(0.0) as usize;
+                let hi = (((sh.centre[k] + reach - grid.min[k]) / grid.h[k])
+                    .ceil()
+                    .max(0.0) as usize)
+                    .min(grid.n[k]);
+                (lo.min(grid.n[k]), hi)
+            };
+            let (i0, i1) = range(0);
+            let (j0, j1) = range(1);
+            let nz = if D == 3 { grid.n[2] } else { 1 };
+            for kz in 0..nz {
+                for j in j0..j1 {
+                    for i in i0..i1 {
+                        let ijk: [usize; D] = std::array::from_fn(|k| [i, j, kz][k]);
+                        let c = grid.cell_index(ijk);
+                        self.add_cell(grid, kind, c, Some(sh), None, floor);
+                    }
+                }
+            }
+        }
+    }
+
+    /// Scales the edges of cell `c` that join a free node to a node of `shaft` (kind
+    /// [`SHAFT`]) or of `housing` (kind [`FIXED`]), merging with the cell's earlier entry.
+    fn add_cell(
+        &mut self,
+        grid: &Grid<D>,
+        kind: &[u8],
+        c: usize,
+        shaft: Option<Circle>,
+        housing: Option<Circle>,
+        floor: f64,
+    ) {
+        let nodes = grid.cell_nodes(grid.cell_ijk(c));
+        let mut sc = match self.scales(c) {
+            Some(s) => *s,
+            None => [[1.0; D]; MAX_NODES],
+        };
+        let mut any = false;
+        for j in 0..D.min(2) {
+            for a in 0..Grid::<D>::NODES {
+                if a >> j & 1 != 0 {
+                    continue;
+                }
+                let b = a | 1 << j;
+                let (free, rigid) = match (kind[nodes[a]] == FREE, kind[nodes[b]] == FREE) {
+                    (true, false) => (a, b),
+                    (false, true) => (b, a),
+                    _ => continue,
+                };
+                let circle = match kind[nodes[rigid]] {
+                    SHAFT => shaft,
+                    FIXED => housing,
+                    _ => None,
+                };
+                let Some(circle) = circle else { continue };
+                let pf = grid.node_pos(grid.node_ijk(nodes[free]));
+                let pr = grid.node_pos(grid.node_ijk(nodes[rigid]));
+                let Some(e) = crossing([pf[0], pf[1]], [pr[0], pr[1]], j, &circle) else {
+                    continue;
+                };
+                let s = 1.0 / e.max(floor);
+                sc[a][j] = s;
+                sc[b][j] = s;
+                any = true;
+            }
+        }
+        if !any {
+            return;
+        }
+        match self.index[c] {
+            u32::MAX => {
+                self.index[c] = self.scales.len() as u32;
+                self.scales.push(sc);
+                self.listed.push(c);
+            }
+            i => self.scales[i as usize] = sc,
+        }
+    }
+}
+
+/// The velocity gradient at Gauss point `g` of a cell with node velocities `vel` and
+/// edge scales `sc` (see [`WallEdges::scales`]; the plain Q1 gradient without).
+#[inline]
+pub fn gradient<const D: usize>(
+    grid: &Grid<D>,
+    vel: &[[f64; D]; MAX_NODES],
+    g: usize,
+    sc: Option<&[[f64; D]; MAX_NODES]>,
+) -> [[f64; D]; D] {
+    match sc {
+        None => grid.gauss_gradient(vel, g),
+        Some(s) => {
+            let mut l = [[0.0; D]; D];
+            for a in 0..Grid::<D>::NODES {
+                for i in 0..D {
+                    for j in 0..D {
+                        l[i][j] += vel[a][i] * grid.dn_gp[g][a][j] * s[a][j];
+                    }
+                }
+            }
+            l
+        }
+    }
+}
+
+/// The shape-function gradients at Gauss point `g`, scaled by `sc` where given.
+#[inline]
+pub fn shape_gradients<const D: usize>(
+    grid: &Grid<D>,
+    g: usize,
+    sc: Option<&[[f64; D]; MAX_NODES]>,
+) -> [[f64; D]; MAX_NODES] {
+    let mut dn = grid.dn_gp[g];
+    if let Some(s) = sc {
+        for a in 0..Grid::<D>::NODES {
+            for j in 0..D {
+                dn[a][j] *= s[a][j];
+            }
+        }
+    }
+    dn
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn crossing_of_an_edge_with_a_circle() {
+        let c = Circle {
+            centre: [0.0, 0.0],
+            radius: 1.0,
+        };
+        // free at x = 1.25 outside, rigid at x = 0.75 inside: the surface is half-way
+        let e = crossing([1.25, 0.0], [0.75, 0.0], 0, &c).unwrap();
+        assert!((e - 0.5).abs() < 1e-14, "{e}");
+        // off the axis: x = sqrt(1 - 0.36) = 0.8
+        let e = crossing([1.0, 0.6], [0.5, 0.6], 0, &c).unwrap();
+        assert!((e - 0.4).abs() < 1e-14, "{e}");
+        // along y, for the housing's bore (free inside, rigid outside)
+        let e = crossing([0.0, 0.9], [0.0, 1.1], 1, &c).unwrap();
+        assert!((e - 0.5).abs() < 1e-14, "{e}");
+        // a line that misses the circle
+        assert!(crossing([2.0, 1.5], [1.5, 1.5], 0, &c).is_none());
+    }
+}
