@@ -604,8 +604,17 @@ impl<const D: usize> Sim<D> {
         //    so the viscous velocity and the pressure converge to the coupled step)
         // the pressure equation's coefficients (timed with the projection)
         let t_sc = Instant::now();
-        self.poisson
-            .set_coefficients_from_mass(&self.grid, &self.work.mass, &self.work.kind);
+        // with the mixture mass the cell densities (the paper's faces); with the
+        // deformable mass the nodal masses themselves, which are then far lighter than
+        // the mixture next to the shaft (with cell densities the compact correction
+        // overshoots there: a 3D slab went unstable in 25 steps)
+        if self.rigid.on_free {
+            self.poisson
+                .set_coefficients(&self.grid, &self.work.rho, &self.work.kind);
+        } else {
+            self.poisson
+                .set_coefficients_from_mass(&self.grid, &self.work.mass, &self.work.kind);
+        }
         let set_coeff = t_sc.elapsed().as_secs_f64();
         let mut its = 0;
         let mut res = 0.0;

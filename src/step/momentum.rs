@@ -173,7 +173,8 @@ pub fn cut_cell_step<const D: usize>(
     let moduli_of = |c: usize| {
         let fr = fractions(fields, ndef, c);
         let [g, mu, rho] = cell_moduli(&rule, mats, &fr, 0.0);
-        let mix = rho + fr.shaft * rigid.shaft + fr.housing * rigid.housing;
+        let rigid_share = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
+        let mix = cell_moduli(&rule, mats, &fr, rigid_share)[2];
         // the edge rule's scales multiply the stiffness of the scaled edges' terms
         let s2 = edges.max_scale(c).powi(2);
         [g * s2, mu * s2, if rigid.on_free { mix } else { rho }, mix]
@@ -342,14 +343,16 @@ pub fn assemble<const D: usize>(
         let wt = stress_weights(&rule, &fr);
         let (wel, _) = elastic_weights(&rule, &fr);
         let mut mu = 0.0;
+        // (the mixture summed from the rigid share up, as the paper's mass always was)
+        let mut rho = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
         let mut rho_def = 0.0;
         for (m, mat) in mats.iter().enumerate() {
+            rho += fr.def[m] * mat.density;
             rho_def += fr.def[m] * mat.density;
             if viscous {
                 mu += wt[m] * mat.viscosity();
             }
         }
-        let rho = rho_def + fr.shaft * rigid.shaft + fr.housing * rigid.housing;
         let touches = fr.shaft > 0.0 || nodes[..nn].iter().any(|&a| kind[a] == SHAFT);
         let has_def = fr.def[0] + fr.def[1] > 0.0;
         let flag = u8::from(has_def) | (u8::from(touches) << 1);
