@@ -80,3 +80,21 @@ fn slabs_give_the_same_bits_on_one_and_two_threads() {
         assert!(a.3[0] != 0.0);
     }
 }
+
+/// The edge cut-cell rule with the deformable mass (the scales, the nodal masses without
+/// the shaft's share and the compact faces built from them) gives the same bits on one
+/// and three threads, for the fluid annulus and for rubber with fluid.
+#[test]
+fn edge_rule_and_deformable_mass_give_the_same_bits() {
+    for scene in ["annulus-fluid", "bush-model1"] {
+        let mut sets = vec![format!("grid.cells={CELLS}")];
+        sets.extend(eulerbush::verify::wall_sets());
+        let a = run_with(scene, &sets, 1);
+        let b = run_with(scene, &sets, 3);
+        assert!(
+            a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.4 == b.4,
+            "{scene}"
+        );
+        assert!(a.3[0] != 0.0);
+    }
+}

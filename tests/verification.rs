@@ -171,9 +171,11 @@ fn consistent_projection_is_divergence_free() {
 /// K = -7.164e5 N/m per m; Stokes layer 0.13 mm, 0.5 and 1 cell at 128 and 256 cells).
 /// With the deformable mass the free nodes next to the shaft no longer carry the shaft's
 /// steel: K is within 2 % at both sizes (measured +0.4 and -0.7 %; with the mixture mass
-/// -4.9 and -3.8 %, so this fails without it). With the edge rule as well, C is within 5 %
-/// at 256 cells (measured -2.5 %; the concentrated rule gives +15 %, and the mixture mass
-/// with it -35 %), and much closer than at 128 cells (-38 %).
+/// -4.9 and -3.8 % with the edge rule, so this fails without it). With the edge rule as
+/// well, C is within 5 % at 256 cells (measured -2.5 %; with the deformable mass the
+/// concentrated rule gives +15 %, and with the mixture mass the edge rule gives -47 %), and
+/// much closer than at 128 cells (-38 %). This pair stands in for the verify case's fit
+/// over 64 to 512 cells (docs/verification.md), too slow for the suite.
 #[test]
 fn paper_fluid_stokes_layer_with_the_edge_rule_and_deformable_mass() {
     let sets = verify::wall_sets();

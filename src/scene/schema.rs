@@ -404,11 +404,14 @@ pub enum CutCell {
     /// No-slip where the rigid surface crosses each cell edge: an edge from a rigid node
     /// to a free one has its velocity difference divided by the fraction of it outside
     /// the body (floored at `cut_cell_min_fraction`), and the stress is weighted by the
-    /// deformable fractions (see `step::walls`). It resolves the paper fluid's thin
-    /// Stokes layer (C at 300 Hz: -38, -2.5, +0.4 % at 128, 256, 512 cells, against -22,
-    /// +15, +8 % concentrated) but is less accurate where the incompressibility next to
-    /// the wall dominates (the thick fluid's C, the elastic annulus's K), because the
-    /// divergence is still the plain Q1 one (docs/verification.md).
+    /// deformable fractions (see `step::walls`). With `cut_cell_mass = "deformable"` it
+    /// resolves the paper fluid's thin Stokes layer (C at 300 Hz: -38, -2.5, +0.4 % at
+    /// 128, 256, 512 cells, against -22, +15, +8 % concentrated with the same mass; with
+    /// the mixture mass it is worse than the defaults, -47 % at 256 cells), at a step
+    /// up to 16 times stiffer in the cut cells (2.6 times the steps at 512 cells). It is
+    /// less accurate where the incompressibility next to the wall dominates (the thick
+    /// fluid's C, the elastic annulus's K), because the divergence is still the plain Q1
+    /// one, and below the floor the wall's coupling fades (docs/verification.md).
     Edge,
 }
 

@@ -144,12 +144,13 @@ pub fn material_step(lam: f64, g: f64, nu: f64) -> f64 {
 
 /// The stable step at the free nodes next to rigid bodies, where the pure materials'
 /// limit does not hold: a cut cell's stress is concentrated into its deformable part (up
-/// to `1 / floor` times the material's), while its mass is only the deformable part's,
-/// down to about half of a full node's. At each free node of a cell that a rigid
-/// body touches, the stiffness and viscosity per unit mass are the sums over the node's
-/// cells of the effective moduli (the weights the assembly uses) over the sum of their
-/// deformable densities, the mass the assembly lumps (a row-sum estimate that reduces to
-/// the pure material's limit on a uniform grid). `explicit_viscosity` false leaves the viscous term out (it is then
+/// to `1 / floor` times the material's, and by the edge rule's squared scales), while its
+/// mass mixes in the rigid body's density (the mixture mass), which may be far lighter
+/// than the material's, or is only the deformable part's, down to about half of a full
+/// node's. At each free node of a cell that a rigid body touches, the stiffness and
+/// viscosity per unit mass are the sums over the node's cells of the effective moduli
+/// (the weights the assembly uses) over the sum of the densities the assembly lumps (a
+/// row-sum estimate that reduces to the pure material's limit on a uniform grid). `explicit_viscosity` false leaves the viscous term out (it is then
 /// integrated implicitly). Infinity where no rigid body touches a free node.
 #[allow(clippy::too_many_arguments)] // the assembly's inputs, read-only, and a scratch
 pub fn cut_cell_step<const D: usize>(

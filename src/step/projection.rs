@@ -1,13 +1,14 @@
 //! SMAC pressure projection: a cell-centred, variable-coefficient Poisson equation for the
-//! pressure correction (finite differences, face averages of the inverse nodal mass), solved by
+//! pressure correction (finite differences, face averages of 1/rho or of the inverse nodal
+//! mass), solved by
 //! conjugate gradients preconditioned with a geometric multigrid V-cycle, then the nodal
 //! velocity correction with the Q1-P0 pressure gradient.
 //!
-//! Face conductance between cells c and n along axis k: the mean over the face's nodes of
-//! `V / M_a` (0 at constrained nodes), times `V / h_k^2`, with M_a the lumped mass the
-//! velocity correction divides by; on a uniform material `(free nodes on the face / nodes
-//! on the face) / rho * V / h_k^2`. (Tests and benchmarks set it from a cell density:
-//! `2 / (rho_c + rho_n)` in place of the mean.)
+//! Face conductance between cells c and n along axis k, with the mixture mass (the
+//! default): `c_f = (free nodes on the face / nodes on the face) * 2 / (rho_c + rho_n) * V
+//! / h_k^2`. With `solver.cut_cell_mass = "deformable"`: the mean over the face's nodes of
+//! `V / M_a` (0 at constrained nodes) times `V / h_k^2`, with M_a the lumped mass the
+//! velocity correction divides by (on a uniform material the same as the first form).
 //! Faces whose nodes are all constrained (walls, housing, shaft interior) carry no
 //! correction and so no flux: the equation sees them as Neumann boundaries. Cells whose
 //! nodes are all constrained drop out.

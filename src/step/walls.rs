@@ -14,7 +14,12 @@
 //! fractions (Voigt), since the scaled gradient is already the material's own.
 //!
 //! In one dimension, with the lumped mass of the deformable materials alone, this is
-//! Shortley and Weller's second-order difference at a wall between nodes.
+//! Shortley and Weller's second-order difference at a wall between nodes, for edge
+//! fractions above the floor. Below it the scale stops at `1 / floor` while the Voigt
+//! weight goes on shrinking, so the wall's coupling to a free node very close to it
+//! fades (as `e / floor^2`): C at 128 cells in the paper fluid moves from -38 % to -22 %
+//! with a floor of 0.1 (docs/verification.md). The scaled edges also set the cut-cell
+//! step (up to `1 / floor^2` times the stiffness).
 
 use crate::fields::{FIXED, FREE, SHAFT};
 use crate::grid::{Grid, MAX_NODES};
@@ -291,5 +296,66 @@ mod tests {
         assert!((e - 0.5).abs() < 1e-14, "{e}");
         // a line that misses the circle
         assert!(crossing([2.0, 1.5], [1.5, 1.5], 0, &c).is_none());
+        // a rigid node snapped on from outside: the surface lies past it (e > 1), but not
+        // by more than half an edge
+        let e = crossing([1.5, 0.0], [1.1, 0.0], 0, &c).unwrap();
+        assert!((e - 1.25).abs() < 1e-14, "{e}");
+        assert!(crossing([2.5, 0.0], [2.1, 0.0], 0, &c).is_none());
+    }
+
+    /// The scales sit on the cells whose edges join a shaft node to a free one, with
+    /// 1 / e on both ends of such an edge; moving the shaft away clears them.
+    #[test]
+    fn rebuild_scales_the_cut_edges_and_clears_them() {
+        let n = 16;
+        let h = 1.0 / n as f64;
+        let grid = Grid::<2>::new([n, n], [h, h], [0.0, 0.0], [false, false]);
+        let circle = |x: f64| Circle {
+            centre: [x, 0.5],
+            radius: 0.23,
+        };
+        let kinds = |c: &Circle| -> Vec<u8> {
+            (0..grid.nnodes)
+                .map(|a| {
+                    let p = grid.node_pos(grid.node_ijk(a));
+                    let d2 = (p[0] - c.centre[0]).powi(2) + (p[1] - c.centre[1]).powi(2);
+                    if d2 < c.radius * c.radius {
+                        SHAFT
+                    } else {
+                        FREE
+                    }
+                })
+                .collect()
+        };
+        let c0 = circle(0.5);
+        let k0 = kinds(&c0);
+        let mut w = WallEdges::<2>::default();
+        w.rebuild(&grid, &k0, Some((c0, 0.3)), None, 0.25);
+        assert!(!w.is_empty());
+        let mut scaled = 0;
+        for c in 0..grid.ncells {
+            let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            for j in 0..2 {
+                for a in 0..4 {
+                    let b = a ^ (1 << j);
+                    let mixed = (k0[nodes[a]] == SHAFT) != (k0[nodes[b]] == SHAFT);
+                    let s = w.scales(c).map_or(1.0, |s| s[a][j]);
+                    if mixed {
+                        // the free end lies within an edge of the surface: 1 < s <= 4
+                        assert!(s > 1.0 && s <= 4.0, "cell {c} node {a} axis {j}: {s}");
+                        assert_eq!(s, w.scales(c).unwrap()[b][j]);
+                        scaled += 1;
+                    } else {
+                        assert_eq!(s, 1.0, "cell {c} node {a} axis {j}");
+                    }
+                }
+            }
+        }
+        assert!(scaled > 0);
+        // the shaft moved away (and its nodes with it): nothing is left of the old cells
+        let c1 = circle(5.0);
+        w.rebuild(&grid, &kinds(&c1), Some((c1, 0.3)), None, 0.25);
+        assert!(w.is_empty());
+        assert!((0..grid.ncells).all(|c| w.scales(c).is_none()));
     }
 }
