@@ -165,7 +165,7 @@ pub struct Sim<const D: usize> {
     dt_material: f64,
     /// The implicit viscous solve, where the scene integrates viscosity implicitly.
     implicit: Option<viscous::Implicit<D>>,
-    /// The cut-cell rule in force (`solver.cut_cell` resolved for the materials).
+    /// The cut-cell rule in force (from `solver.cut_cell`).
     pub rule: momentum::CutCellRule,
     /// The edge rule's scales of the cells the rigid surfaces cut (empty with the other
     /// rules), for the geometry the next step starts from.

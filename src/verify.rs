@@ -722,24 +722,8 @@ pub fn resolutions(case: &str, quick: bool) -> Vec<usize> {
         ) => vec![32, 48],
         ("annulus-fluid", false) => vec![24, 32, 48, 64],
         ("annulus-fluid", true) => vec![16, 20, 24, 32],
-        (
-            "annulus-paper-fluid-200"
-            | "annulus-paper-fluid-300"
-            | "annulus-paper-fluid-400"
-            | "annulus-paper-fluid-200-edge"
-            | "annulus-paper-fluid-300-edge"
-            | "annulus-paper-fluid-400-edge",
-            false,
-        ) => vec![64, 128, 256, 512],
-        (
-            "annulus-paper-fluid-200"
-            | "annulus-paper-fluid-300"
-            | "annulus-paper-fluid-400"
-            | "annulus-paper-fluid-200-edge"
-            | "annulus-paper-fluid-300-edge"
-            | "annulus-paper-fluid-400-edge",
-            true,
-        ) => vec![32, 64, 128],
+        (c, false) if c.starts_with("annulus-paper-fluid-") => vec![64, 128, 256, 512],
+        (c, true) if c.starts_with("annulus-paper-fluid-") => vec![32, 64, 128],
         ("kv-annulus", false) => vec![24, 32, 48, 64],
         ("kv-annulus", true) => vec![16, 24, 32, 48],
         ("couette-sandwich", false) => vec![16, 32, 64, 128],

@@ -21,9 +21,10 @@
 //! The shaft's work is the reaction force at t0 times the shaft's velocity at t0 times the
 //! step, the pairing the K, C fit makes, so that over whole periods of a periodic state
 //! the work as a damping coefficient is the fitted C (to four digits in the runs of
-//! docs/verification.md). The reaction force leaves out the inertia of the shaft material
-//! lumped on free nodes, whose kinetic energy the free nodes hold: that exchange is
-//! periodic and cancels over whole periods.
+//! docs/verification.md). With the mixture mass the reaction force leaves out the inertia
+//! of the shaft material lumped on free nodes, whose kinetic energy the free nodes hold:
+//! that exchange is periodic and cancels over whole periods. With the deformable mass
+//! (`solver.cut_cell_mass`) there is none.
 
 use crate::fields::{Fields, FREE};
 use crate::grid::Grid;
@@ -278,9 +279,16 @@ pub fn viscous_power<const D: usize>(
                 continue;
             }
             let vel = grid.cell_velocities(&fields.v, &grid.cell_nodes(grid.cell_ijk(c)));
-            let sc = edges.scales(c);
-            for q in 0..ng {
-                s += 2.0 * mu * strain_rate_squared(&walls::gradient(grid, &vel, q, sc));
+            let scaled;
+            let dns = match edges.scales(c) {
+                None => &grid.dn_gp,
+                Some(sc) => {
+                    scaled = walls::scaled_gradients(grid, sc);
+                    &scaled
+                }
+            };
+            for dn in dns.iter().take(ng) {
+                s += 2.0 * mu * strain_rate_squared(&walls::gradient(dn, &vel));
             }
         }
         w * s

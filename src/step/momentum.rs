@@ -150,8 +150,9 @@ pub fn material_step(lam: f64, g: f64, nu: f64) -> f64 {
 /// node's. At each free node of a cell that a rigid body touches, the stiffness and
 /// viscosity per unit mass are the sums over the node's cells of the effective moduli
 /// (the weights the assembly uses) over the sum of the densities the assembly lumps (a
-/// row-sum estimate that reduces to the pure material's limit on a uniform grid). `explicit_viscosity` false leaves the viscous term out (it is then
-/// integrated implicitly). Infinity where no rigid body touches a free node.
+/// row-sum estimate that reduces to the pure material's limit on a uniform grid).
+/// `explicit_viscosity` false leaves the viscous term out (it is then integrated
+/// implicitly). Infinity where no rigid body touches a free node.
 #[allow(clippy::too_many_arguments)] // the assembly's inputs, read-only, and a scratch
 pub fn cut_cell_step<const D: usize>(
     grid: &Grid<D>,
@@ -363,13 +364,19 @@ pub fn assemble<const D: usize>(
         }
         let mut power = 0.0;
         let vel = grid.cell_velocities(&fields.v, nodes);
-        let sc = edges.scales(c);
-        for g in 0..ng {
+        let scaled;
+        let dns = match edges.scales(c) {
+            None => &grid.dn_gp,
+            Some(sc) => {
+                scaled = walls::scaled_gradients(grid, sc);
+                &scaled
+            }
+        };
+        for (g, dn) in dns.iter().enumerate().take(ng) {
             let mut sig = [0.0; 6];
-            let dn = walls::shape_gradients(grid, g, sc);
             if mu > 0.0 {
                 // sigma = mu (L + L^T)
-                let l = walls::gradient(grid, &vel, g, sc);
+                let l = walls::gradient(dn, &vel);
                 power += 2.0 * mu * crate::step::energy::strain_rate_squared(&l);
                 for i in 0..D {
                     sig[i] = 2.0 * mu * l[i][i];
@@ -679,10 +686,17 @@ pub fn update_b<const D: usize>(
                 let (_, rate) = elastic_weights(&rule, &cf);
                 let nodes = grid.cell_nodes(grid.cell_ijk(c));
                 let vel = grid.cell_velocities(&fr.v, &nodes);
-                let sc = edges.scales(c);
-                for g in 0..ng {
+                let scaled;
+                let dns = match edges.scales(c) {
+                    None => &grid.dn_gp,
+                    Some(sc) => {
+                        scaled = walls::scaled_gradients(grid, sc);
+                        &scaled
+                    }
+                };
+                for (g, dn) in dns.iter().enumerate().take(ng) {
                     let b = &mut bc[g * nsym..(g + 1) * nsym];
-                    let l = walls::gradient(grid, &vel, g, sc);
+                    let l = walls::gradient(dn, &vel);
                     // F = I + dt (W + rate D)
                     let mut f = [[0.0; D]; D];
                     for i in 0..D {

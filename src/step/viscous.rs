@@ -74,8 +74,15 @@ pub fn apply<const D: usize>(
             }
         }
         let mut fa = [[0.0; D]; 8];
-        for g in 0..ng {
-            let dn = &walls::shape_gradients(grid, g, edges.scales(c));
+        let scaled;
+        let dns = match edges.scales(c) {
+            None => &grid.dn_gp,
+            Some(sc) => {
+                scaled = walls::scaled_gradients(grid, sc);
+                &scaled
+            }
+        };
+        for dn in dns.iter().take(ng) {
             let mut l = [[0.0; D]; D];
             for a in 0..nn {
                 for i in 0..D {

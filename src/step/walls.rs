@@ -232,47 +232,44 @@ impl<const D: usize> WallEdges<D> {
     }
 }
 
-/// The velocity gradient at Gauss point `g` of a cell with node velocities `vel` and
-/// edge scales `sc` (see [`WallEdges::scales`]; the plain Q1 gradient without).
-#[inline]
-pub fn gradient<const D: usize>(
-    grid: &Grid<D>,
-    vel: &[[f64; D]; MAX_NODES],
-    g: usize,
-    sc: Option<&[[f64; D]; MAX_NODES]>,
-) -> [[f64; D]; D] {
-    match sc {
-        None => grid.gauss_gradient(vel, g),
-        Some(s) => {
-            let mut l = [[0.0; D]; D];
-            for a in 0..Grid::<D>::NODES {
-                for i in 0..D {
-                    for j in 0..D {
-                        l[i][j] += vel[a][i] * grid.dn_gp[g][a][j] * s[a][j];
-                    }
-                }
-            }
-            l
-        }
-    }
-}
+/// Shape-function gradients at every Gauss point of a cell, `[g][a][j]`.
+pub type CellGradients<const D: usize> = [[[f64; D]; MAX_NODES]; MAX_NODES];
 
-/// The shape-function gradients at Gauss point `g`, scaled by `sc` where given.
+/// The shape-function gradients at every Gauss point of a cell whose edges have the
+/// scales `sc` (see [`WallEdges::scales`]). Callers use the grid's own `dn_gp` where a
+/// cell has none, so that the Gauss-point loops stay branch-free and copy nothing.
 #[inline]
-pub fn shape_gradients<const D: usize>(
+pub fn scaled_gradients<const D: usize>(
     grid: &Grid<D>,
-    g: usize,
-    sc: Option<&[[f64; D]; MAX_NODES]>,
-) -> [[f64; D]; MAX_NODES] {
-    let mut dn = grid.dn_gp[g];
-    if let Some(s) = sc {
+    sc: &[[f64; D]; MAX_NODES],
+) -> CellGradients<D> {
+    let mut out = grid.dn_gp;
+    for g in out.iter_mut().take(Grid::<D>::GPS) {
         for a in 0..Grid::<D>::NODES {
             for j in 0..D {
-                dn[a][j] *= s[a][j];
+                g[a][j] *= sc[a][j];
             }
         }
     }
-    dn
+    out
+}
+
+/// The velocity gradient L_ij = sum_a v_ai dn_a_j of a cell with node velocities `vel`
+/// and shape-function gradients `dn` at one Gauss point.
+#[inline]
+pub fn gradient<const D: usize>(
+    dn: &[[f64; D]; MAX_NODES],
+    vel: &[[f64; D]; MAX_NODES],
+) -> [[f64; D]; D] {
+    let mut l = [[0.0; D]; D];
+    for a in 0..Grid::<D>::NODES {
+        for i in 0..D {
+            for j in 0..D {
+                l[i][j] += vel[a][i] * dn[a][j];
+            }
+        }
+    }
+    l
 }
 
 #[cfg(test)]
