@@ -623,7 +623,7 @@ impl<const D: usize> Sim<D> {
             solver.projection.resolve(D) == crate::scene::schema::Projection::Consistent;
         let transport = self.needs_transport();
         let outer = if self.implicit.is_some() {
-            VISCOUS_PASSES
+            solver.viscous_passes as usize
         } else {
             1
         };
@@ -714,7 +714,9 @@ impl<const D: usize> Sim<D> {
                 imp.correct_pressure(&self.grid, &mut self.fields.p);
                 self.stats.viscous_passes_max = self.stats.viscous_passes_max.max(pass as u32 + 1);
                 self.stats.viscous_passes += 1;
-                if pass > 0 && imp.converged(&self.fields.p, VISCOUS_PASS_TOLERANCE) {
+                if pass > 0
+                    && imp.converged(&self.fields.p, self.scene.solver.viscous_pass_tolerance)
+                {
                     break;
                 }
                 if pass + 1 == outer {
@@ -1472,11 +1474,6 @@ impl<const D: usize> Sim<D> {
 const VISCOUS_TOLERANCE: f64 = 1e-10;
 /// Iteration cap of the implicit viscous solve.
 const VISCOUS_MAX_ITERATIONS: u32 = 2000;
-/// Most Uzawa passes (viscous solve and projection) of a step with implicit viscosity.
-const VISCOUS_PASSES: usize = 8;
-/// The passes stop when one moves the pressure by less than this part of the step's
-/// whole change of pressure (2-norms).
-const VISCOUS_PASS_TOLERANCE: f64 = 0.1;
 /// Above this final residual the implicit viscous step fails.
 const VISCOUS_FAIL_RESIDUAL: f64 = 1e-6;
 

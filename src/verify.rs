@@ -273,7 +273,14 @@ pub fn annulus_fluid(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
         ),
         ..main.clone()
     };
-    Ok(vec![main, budget])
+    // K, the inertial part of a force that is 99 % damping: it measures the phase of the
+    // pressure, and so how far the implicit step's Uzawa passes converge
+    let k = Row {
+        error_name: "K_rel".into(),
+        error: (fit.k / ke - 1.0).abs(),
+        ..main.clone()
+    };
+    Ok(vec![main, k, budget])
 }
 
 /// The paper's fluid (REFERENCE.md section 1): density (kg/m^3) and viscosity (Pa s).

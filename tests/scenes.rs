@@ -126,6 +126,19 @@ fn bad_input_is_refused_with_the_key() {
         &["run", "annulus-elastic", "--set", "grid.cells=96.5"],
         &["grid.cells"],
     );
+    refused(
+        &[
+            "run",
+            "annulus-fluid",
+            "--set",
+            "solver.viscous_pass_tolerance=1",
+        ],
+        &["solver.viscous_pass_tolerance", "0 < tolerance < 1"],
+    );
+    refused(
+        &["run", "annulus-fluid", "--set", "solver.viscous_passes=0"],
+        &["solver.viscous_passes", "at least 1"],
+    );
     refused(&["run", "no-such-preset"], &["no-such-preset"]);
     refused(
         &["run", "annulus-elastic", "--set", "novalue"],

@@ -4,9 +4,9 @@
 //! multiple of 32), the order is the least-squares fit over a whole sequence of one
 //! alignment class (`verify::fitted_order`), never one chosen pair; the bounds are the
 //! measured errors (docs/verification.md) with a margin, and the orders sit below the
-//! measured fits. The fluid and Kelvin-Voigt annuli keep a two-resolution check: their
-//! one-class sequences (32, 64, 96) cost minutes each at the viscous step limit and run in
-//! `eulerbush verify`.
+//! measured fits. The fluid and Kelvin-Voigt annuli use the half-off class (16, 48, 80),
+//! whose largest grid is affordable at their step limits; the on-node class (32, 64, 96)
+//! costs minutes each and runs in `eulerbush verify`.
 
 use eulerbush::verify::{self, Row};
 
@@ -82,27 +82,71 @@ fn annulus_elastic_stiffness_off_nodes() {
     assert!(pts[0].1 < 0.03 && pts[2].1 < 4e-3, "{pts:?}");
 }
 
-/// C of the viscous annulus against the exact oscillatory Stokes damping (4.2083e3 N s/m
-/// per m at 10 Hz).
-#[test]
-fn annulus_fluid_damping_converges() {
-    let r16 = verify::annulus_fluid(16, &[]).unwrap();
-    let r24 = verify::annulus_fluid(24, &[]).unwrap();
-    eprintln!("{} | {}", r16[0].detail, r24[0].detail);
-    assert!(r16[0].error < 0.09, "{}", r16[0].detail);
-    assert!(r24[0].error < 0.02, "{}", r24[0].detail);
-    assert!(order(&r16[0], &r24[0]) > 1.0);
+/// The rows of `case` (`verify::kv_annulus` or `verify::annulus_fluid`) over `cells`.
+fn sequence(
+    cells: &[usize],
+    case: fn(usize, &[String]) -> eulerbush::Result<Vec<Row>>,
+) -> Vec<Vec<Row>> {
+    cells
+        .iter()
+        .map(|&n| {
+            let r = case(n, &[]).unwrap();
+            eprintln!(
+                "{n}: {} ({} steps, {:.1} s)",
+                r[0].detail, r[0].steps, r[0].wall_s
+            );
+            r
+        })
+        .collect()
 }
 
-/// The soft Kelvin-Voigt annulus (|k| b ~ 0.94): complex dynamic stiffness K + i w C.
+/// The (N, error) points of the rows named `name`.
+fn points(rows: &[Vec<Row>], name: &str) -> Vec<(usize, f64)> {
+    rows.iter()
+        .map(|r| {
+            let row = pick(r, name);
+            (row.cells, row.error)
+        })
+        .collect()
+}
+
+/// The grids on which both circles lie half a cell between two nodes: a / h and b / h are
+/// 2.5 and 7.5 at 16 cells, 7.5 and 22.5 at 48, 12.5 and 37.5 at 80 (one alignment class).
+const HALF_OFF: [usize; 3] = [16, 48, 80];
+
+/// C and K of the thick viscous annulus against the exact oscillatory Stokes solution
+/// (C = 4.2083e3 N s/m, K = -3.1526e3 N/m per m at 10 Hz), implicit viscosity, over the
+/// half-off class. Measured: C -6.5 %, -0.41 %, +0.26 % (fitted order of the error's size
+/// 2.07; it changes sign between 48 and 80, so the last pair alone says nothing); K -17 %,
+/// -3.0 %, -0.28 % (fitted 2.4). K is the small in-phase part of a force that is 99 %
+/// damping, so it measures the phase of the Uzawa passes' pressure: with the old pass
+/// tolerance 0.1 it was -31 %, +7.5 %, +47 %, growing with N, and with 1e-2 +2.8 % at 80
+/// (docs/stability.md).
 #[test]
-fn kelvin_voigt_annulus_with_inertia() {
-    let r16 = verify::kv_annulus(16, &[]).unwrap();
-    let r24 = verify::kv_annulus(24, &[]).unwrap();
-    eprintln!("{} | {}", r16[0].detail, r24[0].detail);
-    assert!(r16[0].error < 0.12, "{}", r16[0].detail);
-    assert!(r24[0].error < 0.035, "{}", r24[0].detail);
-    assert!(order(&r16[0], &r24[0]) > 1.0);
+fn annulus_fluid_over_one_alignment_class() {
+    let rows = sequence(&HALF_OFF, verify::annulus_fluid);
+    let c = points(&rows, "C_rel");
+    let k = points(&rows, "K_rel");
+    let (pc, pk) = (verify::fitted_order(&c), verify::fitted_order(&k));
+    eprintln!("C fitted order {pc:.2} {c:?}; K fitted order {pk:.2} {k:?}");
+    assert!(pc > 1.5, "C: fitted order {pc} over {c:?}");
+    assert!(c[0].1 < 0.08 && c[1].1 < 6e-3 && c[2].1 < 5e-3, "{c:?}");
+    assert!(pk > 1.5, "K: fitted order {pk} over {k:?}");
+    assert!(k[0].1 < 0.2 && k[1].1 < 0.04 && k[2].1 < 0.01, "{k:?}");
+}
+
+/// The soft Kelvin-Voigt annulus (|k| b ~ 0.94): complex dynamic stiffness K + i w C
+/// against the exact solution, over the half-off class. Measured Z_rel 8.2e-2, 9.7e-3,
+/// 8.5e-4: fitted order 2.69 (K carries it: -8.2 %, -0.98 %, -0.07 %; C -5.5 %,
+/// -0.04 %, +0.47 %).
+#[test]
+fn kelvin_voigt_annulus_over_one_alignment_class() {
+    let rows = sequence(&HALF_OFF, verify::kv_annulus);
+    let z = points(&rows, "Z_rel");
+    let p = verify::fitted_order(&z);
+    eprintln!("fitted order {p:.2} {z:?}");
+    assert!(p > 2.0, "fitted order {p} over {z:?}");
+    assert!(z[0].1 < 0.1 && z[1].1 < 0.013 && z[2].1 < 2e-3, "{z:?}");
 }
 
 /// Oscillating solid/fluid sandwich from the exact periodic state: second order with the

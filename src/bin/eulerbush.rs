@@ -246,7 +246,7 @@ fn command(cmd: Cmd) -> Result<(), Error> {
             }
             if o.stats.viscous_passes_unconverged > 0 {
                 eprintln!(
-                    "warning: {} steps ended their implicit viscous passes at the cap before the pressure converged (viscous_passes_unconverged in summary.json); a smaller time.safety or solver.viscous = \"explicit\" avoids it",
+                    "warning: {} steps ended their implicit viscous passes at the cap before the pressure converged (viscous_passes_unconverged in summary.json); more solver.viscous_passes, a smaller time.safety or solver.viscous = \"explicit\" avoids it",
                     o.stats.viscous_passes_unconverged
                 );
             }

@@ -513,6 +513,14 @@ pub struct SolverSpec {
     /// Time integration of the viscous stress.
     #[serde(default)]
     pub viscous: ViscousIntegration,
+    /// Most Uzawa passes (implicit viscous solve, then projection) of a step with
+    /// implicit viscosity.
+    #[serde(default = "default_viscous_passes")]
+    pub viscous_passes: u32,
+    /// The Uzawa passes stop when one moves the pressure by less than this part of the
+    /// step's whole change of pressure (2-norms), 0 < tolerance < 1.
+    #[serde(default = "default_viscous_pass_tolerance")]
+    pub viscous_pass_tolerance: f64,
     /// Relative residual tolerance of the pressure Poisson solve.
     #[serde(default = "default_tol")]
     pub poisson_tolerance: f64,
@@ -543,6 +551,14 @@ pub struct SolverSpec {
     pub reconcile_passes: u32,
 }
 
+fn default_viscous_passes() -> u32 {
+    100
+}
+
+fn default_viscous_pass_tolerance() -> f64 {
+    3e-3
+}
+
 impl Default for SolverSpec {
     fn default() -> Self {
         SolverSpec {
@@ -553,6 +569,8 @@ impl Default for SolverSpec {
             scheme: Scheme::Quickest,
             velocity_scheme: VelocityScheme::Upwind,
             viscous: ViscousIntegration::Auto,
+            viscous_passes: default_viscous_passes(),
+            viscous_pass_tolerance: default_viscous_pass_tolerance(),
             poisson_tolerance: default_tol(),
             poisson_max_iterations: default_max_iter(),
             poisson_fail_residual: default_fail_residual(),

@@ -335,6 +335,21 @@ pub fn validate(source: &str, s: &Scene) -> Result<()> {
             ),
         ));
     }
+    let vt = s.solver.viscous_pass_tolerance;
+    if !(vt > 0.0 && vt < 1.0) {
+        return Err(Error::scene(
+            source,
+            "solver.viscous_pass_tolerance",
+            format!("expected 0 < tolerance < 1, got {vt}"),
+        ));
+    }
+    if s.solver.viscous_passes < 1 {
+        return Err(Error::scene(
+            source,
+            "solver.viscous_passes",
+            "expected at least 1 pass, got 0",
+        ));
+    }
     let f = s.solver.cut_cell_min_fraction;
     if !(f > 0.0 && f <= 1.0) {
         return Err(Error::scene(

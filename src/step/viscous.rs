@@ -167,14 +167,18 @@ impl<const D: usize> Implicit<D> {
 
     /// Whether the pass that ended with pressure `p` moved it by at most `tol` of the
     /// whole step's change (2-norms; measured against the step's change, not against the
-    /// pressure itself, which small steps barely change).
+    /// pressure itself, which small steps barely change). Where the pressure is at an
+    /// extremum in time the step's change vanishes, and the reference is then `tol` times
+    /// the pressure itself (so a pass there must move it by less than `tol^2` of it): with
+    /// the step's change alone, those steps ran to the pass cap.
     pub fn converged(&self, p: &[f64], tol: f64) -> bool {
-        let (mut dp2, mut step2) = (0.0, 0.0);
+        let (mut dp2, mut step2, mut p2) = (0.0, 0.0, 0.0);
         for ((p, p0), ps) in p.iter().zip(&self.p_pass).zip(&self.p_start) {
             dp2 += (p - p0) * (p - p0);
             step2 += (p - ps) * (p - ps);
+            p2 += p * p;
         }
-        dp2 <= tol * tol * step2
+        dp2 <= tol * tol * step2.max(tol * tol * p2)
     }
 
     /// Solves for the new velocity `v` (on entry: the constrained nodes' new values; the
@@ -365,6 +369,30 @@ impl<const D: usize> Implicit<D> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The passes' stopping test: against the step's change of pressure, and where the
+    /// pressure barely changes over the step (an extremum in time), against `tol` times
+    /// the pressure itself, so that such a step can converge at all.
+    #[test]
+    fn the_passes_stop_against_the_step_or_the_pressure_at_an_extremum() {
+        let mut imp = Implicit::<2>::default();
+        let v = [vec![0.0; 4], vec![0.0; 4]];
+        let tol = 1e-2;
+        // a step that changes the pressure by 1: a pass moving it by 0.5 % has converged,
+        // one moving it by 2 % has not
+        imp.begin_step(&v, &[0.0; 4]);
+        let mut dp = vec![0.0; 4];
+        imp.next_pass(&[1.0; 4], &mut dp);
+        assert!(imp.converged(&[1.005; 4], tol));
+        assert!(!imp.converged(&[1.02; 4], tol));
+        // an extremum: the pressure is 100 and the step changes it by 1e-6; a pass moving
+        // it by 1e-3 (1e-5 of it) has converged, which the step's change alone would
+        // never allow; one moving it by 2e-2 (2e-4 of it, above tol^2) has not
+        imp.begin_step(&v, &[100.0; 4]);
+        imp.next_pass(&[100.0 + 1e-6; 4], &mut dp);
+        assert!(imp.converged(&[100.0 + 1e-6 + 1e-3; 4], tol));
+        assert!(!imp.converged(&[100.0 + 1e-6 + 2e-2; 4], tol));
+    }
 
     /// K is symmetric and positive semi-definite, and a rigid motion (translation,
     /// rotation) costs no viscous force: v^T K u = u^T K v, v^T K v >= 0, K v_rigid = 0.
