@@ -719,7 +719,7 @@ impl<const D: usize> Sim<D> {
                 {
                     break;
                 }
-                if pass + 1 == outer {
+                if pass + 1 == outer && outer > 1 {
                     // counted and warned about: the step's velocity and pressure are not
                     // yet the coupled step's
                     self.stats.viscous_passes_unconverged += 1;
@@ -1470,8 +1470,11 @@ impl<const D: usize> Sim<D> {
     }
 }
 
-/// Relative residual to which the implicit viscous system is solved.
-const VISCOUS_TOLERANCE: f64 = 1e-10;
+/// Relative residual to which the implicit viscous system is solved. Tighter than the
+/// Uzawa passes need: on `annulus-fluid` at 48 cells, with the passes warm-started, 1e-8
+/// gives K and C to nine digits of 1e-10's in 575 CG iterations a step against 782
+/// (1e-6: K to 5e-6, 379; from the step's start velocity with 1e-10: 914).
+const VISCOUS_TOLERANCE: f64 = 1e-8;
 /// Iteration cap of the implicit viscous solve.
 const VISCOUS_MAX_ITERATIONS: u32 = 2000;
 /// Above this final residual the implicit viscous step fails.

@@ -7,10 +7,6 @@ use eulerbush::{Scene, Sim};
 
 type Out = (Vec<f64>, Vec<f64>, Vec<f64>, [f64; 2], Vec<Vec<f64>>);
 
-fn run(scene: &str, cells: usize, threads: usize) -> Out {
-    run_with(scene, &[format!("grid.cells={cells}")], threads)
-}
-
 fn run_with(scene: &str, sets: &[String], threads: usize) -> Out {
     let sc = Scene::load(scene, sets).unwrap();
     match sc.dimension {
@@ -46,11 +42,17 @@ fn steps<const D: usize>(sc: &Scene, threads: usize, n: usize) -> Out {
 const CELLS: usize = 160;
 const _: () = assert!(CELLS * CELLS > eulerbush::par::PAR_MIN + 2 * eulerbush::par::CHUNK);
 
+/// Three Uzawa passes a step where the viscosity is implicit (the fluid annulus): the
+/// iterated path, without the dozens of passes the default tolerance takes at 160 cells,
+/// which bit-identity does not need.
+const PASSES: &str = "solver.viscous_passes=3";
+
 #[test]
 fn one_and_three_threads_give_the_same_bits() {
     for scene in ["annulus-elastic", "annulus-fluid", "bush-model1"] {
-        let a = run(scene, CELLS, 1);
-        let b = run(scene, CELLS, 3);
+        let sets = [format!("grid.cells={CELLS}"), PASSES.to_string()];
+        let a = run_with(scene, &sets, 1);
+        let b = run_with(scene, &sets, 3);
         assert!(
             a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.4 == b.4,
             "{scene}"
@@ -87,7 +89,7 @@ fn slabs_give_the_same_bits_on_one_and_two_threads() {
 #[test]
 fn edge_rule_and_deformable_mass_give_the_same_bits() {
     for scene in ["annulus-fluid", "bush-model1"] {
-        let mut sets = vec![format!("grid.cells={CELLS}")];
+        let mut sets = vec![format!("grid.cells={CELLS}"), PASSES.to_string()];
         sets.extend(eulerbush::verify::wall_sets());
         let a = run_with(scene, &sets, 1);
         let b = run_with(scene, &sets, 3);

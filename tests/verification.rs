@@ -121,7 +121,9 @@ const HALF_OFF: [usize; 3] = [16, 48, 80];
 /// -3.0 %, -0.28 % (fitted 2.4). K is the small in-phase part of a force that is 99 %
 /// damping, so it measures the phase of the Uzawa passes' pressure: with the old pass
 /// tolerance 0.1 it was -31 %, +7.5 %, +47 %, growing with N, and with 1e-2 +2.8 % at 80
-/// (docs/stability.md).
+/// (docs/stability.md). At 80 cells the passes' error is still about 1 % of K (-1.05 %
+/// with tolerance 1e-3), so the -0.28 % there is partly a cancellation: the bound at 80
+/// is 2.5 %, not the measured value with a margin.
 #[test]
 fn annulus_fluid_over_one_alignment_class() {
     let rows = sequence(&HALF_OFF, verify::annulus_fluid);
@@ -132,7 +134,7 @@ fn annulus_fluid_over_one_alignment_class() {
     assert!(pc > 1.5, "C: fitted order {pc} over {c:?}");
     assert!(c[0].1 < 0.08 && c[1].1 < 6e-3 && c[2].1 < 5e-3, "{c:?}");
     assert!(pk > 1.5, "K: fitted order {pk} over {k:?}");
-    assert!(k[0].1 < 0.2 && k[1].1 < 0.04 && k[2].1 < 0.01, "{k:?}");
+    assert!(k[0].1 < 0.2 && k[1].1 < 0.04 && k[2].1 < 0.025, "{k:?}");
 }
 
 /// The soft Kelvin-Voigt annulus (|k| b ~ 0.94): complex dynamic stiffness K + i w C

@@ -514,11 +514,13 @@ pub struct SolverSpec {
     #[serde(default)]
     pub viscous: ViscousIntegration,
     /// Most Uzawa passes (implicit viscous solve, then projection) of a step with
-    /// implicit viscosity.
+    /// implicit viscosity (1: a single pass, not iterated).
     #[serde(default = "default_viscous_passes")]
     pub viscous_passes: u32,
     /// The Uzawa passes stop when one moves the pressure by less than this part of the
-    /// step's whole change of pressure (2-norms), 0 < tolerance < 1.
+    /// step's whole change of pressure (2-norms), or, where the pressure is at an extremum
+    /// in time and the step barely changes it, by less than its square times the
+    /// pressure's variation over the viscous cells; 0 < tolerance < 1.
     #[serde(default = "default_viscous_pass_tolerance")]
     pub viscous_pass_tolerance: f64,
     /// Relative residual tolerance of the pressure Poisson solve.

@@ -168,22 +168,37 @@ impl<const D: usize> Implicit<D> {
     /// Whether the pass that ended with pressure `p` moved it by at most `tol` of the
     /// whole step's change (2-norms; measured against the step's change, not against the
     /// pressure itself, which small steps barely change). Where the pressure is at an
-    /// extremum in time the step's change vanishes, and the reference is then `tol` times
-    /// the pressure itself (so a pass there must move it by less than `tol^2` of it): with
-    /// the step's change alone, those steps ran to the pass cap.
+    /// extremum in time the step's change vanishes: the reference is then `tol` times the
+    /// pressure's variation over the viscous cells (its deviation from its mean there, so
+    /// that the arbitrary constant of a pressure fixed only up to one, and the stale values
+    /// of cells the shaft covers, count for nothing), and a pass must move the pressure by
+    /// less than `tol^2` of that. With the step's change alone, those steps ran to the cap.
     pub fn converged(&self, p: &[f64], tol: f64) -> bool {
-        let (mut dp2, mut step2, mut p2) = (0.0, 0.0, 0.0);
-        for ((p, p0), ps) in p.iter().zip(&self.p_pass).zip(&self.p_start) {
+        let (mut dp2, mut step2) = (0.0, 0.0);
+        let (mut sum, mut count) = (0.0, 0usize);
+        for (((p, p0), ps), mu) in p.iter().zip(&self.p_pass).zip(&self.p_start).zip(&self.mu) {
             dp2 += (p - p0) * (p - p0);
             step2 += (p - ps) * (p - ps);
-            p2 += p * p;
+            if *mu > 0.0 {
+                sum += p;
+                count += 1;
+            }
         }
-        dp2 <= tol * tol * step2.max(tol * tol * p2)
+        let mean = if count > 0 { sum / count as f64 } else { 0.0 };
+        let var2: f64 = p
+            .iter()
+            .zip(&self.mu)
+            .filter(|(_, mu)| **mu > 0.0)
+            .map(|(p, _)| (p - mean) * (p - mean))
+            .sum();
+        dp2 <= tol * tol * step2.max(tol * tol * var2)
     }
 
     /// Solves for the new velocity `v` (on entry: the constrained nodes' new values; the
-    /// free nodes' entries are the start guess), given the lumped mass, the node kinds,
-    /// the other forces `f` (elastic and pressure, without viscosity) and the kick `dt`.
+    /// free nodes' entries are the start guess: the step's start velocity in the first
+    /// Uzawa pass, the last pass's projected velocity after it), given the lumped mass,
+    /// the node kinds, the other forces `f` (elastic and pressure, without viscosity) and
+    /// the kick `dt`.
     #[allow(clippy::too_many_arguments)] // the momentum step's arrays, read-only
     pub fn solve(
         &mut self,
@@ -229,15 +244,8 @@ impl<const D: usize> Implicit<D> {
                 }
             }
         }
-        // b = M v0 + dt f - dt/2 K v0, and r = b - A x with x = v (free: v0)
+        // b = M v0 + dt f - dt/2 K v0, and r = b - A x with x = v (the start guess)
         apply(grid, &self.mu, &self.v0, &mut self.q, edges);
-        for k in 0..D {
-            for a in 0..n {
-                if kind[a] == FREE {
-                    v[k][a] = self.v0[k][a];
-                }
-            }
-        }
         // z = K x
         apply(grid, &self.mu, &v[..], &mut self.z, edges);
         let mut bnorm = 0.0;
@@ -372,26 +380,37 @@ mod tests {
 
     /// The passes' stopping test: against the step's change of pressure, and where the
     /// pressure barely changes over the step (an extremum in time), against `tol` times
-    /// the pressure itself, so that such a step can converge at all.
+    /// the pressure's variation over the viscous cells, so that such a step can converge
+    /// at all; a constant added to the pressure, or a stale value in a cell without
+    /// viscosity (inside the shaft), does not loosen it.
     #[test]
     fn the_passes_stop_against_the_step_or_the_pressure_at_an_extremum() {
-        let mut imp = Implicit::<2>::default();
+        let mut imp = Implicit::<2> {
+            mu: vec![1.0, 1.0, 1.0, 0.0],
+            ..Default::default()
+        };
         let v = [vec![0.0; 4], vec![0.0; 4]];
         let tol = 1e-2;
+        let shift = |p: [f64; 4], d: f64| [p[0] + d, p[1] + d, p[2] + d, p[3]];
         // a step that changes the pressure by 1: a pass moving it by 0.5 % has converged,
         // one moving it by 2 % has not
-        imp.begin_step(&v, &[0.0; 4]);
         let mut dp = vec![0.0; 4];
+        imp.begin_step(&v, &[0.0; 4]);
         imp.next_pass(&[1.0; 4], &mut dp);
         assert!(imp.converged(&[1.005; 4], tol));
         assert!(!imp.converged(&[1.02; 4], tol));
-        // an extremum: the pressure is 100 and the step changes it by 1e-6; a pass moving
-        // it by 1e-3 (1e-5 of it) has converged, which the step's change alone would
-        // never allow; one moving it by 2e-2 (2e-4 of it, above tol^2) has not
-        imp.begin_step(&v, &[100.0; 4]);
-        imp.next_pass(&[100.0 + 1e-6; 4], &mut dp);
-        assert!(imp.converged(&[100.0 + 1e-6 + 1e-3; 4], tol));
-        assert!(!imp.converged(&[100.0 + 1e-6 + 2e-2; 4], tol));
+        // an extremum: the pressure varies by +-100 over the viscous cells and the step
+        // changes it by 1e-6; a pass moving it by 1e-3 (about 1e-5 of it) has converged,
+        // which the step's change alone would never allow; one moving it by 2e-2 (above
+        // tol^2 of it) has not
+        for offset in [0.0, 1e6] {
+            let p0 = [offset - 100.0, offset + 100.0, offset, 1e9];
+            imp.begin_step(&v, &p0);
+            let p1 = shift(p0, 1e-6);
+            imp.next_pass(&p1, &mut dp);
+            assert!(imp.converged(&shift(p1, 1e-3), tol), "offset {offset}");
+            assert!(!imp.converged(&shift(p1, 2e-2), tol), "offset {offset}");
+        }
     }
 
     /// K is symmetric and positive semi-definite, and a rigid motion (translation,
