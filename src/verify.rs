@@ -727,11 +727,11 @@ pub fn resolutions(case: &str, quick: bool) -> Vec<usize> {
             "annulus-elastic-5mm" | "annulus-elastic-5mm-upwind" | "annulus-elastic-5mm-tvd",
             true,
         ) => vec![32, 48],
-        ("annulus-fluid", false) => vec![24, 32, 48, 64],
+        ("annulus-fluid", false) => vec![16, 24, 32, 48, 64, 80],
         ("annulus-fluid", true) => vec![16, 20, 24, 32],
         (c, false) if c.starts_with("annulus-paper-fluid-") => vec![64, 128, 256, 512],
         (c, true) if c.starts_with("annulus-paper-fluid-") => vec![32, 64, 128],
-        ("kv-annulus", false) => vec![24, 32, 48, 64],
+        ("kv-annulus", false) => vec![16, 24, 32, 48, 64, 80],
         ("kv-annulus", true) => vec![16, 24, 32, 48],
         ("couette-sandwich", false) => vec![16, 32, 64, 128],
         ("couette-sandwich", true) => vec![8, 16, 32, 64],
@@ -840,16 +840,24 @@ observed order p = ln(e_coarse / e_fine) / ln(N_fine / N_coarse) between consecu
     s
 }
 
-/// The grid-alignment class of a resolution: the annulus cases (a = 10 mm, b = 30 mm in a
-/// 64 mm box) have rows of nodes on both rigid surfaces when N is a multiple of 32
-/// ("on nodes") and not otherwise ("off nodes"); their errors are comparable only within a
-/// class. The other cases have one class.
-pub fn alignment_class(case: &str, cells: usize) -> &'static str {
+/// The grid-alignment class of a resolution. The annulus cases (a = 10 mm, b = 30 mm,
+/// centred in a 64 mm box of N cells) are cut by the grid according to where a / h = 5 N /
+/// 32 falls between two nodes (b / h = 3 a / h then follows), measured from the centre,
+/// which is a node for even N and mid-cell for odd N: "on nodes" (rows of nodes on both
+/// surfaces, N a multiple of 32), "half a cell off" (N = 16, 48, 80, ...), or the offset of
+/// a / h in 64ths of a cell. Their errors are comparable only within a class. The other
+/// cases have one class.
+pub fn alignment_class(case: &str, cells: usize) -> String {
     let annulus = case.starts_with("annulus") || case == "kv-annulus" || case == "slab-3d";
-    match (annulus, cells.is_multiple_of(32)) {
-        (false, _) => "all",
-        (true, true) => "on nodes",
-        (true, false) => "off nodes",
+    if !annulus {
+        return "all".into();
+    }
+    // a / h past the last node, in 64ths of a cell
+    let odd = if cells % 2 == 1 { 32 } else { 0 };
+    match (10 * cells + odd) % 64 {
+        0 => "on nodes".into(),
+        32 => "half a cell off".into(),
+        r => format!("a/h off by {r}/64"),
     }
 }
 
@@ -858,7 +866,7 @@ struct Sequence {
     case: String,
     scheme: String,
     error: String,
-    class: &'static str,
+    class: String,
     /// (cells, error) in the rows' order.
     points: Vec<(usize, f64)>,
 }
@@ -1228,5 +1236,31 @@ pub mod vof {
         }
         };
         Some(vec![row("E1", e1), row("mass", mass)])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The annulus's classes follow a / h = 5 N / 32 from the centre: the half-off grids of
+    /// the tests (16, 48, 80) share a class, and 24, 48 and 72, which the circles cut at
+    /// three different offsets, do not.
+    #[test]
+    fn alignment_classes_follow_where_the_circles_cut_the_grid() {
+        let class = |n| alignment_class("annulus-fluid", n);
+        for n in [32, 64, 96, 128] {
+            assert_eq!(class(n), "on nodes");
+        }
+        for n in [16, 48, 80, 112] {
+            assert_eq!(class(n), "half a cell off");
+        }
+        assert_ne!(class(24), class(72));
+        assert_ne!(class(24), class(48));
+        // odd N: the centre is mid-cell, so the circles sit a / h + 1/2 past a node
+        // (33 cells: 5.156 + 0.5, 42/64 of a cell)
+        assert_eq!(class(33), "a/h off by 42/64");
+        assert_eq!(class(24), alignment_class("kv-annulus", 24));
+        assert_eq!(alignment_class("zalesak", 24), "all");
     }
 }
