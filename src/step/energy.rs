@@ -279,14 +279,7 @@ pub fn viscous_power<const D: usize>(
                 continue;
             }
             let vel = grid.cell_velocities(&fields.v, &grid.cell_nodes(grid.cell_ijk(c)));
-            let scaled;
-            let dns = match edges.scales(c) {
-                None => &grid.dn_gp,
-                Some(sc) => {
-                    scaled = walls::scaled_gradients(grid, sc);
-                    &scaled
-                }
-            };
+            let dns = edges.gradients(grid, c);
             for dn in dns.iter().take(ng) {
                 s += 2.0 * mu * strain_rate_squared(&walls::gradient(dn, &vel));
             }

@@ -364,14 +364,7 @@ pub fn assemble<const D: usize>(
         }
         let mut power = 0.0;
         let vel = grid.cell_velocities(&fields.v, nodes);
-        let scaled;
-        let dns = match edges.scales(c) {
-            None => &grid.dn_gp,
-            Some(sc) => {
-                scaled = walls::scaled_gradients(grid, sc);
-                &scaled
-            }
-        };
+        let dns = edges.gradients(grid, c);
         for (g, dn) in dns.iter().enumerate().take(ng) {
             let mut sig = [0.0; 6];
             if mu > 0.0 {
@@ -686,14 +679,7 @@ pub fn update_b<const D: usize>(
                 let (_, rate) = elastic_weights(&rule, &cf);
                 let nodes = grid.cell_nodes(grid.cell_ijk(c));
                 let vel = grid.cell_velocities(&fr.v, &nodes);
-                let scaled;
-                let dns = match edges.scales(c) {
-                    None => &grid.dn_gp,
-                    Some(sc) => {
-                        scaled = walls::scaled_gradients(grid, sc);
-                        &scaled
-                    }
-                };
+                let dns = edges.gradients(grid, c);
                 for (g, dn) in dns.iter().enumerate().take(ng) {
                     let b = &mut bc[g * nsym..(g + 1) * nsym];
                     let l = walls::gradient(dn, &vel);

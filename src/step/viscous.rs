@@ -12,7 +12,7 @@
 
 use crate::fields::{FREE, SHAFT};
 use crate::grid::Grid;
-use crate::step::walls::{self, WallEdges};
+use crate::step::walls::WallEdges;
 
 /// Weight of the viscous term of the pressure update (see [`Implicit::correct_pressure`]).
 pub const UZAWA_WEIGHT: f64 = 1.5;
@@ -74,14 +74,7 @@ pub fn apply<const D: usize>(
             }
         }
         let mut fa = [[0.0; D]; 8];
-        let scaled;
-        let dns = match edges.scales(c) {
-            None => &grid.dn_gp,
-            Some(sc) => {
-                scaled = walls::scaled_gradients(grid, sc);
-                &scaled
-            }
-        };
+        let dns = edges.gradients(grid, c);
         for dn in dns.iter().take(ng) {
             let mut l = [[0.0; D]; D];
             for a in 0..nn {

@@ -23,6 +23,7 @@
 
 use crate::fields::{FIXED, FREE, SHAFT};
 use crate::grid::{Grid, MAX_NODES};
+use std::borrow::Cow;
 
 /// A circle in the (x, y) plane (a cylinder along z in 3D).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,6 +78,17 @@ impl<const D: usize> WallEdges<D> {
         match self.index.get(c) {
             Some(&i) if i != u32::MAX => Some(&self.scales[i as usize]),
             _ => None,
+        }
+    }
+
+    /// The shape-function gradients of cell `c` at every Gauss point: the grid's own,
+    /// borrowed, where the cell has no scaled edge (no copy on the default path), else
+    /// those scaled by the cell's edge scales.
+    #[inline]
+    pub fn gradients<'a>(&self, grid: &'a Grid<D>, c: usize) -> Cow<'a, CellGradients<D>> {
+        match self.scales(c) {
+            None => Cow::Borrowed(&grid.dn_gp),
+            Some(sc) => Cow::Owned(scaled_gradients(grid, sc)),
         }
     }
 
@@ -236,10 +248,10 @@ impl<const D: usize> WallEdges<D> {
 pub type CellGradients<const D: usize> = [[[f64; D]; MAX_NODES]; MAX_NODES];
 
 /// The shape-function gradients at every Gauss point of a cell whose edges have the
-/// scales `sc` (see [`WallEdges::scales`]). Callers use the grid's own `dn_gp` where a
-/// cell has none, so that the Gauss-point loops stay branch-free and copy nothing.
+/// scales `sc` (see [`WallEdges::scales`]); [`WallEdges::gradients`] takes the grid's own
+/// `dn_gp` where a cell has none, so that the Gauss-point loops copy nothing there.
 #[inline]
-pub fn scaled_gradients<const D: usize>(
+fn scaled_gradients<const D: usize>(
     grid: &Grid<D>,
     sc: &[[f64; D]; MAX_NODES],
 ) -> CellGradients<D> {
