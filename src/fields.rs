@@ -30,6 +30,9 @@ pub struct Fields<const D: usize> {
     pub phi_shaft: Option<Vec<f64>>,
     /// Housing volume fraction (static).
     pub phi_housing: Option<Vec<f64>>,
+    /// Reference map (the nodal position each point's material started from, one array
+    /// per axis), only with `solver.strain = "reference-map"`; B then follows from it.
+    pub xi: Option<[Vec<f64>; D]>,
 }
 
 impl<const D: usize> Fields<D> {
@@ -62,6 +65,7 @@ impl<const D: usize> Fields<D> {
             },
             phi_shaft: has_shaft.then(|| vec![0.0; grid.ncells]),
             phi_housing: has_housing.then(|| vec![0.0; grid.ncells]),
+            xi: None,
         }
     }
 
@@ -93,6 +97,9 @@ impl<const D: usize> Fields<D> {
         if let Some(s) = &self.phi_housing {
             out.push(("phi_housing".into(), s.len() * 8));
         }
+        for (k, x) in self.xi.iter().flatten().enumerate() {
+            out.push((format!("reference_map_{}", axes[k]), x.len() * 8));
+        }
         out
     }
 
@@ -102,6 +109,7 @@ impl<const D: usize> Fields<D> {
             && self.p.iter().all(|x| x.is_finite())
             && self.b.iter().all(|b| b.iter().all(|x| x.is_finite()))
             && self.phi.iter().all(|b| b.iter().all(|x| x.is_finite()))
+            && self.xi.iter().flatten().all(|b| b.iter().all(|x| x.is_finite()))
     }
 }
 

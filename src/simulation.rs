@@ -13,7 +13,7 @@ use crate::step::energy::{self, EnergyBudget};
 use crate::step::momentum::{self, RigidDensities};
 use crate::step::projection::{self, Poisson};
 use crate::step::shaft::{self, Kinematics, Motion, Shaft};
-use crate::step::{advection, interface, viscous, walls};
+use crate::step::{advection, interface, reference_map, viscous, walls};
 use std::time::Instant;
 
 /// One row of the force history (all at the same instant).
@@ -180,6 +180,9 @@ pub struct Sim<const D: usize> {
     /// Kinetic energy at the end of the last step, with that step's masses, and elastic
     /// energy then (None before the first measured step, or after the state was set).
     energy_end: Option<(f64, f64)>,
+    /// The shaft's displacement when the simulation was built, where the reference map
+    /// (if any) has xi = x on the shaft.
+    shaft_origin: [f64; 2],
 }
 
 impl<const D: usize> Sim<D> {
@@ -375,8 +378,13 @@ impl<const D: usize> Sim<D> {
             force_scale,
             energy: EnergyBudget::default(),
             energy_end: None,
+            shaft_origin: [0.0; 2],
         };
         sim.kin = sim.kinematics(0.0);
+        sim.shaft_origin = sim.kin.x;
+        if scene.solver.strain == crate::scene::schema::Strain::ReferenceMap {
+            sim.fields.xi = Some(crate::step::reference_map::identity(&sim.grid));
+        }
         sim.place_shaft(sim.kin.x, true);
         if !shares.is_empty() {
             let rigid = sim.rigid_fraction();
@@ -391,6 +399,30 @@ impl<const D: usize> Sim<D> {
         sim.apply_constraints(0.0, v);
         sim.refresh_cut_cell_dt();
         Ok(sim)
+    }
+
+    /// The bonded rigid surfaces at `t` for the reference map: the shaft, with its
+    /// displacement since the simulation was built, and the housing.
+    fn bonds(&self, t: f64) -> Vec<reference_map::Bond> {
+        let mut out = vec![];
+        if let Some(s) = &self.shaft {
+            let x = self.kinematics(t).x;
+            out.push(reference_map::Bond {
+                centre: s.centre(x),
+                radius: s.radius,
+                inside: true,
+                shift: [x[0] - self.shaft_origin[0], x[1] - self.shaft_origin[1]],
+            });
+        }
+        if let Some(h) = &self.scene.housing {
+            out.push(reference_map::Bond {
+                centre: h.centre,
+                radius: h.radius,
+                inside: false,
+                shift: [0.0; 2],
+            });
+        }
+        out
     }
 
     /// Shaft kinematics at time t (zero without a shaft).
@@ -817,15 +849,33 @@ impl<const D: usize> Sim<D> {
         }
         let t_d = Instant::now();
 
-        // 3. B source with the new velocity
-        let mut bad_det = momentum::update_b(
-            &self.grid,
-            &self.mats,
-            self.rule,
-            &mut self.fields,
-            dt,
-            &self.edges,
-        );
+        // 3. B source with the new velocity (with a reference map: the map carried with
+        //    the projected velocity, pinned on the rigid bodies at t1, and B from it)
+        let bonds1 = self.bonds(t1);
+        let snap = self.scene.solver.node_snap * self.grid.h[0].min(self.grid.h[1]);
+        let band = 3.0 * self.grid.h[0].max(self.grid.h[1]);
+        let mut bad_det = if let Some(xi) = self.fields.xi.as_mut() {
+            let third = solver.scheme != crate::scene::schema::Scheme::Upwind;
+            advection::advect_nodal_field(
+                &self.grid,
+                third,
+                &self.fields.v,
+                xi,
+                &mut self.work.vtmp,
+                dt,
+            );
+            reference_map::fill_rigid(&self.grid, &self.work.kind, xi, &bonds1, band, snap);
+            reference_map::set_b(&self.grid, &self.mats, self.rule, &mut self.fields)
+        } else {
+            momentum::update_b(
+                &self.grid,
+                &self.mats,
+                self.rule,
+                &mut self.fields,
+                dt,
+                &self.edges,
+            )
+        };
         if on {
             ee[1] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
         }
@@ -835,7 +885,7 @@ impl<const D: usize> Sim<D> {
         //    step and the rigid geometry at its start, then the velocity itself
         let scheme = solver.scheme;
         let mut trep = interface::TransportReport::default();
-        if self.needs_transport() {
+        if self.needs_transport() && self.fields.xi.is_none() {
             let (rep, bad) = self.transport_materials(dt, k0.x, scheme);
             trep = rep;
             bad_det += bad;
@@ -888,6 +938,18 @@ impl<const D: usize> Sim<D> {
             );
         }
         self.refresh_cut_cell_dt();
+        if let (Ok(tt), Some(xi)) = (std::env::var("EB_DUMP_T"), self.fields.xi.as_ref()) {
+            let tt: f64 = tt.parse().unwrap();
+            if t0 < tt && t1 >= tt {
+                let mut out = String::new();
+                for a in 0..self.grid.nnodes {
+                    let ijk = self.grid.node_ijk(a);
+                    let x = self.grid.node_pos(ijk);
+                    out += &format!("{} {} {} {} {}\n", x[0], x[1], x[0] - xi[0][a], x[1] - xi[1][a], self.work.kind[a]);
+                }
+                std::fs::write("/tmp/rm/xi_dump.txt", out).unwrap();
+            }
+        }
         if on {
             ek[3] = self.kinetic_energy();
             ee[3] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);

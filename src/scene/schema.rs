@@ -390,6 +390,23 @@ pub enum VelocityScheme {
     Quickest,
 }
 
+/// What carries the rubber's strain from step to step.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Strain {
+    /// The paper's: B at the Gauss points, deformed by the velocity gradient (the B
+    /// source) and carried by the rubber's volume flux (`solver.scheme`).
+    #[default]
+    B,
+    /// A reference map: the nodal field xi(x, t) of where each point's material started,
+    /// advected with the projected velocity (`solver.scheme`'s order: upwind, or the
+    /// third-order nodal update for tvd and quickest), pinned on the rigid bodies (on
+    /// the shaft xi = x - d(t), on the housing and fixed walls xi = x), and B = F F^T
+    /// with F = (grad xi)^-1 at each Gauss point, det 1. Scenes whose one deformable
+    /// material is elastic and bonded (no fluid) only.
+    ReferenceMap,
+}
+
 /// How the deviatoric stress of a cell cut by a rigid body is weighted.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -510,6 +527,9 @@ pub struct SolverSpec {
     /// Transport scheme for velocity.
     #[serde(default)]
     pub velocity_scheme: VelocityScheme,
+    /// What carries the rubber's strain: B itself (the paper's) or a reference map.
+    #[serde(default)]
+    pub strain: Strain,
     /// Time integration of the viscous stress.
     #[serde(default)]
     pub viscous: ViscousIntegration,
@@ -570,6 +590,7 @@ impl Default for SolverSpec {
             node_snap: default_snap(),
             scheme: Scheme::Quickest,
             velocity_scheme: VelocityScheme::Upwind,
+            strain: Strain::B,
             viscous: ViscousIntegration::Auto,
             viscous_passes: default_viscous_passes(),
             viscous_pass_tolerance: default_viscous_pass_tolerance(),

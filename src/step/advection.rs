@@ -36,16 +36,47 @@ pub fn advect_velocity<const D: usize>(
     for k in 0..D {
         tmp[k].copy_from_slice(&v[k]);
     }
-    let out: [SharedMut; D] = std::array::from_fn(|k| SharedMut(v[k].as_mut_ptr()));
-    let tmp = &*tmp;
     let third = scheme == VelocityScheme::Quickest;
+    advect_nodes(grid, Some(kind), third, None, v, tmp, dt);
+}
+
+/// Advects a nodal vector field `q` (the reference map) with the nodal velocity `vel`,
+/// at every node, by the same update as [`advect_velocity`] (`third`: the third-order
+/// one); `tmp` is scratch.
+pub fn advect_nodal_field<const D: usize>(
+    grid: &Grid<D>,
+    third: bool,
+    vel: &[Vec<f64>; D],
+    q: &mut [Vec<f64>; D],
+    tmp: &mut [Vec<f64>; D],
+    dt: f64,
+) {
+    for k in 0..D {
+        tmp[k].copy_from_slice(&q[k]);
+    }
+    advect_nodes(grid, None, third, Some(vel), q, tmp, dt);
+}
+
+/// The nodal update: `out = tmp + dv` at the free nodes of `kind` (every node without
+/// it), with the advecting velocity `vel`, or the advected field itself (`tmp`) without.
+fn advect_nodes<const D: usize>(
+    grid: &Grid<D>,
+    kind: Option<&[u8]>,
+    third: bool,
+    vel: Option<&[Vec<f64>; D]>,
+    v: &mut [Vec<f64>; D],
+    tmp: &[Vec<f64>; D],
+    dt: f64,
+) {
+    let out: [SharedMut; D] = std::array::from_fn(|k| SharedMut(v[k].as_mut_ptr()));
+    let vel = vel.unwrap_or(tmp);
     crate::par::for_each_range(grid.nnodes, |range| {
         for a in range {
-            if kind[a] != FREE {
+            if kind.is_some_and(|kind| kind[a] != FREE) {
                 continue;
             }
             let ijk = grid.node_ijk(a);
-            let u: [f64; D] = std::array::from_fn(|k| tmp[k][a]);
+            let u: [f64; D] = std::array::from_fn(|k| vel[k][a]);
             let mut dv = [0.0; D];
             for k in 0..D {
                 if u[k] == 0.0 {

@@ -7,6 +7,7 @@ pub mod energy;
 pub mod interface;
 pub mod momentum;
 pub mod projection;
+pub mod reference_map;
 pub mod shaft;
 pub mod viscous;
 pub mod walls;

@@ -1,0 +1,409 @@
+//! The reference map (`solver.strain = "reference-map"`): instead of carrying B, the
+//! step carries the nodal field xi(x, t), the position each point's material had at the
+//! start, and derives B from it.
+//!
+//! xi obeys d xi / dt + v . grad xi = 0 and is advected on the node lattice with the
+//! step's projected velocity (the same update as the velocity's, see
+//! [`crate::step::advection`]). On a rigid body it is known exactly: a bonded rubber's
+//! material at the shaft moves with the shaft, so xi = x - (d(t) - d(0)) at the shaft's
+//! nodes, and xi = x at fixed nodes. B = F F^T with F = (grad xi)^-1, that is B = (H^T
+//! H)^-1 with H = grad xi, the Q1 gradient at each Gauss point, scaled to det B = 1.
+//!
+//! Why: B itself is a nonlinear function of the deformation, and the numerical diffusion
+//! of a transport mixes neighbouring B, whose mean is not isochoric; scaling it back to
+//! det 1 lowers tr B, that is the elastic energy (docs/verification.md, "Energy
+//! budget"). xi is nearly linear in x (exactly so in an undeformed or rigidly moved
+//! region, where every scheme here carries it exactly), its values in the shaft are the
+//! exact continuation of the bonded rubber's, and mixing xi is linear.
+//!
+//! In a cut cell the concentrated rule scales the symmetric part of grad xi - I by the
+//! rate factor of [`momentum::elastic_weights`], as the B source scales the symmetric
+//! velocity gradient: at small strain the two give the same B.
+
+use crate::fields::{Fields, FIXED};
+use crate::grid::Grid;
+use crate::material::Material;
+use crate::step::momentum::{self, CutCellRule};
+
+/// The identity map xi = x at every node.
+pub fn identity<const D: usize>(grid: &Grid<D>) -> [Vec<f64>; D] {
+    let mut xi: [Vec<f64>; D] = std::array::from_fn(|_| vec![0.0; grid.nnodes]);
+    for a in 0..grid.nnodes {
+        let x = grid.node_pos(grid.node_ijk(a));
+        for k in 0..D {
+            xi[k][a] = x[k];
+        }
+    }
+    xi
+}
+
+/// A bonded circular rigid surface for [`fill_rigid`]: the shaft (rigid inside) or the
+/// housing (rigid outside).
+#[derive(Debug, Clone, Copy)]
+pub struct Bond {
+    /// Centre now (m).
+    pub centre: [f64; 2],
+    /// Radius (m).
+    pub radius: f64,
+    /// Whether the rigid body is the inside of the circle (the shaft) or the outside
+    /// (the housing).
+    pub inside: bool,
+    /// The body's displacement since the start, in the plane: its material is at x -
+    /// shift.
+    pub shift: [f64; 2],
+}
+
+/// Sets xi on the nodes of the rigid bodies. Nodes deeper than `band` in a body take its
+/// own map, `x - shift`; nodes within `band` of its surface (and those snapped onto it from
+/// within `snap` outside) take the rubber's map extended across the surface, so that the
+/// advection's stencils and the cut cells' gradients see the rubber's smooth field and
+/// not the kink where the rigid map meets it. The extension is linear along the normal
+/// and anchored at the surface, where a bonded rubber's map is exact: at the surface
+/// point p, xi(p) = p - shift; its normal derivative is (xi(q) - xi(p)) / delta at q = p +
+/// delta n in the rubber (n the normal into the rubber, delta 2 to 4 cells, xi(q)
+/// interpolated bilinearly from free nodes), and a node at depth d below p takes xi(p) - d
+/// (xi(q) - xi(p)) / delta. Fixed nodes of walls take x.
+pub fn fill_rigid<const D: usize>(
+    grid: &Grid<D>,
+    kind: &[u8],
+    xi: &mut [Vec<f64>; D],
+    bonds: &[Bond],
+    band: f64,
+    snap: f64,
+) {
+    let hmax = grid.h[0].max(grid.h[1]);
+    // depth of a point inside each bond's rigid body (negative outside)
+    let depth = |b: &Bond, x: [f64; 2]| {
+        let r = ((x[0] - b.centre[0]).powi(2) + (x[1] - b.centre[1]).powi(2)).sqrt();
+        if b.inside {
+            b.radius - r
+        } else {
+            r - b.radius
+        }
+    };
+    let rigid_at = |x: [f64; 2]| bonds.iter().any(|b| depth(b, x) > -snap);
+    let mut ghosts: Vec<(usize, [f64; D])> = Vec::new();
+    for a in 0..grid.nnodes {
+        let ijk = grid.node_ijk(a);
+        let x = grid.node_pos(ijk);
+        let xy = [x[0], x[1]];
+        let Some(b) = bonds.iter().find(|b| depth(b, xy) > -snap) else {
+            if kind[a] == FIXED {
+                for k in 0..D {
+                    xi[k][a] = x[k];
+                }
+            }
+            continue;
+        };
+        let d = depth(b, xy);
+        let own = |k: usize| x[k] - if k < 2 { b.shift[k] } else { 0.0 };
+        if d > band {
+            for k in 0..D {
+                xi[k][a] = own(k);
+            }
+            continue;
+        }
+        let (ex, ey) = (x[0] - b.centre[0], x[1] - b.centre[1]);
+        let r = (ex * ex + ey * ey).sqrt();
+        if r == 0.0 {
+            continue;
+        }
+        let e = [ex / r, ey / r];
+        let n = if b.inside { e } else { [-e[0], -e[1]] };
+        let p = [b.centre[0] + b.radius * e[0], b.centre[1] + b.radius * e[1]];
+        // the first distance whose interpolation cell holds no rigid node
+        let mut found = None;
+        for m in 2..=4 {
+            let delta = m as f64 * hmax;
+            let q = [p[0] + delta * n[0], p[1] + delta * n[1]];
+            if let Some((nodes, w)) = cell_at(grid, q, ijk) {
+                let clear = nodes.iter().all(|&c| {
+                    let xc = grid.node_pos(grid.node_ijk(c));
+                    !rigid_at([xc[0], xc[1]])
+                });
+                if clear {
+                    found = Some((delta, nodes, w));
+                    break;
+                }
+            }
+        }
+        let Some((delta, nodes, w)) = found else {
+            continue;
+        };
+        let mut g = [0.0; D];
+        for k in 0..D {
+            let xq: f64 = nodes.iter().zip(&w).map(|(&c, w)| w * xi[k][c]).sum();
+            let xp = if k < 2 { p[k] - b.shift[k] } else { x[k] };
+            // at depth d (below p; the node may sit up to `snap` outside)
+            g[k] = xp - d * (xq - xp) / delta;
+        }
+        ghosts.push((a, g));
+    }
+    for (a, g) in ghosts {
+        for k in 0..D {
+            xi[k][a] = g[k];
+        }
+    }
+}
+
+/// The four nodes of the in-plane cell holding `q` (in the layer of `at` in 3D), with
+/// their bilinear weights; None outside the grid.
+fn cell_at<const D: usize>(
+    grid: &Grid<D>,
+    q: [f64; 2],
+    at: [usize; D],
+) -> Option<([usize; 4], [f64; 4])> {
+    let mut ij = [0usize; 2];
+    let mut t = [0.0; 2];
+    for k in 0..2 {
+        let s = (q[k] - grid.min[k]) / grid.h[k];
+        if !(0.0..grid.n[k] as f64).contains(&s) {
+            return None;
+        }
+        let i = s.floor() as usize;
+        ij[k] = i.min(grid.n[k] - 1);
+        t[k] = s - ij[k] as f64;
+    }
+    let node = |di: usize, dj: usize| {
+        let mut m = at;
+        m[0] = ij[0] + di;
+        m[1] = ij[1] + dj;
+        grid.node_index(m)
+    };
+    Some((
+        [node(0, 0), node(1, 0), node(0, 1), node(1, 1)],
+        [
+            (1.0 - t[0]) * (1.0 - t[1]),
+            t[0] * (1.0 - t[1]),
+            (1.0 - t[0]) * t[1],
+            t[0] * t[1],
+        ],
+    ))
+}
+
+/// B of elastic material 0 at every Gauss point of the cells that hold it, from the
+/// reference map `xi`; returns the number of Gauss points where grad xi (with the cut-cell
+/// scaling) is not invertible with a positive determinant (their B is left as it was).
+pub fn set_b<const D: usize>(
+    grid: &Grid<D>,
+    mats: &[Material],
+    rule: CutCellRule,
+    fields: &mut Fields<D>,
+) -> u64 {
+    let bad = std::sync::atomic::AtomicU64::new(0);
+    let (ng, nsym, ndef) = (Grid::<D>::GPS, Grid::<D>::SYM, mats.len());
+    let Some(m) = mats.iter().position(|m| m.is_elastic()) else {
+        return 0;
+    };
+    let mut b_all = std::mem::take(&mut fields.b[0]);
+    let fr: &Fields<D> = fields;
+    let xi = fr.xi.as_ref().expect("the scene carries a reference map");
+    crate::par::for_each_item_block(&mut b_all, ng * nsym, |first, block| {
+        let mut n = 0;
+        for (ci, bc) in block.chunks_mut(ng * nsym).enumerate() {
+            let c = first + ci;
+            let cf = momentum::fractions(fr, ndef, c);
+            let holds = cf.def[m] > crate::step::interface::EMPTY;
+            let rate = if std::env::var("EB_RATE").is_ok() { momentum::elastic_weights(&rule, &cf).1 } else { 1.0 };
+            let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            let xv = grid.cell_velocities(xi, &nodes);
+            for g in 0..ng {
+                let h = crate::step::walls::gradient(&grid.dn_gp[g], &xv);
+                if crate::material::det::<D>(&h) <= 0.0 {
+                    if !holds {
+                        continue;
+                    }
+                    if std::env::var("EB_DEBUG").is_ok() {
+                        eprintln!("bad c {:?} g {g} frac {:?} rate {rate} h {:?}", grid.cell_ijk(c), cf.def, h);
+                        let ij = grid.cell_ijk(c);
+                        for dj in (-3i64..=3).rev() {
+                            let mut line = String::new();
+                            for di in -3i64..=3 {
+                                let mut q = [0usize; D];
+                                q[0] = (ij[0] as i64 + di) as usize;
+                                q[1] = (ij[1] as i64 + dj) as usize;
+                                let a = grid.node_index(q);
+                                let x = grid.node_pos(q);
+                                line += &format!(" ({:+.2},{:+.2})", (x[0] - xi[0][a]) * 1e3, (x[1] - xi[1][a]) * 1e3);
+                            }
+                            eprintln!("{line}");
+                        }
+                    }
+                    n += 1;
+                    continue;
+                }
+                // C = H^T H; B = C^-1, here its adjugate scaled to det 1
+                let mut cm = [[0.0; D]; D];
+                for i in 0..D {
+                    for j in 0..D {
+                        for k in 0..D {
+                            cm[i][j] += h[k][i] * h[k][j];
+                        }
+                    }
+                }
+                let b = &mut bc[g * nsym..(g + 1) * nsym];
+                adjugate_sym::<D>(&cm, b);
+                if !crate::material::normalise_det::<D>(b) {
+                    n += u64::from(holds);
+                    continue;
+                }
+                if rate != 1.0 {
+                    // the cut cell's stretches concentrated in its deformable part:
+                    // each principal stretch to the power `rate` (the logarithmic
+                    // strain scaled, as the B source scales the stretching rate)
+                    sym_power::<D>(b, rate);
+                }
+            }
+        }
+        bad.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+    });
+    fields.b[0] = b_all;
+    bad.into_inner()
+}
+
+/// `b <- b^r` for a symmetric positive definite `b` (symmetric components): Jacobi
+/// rotations to its principal axes, each eigenvalue to the power `r`, and back.
+fn sym_power<const D: usize>(b: &mut [f64], r: f64) {
+    use crate::material::{sym_index, sym_to_full};
+    let mut a = sym_to_full::<D>(b);
+    let mut q = [[0.0; D]; D];
+    for (i, row) in q.iter_mut().enumerate() {
+        row[i] = 1.0;
+    }
+    for _ in 0..32 {
+        let mut off = 0.0;
+        let mut diag = 0.0;
+        for i in 0..D {
+            diag += a[i][i] * a[i][i];
+            for j in i + 1..D {
+                off += a[i][j] * a[i][j];
+            }
+        }
+        if off <= 1e-30 * diag {
+            break;
+        }
+        for p in 0..D {
+            for s in p + 1..D {
+                if a[p][s] == 0.0 {
+                    continue;
+                }
+                // the rotation that zeroes a[p][s]
+                let theta = 0.5 * (a[s][s] - a[p][p]) / a[p][s];
+                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+                let t = if theta == 0.0 { 1.0 } else { t };
+                let c = 1.0 / (t * t + 1.0).sqrt();
+                let sn = t * c;
+                for k in 0..D {
+                    let (akp, aks) = (a[k][p], a[k][s]);
+                    a[k][p] = c * akp - sn * aks;
+                    a[k][s] = sn * akp + c * aks;
+                }
+                for k in 0..D {
+                    let (apk, ask) = (a[p][k], a[s][k]);
+                    a[p][k] = c * apk - sn * ask;
+                    a[s][k] = sn * apk + c * ask;
+                }
+                for row in q.iter_mut() {
+                    let (qp, qs) = (row[p], row[s]);
+                    row[p] = c * qp - sn * qs;
+                    row[s] = sn * qp + c * qs;
+                }
+            }
+        }
+    }
+    let lam: [f64; D] = std::array::from_fn(|i| a[i][i].max(0.0).powf(r));
+    for i in 0..D {
+        for j in i..D {
+            b[sym_index::<D>(i, j)] = (0..D).map(|k| q[i][k] * lam[k] * q[j][k]).sum();
+        }
+    }
+}
+
+/// The adjugate of the symmetric matrix `c` (its inverse times its determinant), as
+/// symmetric components.
+fn adjugate_sym<const D: usize>(c: &[[f64; D]; D], out: &mut [f64]) {
+    use crate::material::sym_index;
+    if D == 2 {
+        out[sym_index::<D>(0, 0)] = c[1][1];
+        out[sym_index::<D>(1, 1)] = c[0][0];
+        out[sym_index::<D>(0, 1)] = -c[0][1];
+    } else {
+        let m = |i: usize, j: usize| c[i % 3][j % 3];
+        for i in 0..3 {
+            for j in i..3 {
+                // cofactor of (j, i) = cofactor of (i, j) for a symmetric matrix
+                out[sym_index::<D>(i, j)] =
+                    m(i + 1, j + 1) * m(i + 2, j + 2) - m(i + 1, j + 2) * m(i + 2, j + 1);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// b^r of a symmetric positive definite b: b^1 = b, (b^0.5)^2 = b, and the power of a
+    /// rotated diagonal matrix is the rotated power, in 2D and 3D.
+    #[test]
+    fn symmetric_power() {
+        use crate::material::sym_to_full;
+        let b2 = [1.7, 0.8, 0.4];
+        let mut h = b2;
+        sym_power::<2>(&mut h, 0.5);
+        let hf = sym_to_full::<2>(&h);
+        let bf = sym_to_full::<2>(&b2);
+        for i in 0..2 {
+            for j in 0..2 {
+                let s: f64 = (0..2).map(|k| hf[i][k] * hf[k][j]).sum();
+                assert!((s - bf[i][j]).abs() < 1e-13, "{s} {}", bf[i][j]);
+            }
+        }
+        let b3 = [2.0, 1.5, 1.2, 0.3, -0.2, 0.4];
+        for r in [1.0, 0.5, 3.0] {
+            let mut p = b3;
+            sym_power::<3>(&mut p, r);
+            let mut back = p;
+            sym_power::<3>(&mut back, 1.0 / r);
+            for (x, y) in back.iter().zip(&b3) {
+                assert!((x - y).abs() < 1e-12, "r {r}: {x} {y}");
+            }
+        }
+        let (c, s) = (0.6f64, 0.8f64);
+        let (l1, l2) = (4.0f64, 0.25f64);
+        let rot = |a: f64, b: f64| [c * c * a + s * s * b, s * s * a + c * c * b, c * s * (a - b)];
+        let mut m = rot(l1, l2);
+        sym_power::<2>(&mut m, 1.5);
+        let want = rot(l1.powf(1.5), l2.powf(1.5));
+        for (x, y) in m.iter().zip(&want) {
+            assert!((x - y).abs() < 1e-12, "{x} {y}");
+        }
+    }
+
+    /// The adjugate of a symmetric positive definite matrix times the matrix is det I.
+    #[test]
+    fn adjugate_is_det_times_inverse() {
+        let c2 = [[2.0, 0.3], [0.3, 1.5]];
+        let mut a2 = [0.0; 3];
+        adjugate_sym::<2>(&c2, &mut a2);
+        let a2f = crate::material::sym_to_full::<2>(&a2);
+        let d2 = crate::material::det::<2>(&c2);
+        for i in 0..2 {
+            for j in 0..2 {
+                let s: f64 = (0..2).map(|k| a2f[i][k] * c2[k][j]).sum();
+                assert!((s - if i == j { d2 } else { 0.0 }).abs() < 1e-14);
+            }
+        }
+        let c3 = [[2.0, 0.3, -0.2], [0.3, 1.5, 0.4], [-0.2, 0.4, 1.2]];
+        let mut a3 = [0.0; 6];
+        adjugate_sym::<3>(&c3, &mut a3);
+        let a3f = crate::material::sym_to_full::<3>(&a3);
+        let d3 = crate::material::det::<3>(&c3);
+        for i in 0..3 {
+            for j in 0..3 {
+                let s: f64 = (0..3).map(|k| a3f[i][k] * c3[k][j]).sum();
+                assert!((s - if i == j { d3 } else { 0.0 }).abs() < 1e-14, "{i} {j} {s}");
+            }
+        }
+    }
+}
