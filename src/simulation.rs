@@ -85,6 +85,9 @@ pub struct RunStats {
     pub b_fallbacks: u64,
     /// Cell sweeps where B could not be updated positive definite and was kept.
     pub b_kept: u64,
+    /// Gauss points where the reference map's gradient had no positive determinant (a
+    /// fold), so B was kept from the step before.
+    pub map_folds: u64,
     /// Pressure solves that ended above their tolerance (iteration cap or CG breakdown).
     pub poisson_unconverged: u64,
     /// CG iterations of the implicit viscous solves, in all.
@@ -399,6 +402,24 @@ impl<const D: usize> Sim<D> {
         sim.apply_constraints(0.0, v);
         sim.refresh_cut_cell_dt();
         Ok(sim)
+    }
+
+    /// Advects the reference map over `dt` with the (projected) velocity, extends it
+    /// across the rigid surfaces of `t1`, and sets B from it; returns the folds (see
+    /// [`reference_map::set_b`]).
+    fn update_reference_map(&mut self, dt: f64, t1: f64, scheme: crate::scene::schema::Scheme) -> u64 {
+        let bonds = self.bonds(t1);
+        let Some(xi) = self.fields.xi.as_mut() else {
+            return 0;
+        };
+        let g = &self.grid;
+        let snap = self.scene.solver.node_snap * g.h[0].min(g.h[1]);
+        // the stencils of free nodes reach two nodes upstream
+        let band = 2.0 * g.h[0].max(g.h[1]);
+        let third = scheme != crate::scene::schema::Scheme::Upwind;
+        advection::advect_nodal_field(g, third, &self.fields.v, xi, &mut self.work.vtmp, dt);
+        reference_map::fill_rigid(g, &self.work.kind, xi, &bonds, band, snap);
+        reference_map::set_b(g, &self.mats, &mut self.fields)
     }
 
     /// The bonded rigid surfaces at `t` for the reference map: the shaft, with its
@@ -849,33 +870,22 @@ impl<const D: usize> Sim<D> {
         }
         let t_d = Instant::now();
 
-        // 3. B source with the new velocity (with a reference map: the map carried with
-        //    the projected velocity, pinned on the rigid bodies at t1, and B from it)
-        let bonds1 = self.bonds(t1);
-        let snap = self.scene.solver.node_snap * self.grid.h[0].min(self.grid.h[1]);
-        let band = 3.0 * self.grid.h[0].max(self.grid.h[1]);
-        let mut bad_det = if let Some(xi) = self.fields.xi.as_mut() {
-            let third = solver.scheme != crate::scene::schema::Scheme::Upwind;
-            advection::advect_nodal_field(
-                &self.grid,
-                third,
-                &self.fields.v,
-                xi,
-                &mut self.work.vtmp,
-                dt,
-            );
-            reference_map::fill_rigid(&self.grid, &self.work.kind, xi, &bonds1, band, snap);
-            reference_map::set_b(&self.grid, &self.mats, self.rule, &mut self.fields)
+        // 3. B source with the new velocity; with a reference map, the map carried with
+        //    the projected velocity instead, extended across the rigid surfaces as they
+        //    stand at t1, and B from it
+        let mut bad_det = 0;
+        if self.fields.xi.is_some() {
+            self.stats.map_folds += self.update_reference_map(dt, t1, solver.scheme);
         } else {
-            momentum::update_b(
+            bad_det = momentum::update_b(
                 &self.grid,
                 &self.mats,
                 self.rule,
                 &mut self.fields,
                 dt,
                 &self.edges,
-            )
-        };
+            );
+        }
         if on {
             ee[1] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
         }

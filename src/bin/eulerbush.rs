@@ -250,6 +250,12 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                     o.stats.viscous_passes_unconverged
                 );
             }
+            if o.stats.map_folds > 0 {
+                eprintln!(
+                    "warning: the reference map folded at {} Gauss points (grad xi without a positive determinant; their B was kept from the step before, reference_map_folds in summary.json): the grid is too coarse for the strain at the rigid surfaces; refine it or take solver.strain = \"b\"",
+                    o.stats.map_folds
+                );
+            }
             match o.fit {
                 Some(f) => println!(
                     "{}: K = {:.6e} N/m, C = {:.6e} N s/m, r2 = {:.6}, {} steps, {:.1} s wall, {:.0} ns/cell/step -> {}",

@@ -23,7 +23,7 @@
 use crate::fields::{Fields, FIXED};
 use crate::grid::Grid;
 use crate::material::Material;
-use crate::step::momentum::{self, CutCellRule};
+use crate::step::momentum;
 
 /// The identity map xi = x at every node.
 pub fn identity<const D: usize>(grid: &Grid<D>) -> [Vec<f64>; D] {
@@ -181,16 +181,12 @@ fn cell_at<const D: usize>(
     ))
 }
 
-/// B of elastic material 0 at every Gauss point of the cells that hold it, from the
-/// reference map `xi`; returns the number of Gauss points where grad xi (with the cut-cell
-/// scaling) is not invertible with a positive determinant (their B is left as it was).
-pub fn set_b<const D: usize>(
-    grid: &Grid<D>,
-    mats: &[Material],
-    rule: CutCellRule,
-    fields: &mut Fields<D>,
-) -> u64 {
-    let bad = std::sync::atomic::AtomicU64::new(0);
+/// B of the elastic material (the scene's only deformable one) at every Gauss point, from
+/// the reference map. Returns the number of Gauss points of cells holding the material
+/// where grad xi has no positive determinant (a fold of the map, which no deformation
+/// makes): their B is left as it was, and the caller counts them.
+pub fn set_b<const D: usize>(grid: &Grid<D>, mats: &[Material], fields: &mut Fields<D>) -> u64 {
+    let folds = std::sync::atomic::AtomicU64::new(0);
     let (ng, nsym, ndef) = (Grid::<D>::GPS, Grid::<D>::SYM, mats.len());
     let Some(m) = mats.iter().position(|m| m.is_elastic()) else {
         return 0;
@@ -202,37 +198,16 @@ pub fn set_b<const D: usize>(
         let mut n = 0;
         for (ci, bc) in block.chunks_mut(ng * nsym).enumerate() {
             let c = first + ci;
-            let cf = momentum::fractions(fr, ndef, c);
-            let holds = cf.def[m] > crate::step::interface::EMPTY;
-            let rate = if std::env::var("EB_RATE").is_ok() { momentum::elastic_weights(&rule, &cf).1 } else { 1.0 };
+            let holds = momentum::fractions(fr, ndef, c).def[m] > crate::step::interface::EMPTY;
             let nodes = grid.cell_nodes(grid.cell_ijk(c));
             let xv = grid.cell_velocities(xi, &nodes);
-            for g in 0..ng {
-                let h = crate::step::walls::gradient(&grid.dn_gp[g], &xv);
+            for (g, dn) in grid.dn_gp.iter().enumerate().take(ng) {
+                let h = crate::step::walls::gradient(dn, &xv);
                 if crate::material::det::<D>(&h) <= 0.0 {
-                    if !holds {
-                        continue;
-                    }
-                    if std::env::var("EB_DEBUG").is_ok() {
-                        eprintln!("bad c {:?} g {g} frac {:?} rate {rate} h {:?}", grid.cell_ijk(c), cf.def, h);
-                        let ij = grid.cell_ijk(c);
-                        for dj in (-3i64..=3).rev() {
-                            let mut line = String::new();
-                            for di in -3i64..=3 {
-                                let mut q = [0usize; D];
-                                q[0] = (ij[0] as i64 + di) as usize;
-                                q[1] = (ij[1] as i64 + dj) as usize;
-                                let a = grid.node_index(q);
-                                let x = grid.node_pos(q);
-                                line += &format!(" ({:+.2},{:+.2})", (x[0] - xi[0][a]) * 1e3, (x[1] - xi[1][a]) * 1e3);
-                            }
-                            eprintln!("{line}");
-                        }
-                    }
-                    n += 1;
+                    n += u64::from(holds);
                     continue;
                 }
-                // C = H^T H; B = C^-1, here its adjugate scaled to det 1
+                // C = H^T H and B = C^-1: its adjugate, scaled to det 1
                 let mut cm = [[0.0; D]; D];
                 for i in 0..D {
                     for j in 0..D {
@@ -241,82 +216,19 @@ pub fn set_b<const D: usize>(
                         }
                     }
                 }
-                let b = &mut bc[g * nsym..(g + 1) * nsym];
-                adjugate_sym::<D>(&cm, b);
-                if !crate::material::normalise_det::<D>(b) {
+                let mut b = [0.0; 6];
+                adjugate_sym::<D>(&cm, &mut b);
+                if crate::material::normalise_det::<D>(&mut b[..nsym]) {
+                    bc[g * nsym..(g + 1) * nsym].copy_from_slice(&b[..nsym]);
+                } else {
                     n += u64::from(holds);
-                    continue;
-                }
-                if rate != 1.0 {
-                    // the cut cell's stretches concentrated in its deformable part:
-                    // each principal stretch to the power `rate` (the logarithmic
-                    // strain scaled, as the B source scales the stretching rate)
-                    sym_power::<D>(b, rate);
                 }
             }
         }
-        bad.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+        folds.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
     });
     fields.b[0] = b_all;
-    bad.into_inner()
-}
-
-/// `b <- b^r` for a symmetric positive definite `b` (symmetric components): Jacobi
-/// rotations to its principal axes, each eigenvalue to the power `r`, and back.
-fn sym_power<const D: usize>(b: &mut [f64], r: f64) {
-    use crate::material::{sym_index, sym_to_full};
-    let mut a = sym_to_full::<D>(b);
-    let mut q = [[0.0; D]; D];
-    for (i, row) in q.iter_mut().enumerate() {
-        row[i] = 1.0;
-    }
-    for _ in 0..32 {
-        let mut off = 0.0;
-        let mut diag = 0.0;
-        for i in 0..D {
-            diag += a[i][i] * a[i][i];
-            for j in i + 1..D {
-                off += a[i][j] * a[i][j];
-            }
-        }
-        if off <= 1e-30 * diag {
-            break;
-        }
-        for p in 0..D {
-            for s in p + 1..D {
-                if a[p][s] == 0.0 {
-                    continue;
-                }
-                // the rotation that zeroes a[p][s]
-                let theta = 0.5 * (a[s][s] - a[p][p]) / a[p][s];
-                let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-                let t = if theta == 0.0 { 1.0 } else { t };
-                let c = 1.0 / (t * t + 1.0).sqrt();
-                let sn = t * c;
-                for k in 0..D {
-                    let (akp, aks) = (a[k][p], a[k][s]);
-                    a[k][p] = c * akp - sn * aks;
-                    a[k][s] = sn * akp + c * aks;
-                }
-                for k in 0..D {
-                    let (apk, ask) = (a[p][k], a[s][k]);
-                    a[p][k] = c * apk - sn * ask;
-                    a[s][k] = sn * apk + c * ask;
-                }
-                for row in q.iter_mut() {
-                    let (qp, qs) = (row[p], row[s]);
-                    row[p] = c * qp - sn * qs;
-                    row[s] = sn * qp + c * qs;
-                }
-            }
-        }
-    }
-    let lam: [f64; D] = std::array::from_fn(|i| a[i][i].max(0.0).powf(r));
-    for i in 0..D {
-        for j in i..D {
-            b[sym_index::<D>(i, j)] = (0..D).map(|k| q[i][k] * lam[k] * q[j][k]).sum();
-        }
-    }
+    folds.into_inner()
 }
 
 /// The adjugate of the symmetric matrix `c` (its inverse times its determinant), as
@@ -342,43 +254,6 @@ fn adjugate_sym<const D: usize>(c: &[[f64; D]; D], out: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// b^r of a symmetric positive definite b: b^1 = b, (b^0.5)^2 = b, and the power of a
-    /// rotated diagonal matrix is the rotated power, in 2D and 3D.
-    #[test]
-    fn symmetric_power() {
-        use crate::material::sym_to_full;
-        let b2 = [1.7, 0.8, 0.4];
-        let mut h = b2;
-        sym_power::<2>(&mut h, 0.5);
-        let hf = sym_to_full::<2>(&h);
-        let bf = sym_to_full::<2>(&b2);
-        for i in 0..2 {
-            for j in 0..2 {
-                let s: f64 = (0..2).map(|k| hf[i][k] * hf[k][j]).sum();
-                assert!((s - bf[i][j]).abs() < 1e-13, "{s} {}", bf[i][j]);
-            }
-        }
-        let b3 = [2.0, 1.5, 1.2, 0.3, -0.2, 0.4];
-        for r in [1.0, 0.5, 3.0] {
-            let mut p = b3;
-            sym_power::<3>(&mut p, r);
-            let mut back = p;
-            sym_power::<3>(&mut back, 1.0 / r);
-            for (x, y) in back.iter().zip(&b3) {
-                assert!((x - y).abs() < 1e-12, "r {r}: {x} {y}");
-            }
-        }
-        let (c, s) = (0.6f64, 0.8f64);
-        let (l1, l2) = (4.0f64, 0.25f64);
-        let rot = |a: f64, b: f64| [c * c * a + s * s * b, s * s * a + c * c * b, c * s * (a - b)];
-        let mut m = rot(l1, l2);
-        sym_power::<2>(&mut m, 1.5);
-        let want = rot(l1.powf(1.5), l2.powf(1.5));
-        for (x, y) in m.iter().zip(&want) {
-            assert!((x - y).abs() < 1e-12, "{x} {y}");
-        }
-    }
 
     /// The adjugate of a symmetric positive definite matrix times the matrix is det I.
     #[test]
