@@ -404,13 +404,12 @@ impl<const D: usize> Sim<D> {
         Ok(sim)
     }
 
-    /// Advects the reference map over `dt` with the (projected) velocity, extends it
-    /// across the rigid surfaces of `t1`, and sets B from it; returns the folds (see
-    /// [`reference_map::set_b`]).
-    fn update_reference_map(&mut self, dt: f64, t1: f64, scheme: crate::scene::schema::Scheme) -> u64 {
+    /// Advects the reference map over `dt` with the (projected) velocity and extends it
+    /// across the rigid surfaces as they stand at `t1`.
+    fn advect_reference_map(&mut self, dt: f64, t1: f64, scheme: crate::scene::schema::Scheme) {
         let bonds = self.bonds(t1);
         let Some(xi) = self.fields.xi.as_mut() else {
-            return 0;
+            return;
         };
         let g = &self.grid;
         let snap = self.scene.solver.node_snap * g.h[0].min(g.h[1]);
@@ -419,7 +418,6 @@ impl<const D: usize> Sim<D> {
         let third = scheme != crate::scene::schema::Scheme::Upwind;
         advection::advect_nodal_field(g, third, &self.fields.v, xi, &mut self.work.vtmp, dt);
         reference_map::fill_rigid(g, &self.work.kind, xi, &bonds, band, snap);
-        reference_map::set_b(g, &self.mats, &mut self.fields)
     }
 
     /// The bonded rigid surfaces at `t` for the reference map: the shaft, with its
@@ -870,13 +868,13 @@ impl<const D: usize> Sim<D> {
         }
         let t_d = Instant::now();
 
-        // 3. B source with the new velocity; with a reference map, the map carried with
-        //    the projected velocity instead, extended across the rigid surfaces as they
-        //    stand at t1, and B from it
+        // 3. B source with the new velocity (with a reference map, B follows from the
+        //    map once the shaft has moved, and the budget books the elastic forces' work
+        //    on the velocity as the physical change of elastic energy)
         let mut bad_det = 0;
-        if self.fields.xi.is_some() {
-            self.stats.map_folds += self.update_reference_map(dt, t1, solver.scheme);
-        } else {
+        let mapped = self.fields.xi.is_some();
+        let mut power0 = 0.0;
+        if !mapped {
             bad_det = momentum::update_b(
                 &self.grid,
                 &self.mats,
@@ -887,7 +885,19 @@ impl<const D: usize> Sim<D> {
             );
         }
         if on {
-            ee[1] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
+            ee[1] = if mapped {
+                power0 = energy::elastic_power(
+                    &self.grid,
+                    &self.mats,
+                    rule,
+                    &self.fields,
+                    &self.fields.v,
+                    &self.edges,
+                );
+                ee[0]
+            } else {
+                energy::elastic(&self.grid, &self.mats, rule, &self.fields)
+            };
         }
         let t_e = Instant::now();
 
@@ -895,7 +905,9 @@ impl<const D: usize> Sim<D> {
         //    step and the rigid geometry at its start, then the velocity itself
         let scheme = solver.scheme;
         let mut trep = interface::TransportReport::default();
-        if self.needs_transport() && self.fields.xi.is_none() {
+        if mapped {
+            self.advect_reference_map(dt, t1, scheme);
+        } else if self.needs_transport() {
             let (rep, bad) = self.transport_materials(dt, k0.x, scheme);
             trep = rep;
             bad_det += bad;
@@ -912,7 +924,7 @@ impl<const D: usize> Sim<D> {
                 ),
             });
         }
-        if on {
+        if on && !mapped {
             ee[2] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
         }
         let t_f = Instant::now();
@@ -947,19 +959,31 @@ impl<const D: usize> Sim<D> {
                 &mut self.iwork.cour,
             );
         }
-        self.refresh_cut_cell_dt();
-        if let (Ok(tt), Some(xi)) = (std::env::var("EB_DUMP_T"), self.fields.xi.as_ref()) {
-            let tt: f64 = tt.parse().unwrap();
-            if t0 < tt && t1 >= tt {
-                let mut out = String::new();
-                for a in 0..self.grid.nnodes {
-                    let ijk = self.grid.node_ijk(a);
-                    let x = self.grid.node_pos(ijk);
-                    out += &format!("{} {} {} {} {}\n", x[0], x[1], x[0] - xi[0][a], x[1] - xi[1][a], self.work.kind[a]);
-                }
-                std::fs::write("/tmp/rm/xi_dump.txt", out).unwrap();
+        let mut t_map = 0.0;
+        if mapped {
+            // B of t1 from the map, with the fractions of t1. The budget books what it
+            // changes beyond the elastic forces' work as the map's transport: the shaft's
+            // move and the map are one update here, so the rigid phase keeps only the
+            // kinetic energy of the move
+            let t_s = Instant::now();
+            self.stats.map_folds += reference_map::set_b(&self.grid, &self.mats, &mut self.fields);
+            if on {
+                // the work on the projected velocity (kept in vtmp by the velocity's
+                // transport), with the stresses of t0 and t1 averaged
+                let power1 = energy::elastic_power(
+                    &self.grid,
+                    &self.mats,
+                    rule,
+                    &self.fields,
+                    &self.work.vtmp,
+                    &self.edges,
+                );
+                ee[1] = ee[0] + 0.5 * dt * (power0 + power1);
+                ee[2] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
             }
+            t_map = t_s.elapsed().as_secs_f64();
         }
+        self.refresh_cut_cell_dt();
         if on {
             ek[3] = self.kinetic_energy();
             ee[3] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
@@ -994,8 +1018,8 @@ impl<const D: usize> Sim<D> {
         let ph = &mut s.phases;
         ph.momentum += (t_b - t_a).as_secs_f64() - set_coeff;
         ph.projection += (t_c - t_b).as_secs_f64() + set_coeff;
-        ph.shaft += (t_d - t_c).as_secs_f64() + (t_h - t_g).as_secs_f64();
-        ph.b_source += (t_e - t_d).as_secs_f64();
+        ph.shaft += (t_d - t_c).as_secs_f64() + (t_h - t_g).as_secs_f64() - t_map;
+        ph.b_source += (t_e - t_d).as_secs_f64() + t_map;
         ph.interface += (t_f - t_e).as_secs_f64();
         ph.advection += (t_g - t_f).as_secs_f64();
         s.b_fallbacks += trep.b_fallbacks;

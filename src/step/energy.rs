@@ -288,6 +288,65 @@ pub fn viscous_power<const D: usize>(
     })
 }
 
+/// Power of the elastic (deviatoric neo-Hookean) stresses on the velocity `v`: the integral
+/// of the weighted stress G dev(B) : L over the cells, with the weights, Gauss points and
+/// gradients of the force assembly (W per metre in 2D). This is what the elastic nodal
+/// forces take out of the kinetic energy, and so the physical change of the elastic
+/// energy that a step with a reference map books against its map (see `Sim::step_dt`).
+pub fn elastic_power<const D: usize>(
+    grid: &Grid<D>,
+    mats: &[Material],
+    rule: CutCellRule,
+    fields: &Fields<D>,
+    v: &[Vec<f64>; D],
+    edges: &WallEdges<D>,
+) -> f64 {
+    let (ng, nsym, ndef) = (Grid::<D>::GPS, Grid::<D>::SYM, mats.len());
+    let w = grid.vol / ng as f64;
+    let elastic: Vec<(usize, f64)> = mats
+        .iter()
+        .enumerate()
+        .filter_map(|(m, mat)| match mat.law {
+            crate::material::Law::NeoHookean { g, .. } => Some((m, g)),
+            _ => None,
+        })
+        .collect();
+    crate::par::sum_ranges(grid.ncells, |r| {
+        let mut s = 0.0;
+        for c in r {
+            let fr = fractions(fields, ndef, c);
+            let (wel, _) = crate::step::momentum::elastic_weights(&rule, &fr);
+            if fr.def[0] + fr.def[1] <= 0.0 {
+                continue;
+            }
+            let vel = grid.cell_velocities(v, &grid.cell_nodes(grid.cell_ijk(c)));
+            let dns = edges.gradients(grid, c);
+            for (g, dn) in dns.iter().enumerate().take(ng) {
+                let l = walls::gradient(dn, &vel);
+                for (bi, &(m, gm)) in elastic.iter().enumerate() {
+                    if fr.def[m] <= 0.0 {
+                        continue;
+                    }
+                    let off = (c * ng + g) * nsym;
+                    let mut sig = [0.0; 6];
+                    crate::material::neo_hookean_dev::<D>(
+                        gm * wel[m],
+                        &fields.b[bi][off..off + nsym],
+                        &mut sig,
+                    );
+                    let full = crate::material::sym_to_full::<D>(&sig);
+                    for i in 0..D {
+                        for j in 0..D {
+                            s += full[i][j] * l[i][j];
+                        }
+                    }
+                }
+            }
+        }
+        w * s
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

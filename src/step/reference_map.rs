@@ -3,22 +3,24 @@
 //! start, and derives B from it.
 //!
 //! xi obeys d xi / dt + v . grad xi = 0 and is advected on the node lattice with the
-//! step's projected velocity (the same update as the velocity's, see
-//! [`crate::step::advection`]). On a rigid body it is known exactly: a bonded rubber's
-//! material at the shaft moves with the shaft, so xi = x - (d(t) - d(0)) at the shaft's
-//! nodes, and xi = x at fixed nodes. B = F F^T with F = (grad xi)^-1, that is B = (H^T
-//! H)^-1 with H = grad xi, the Q1 gradient at each Gauss point, scaled to det B = 1.
+//! step's projected velocity, by the update the velocity's transport uses (see
+//! [`crate::step::advection`]). B = F F^T with F = (grad xi)^-1, that is B = (H^T H)^-1
+//! with H = grad xi, the Q1 gradient at each Gauss point, scaled to det B = 1.
 //!
-//! Why: B itself is a nonlinear function of the deformation, and the numerical diffusion
-//! of a transport mixes neighbouring B, whose mean is not isochoric; scaling it back to
-//! det 1 lowers tr B, that is the elastic energy (docs/verification.md, "Energy
-//! budget"). xi is nearly linear in x (exactly so in an undeformed or rigidly moved
-//! region, where every scheme here carries it exactly), its values in the shaft are the
-//! exact continuation of the bonded rubber's, and mixing xi is linear.
+//! Why: B is a nonlinear function of the deformation, and the numerical diffusion of a
+//! transport mixes neighbouring B, whose mean is not isochoric; scaling it back to det 1
+//! lowers tr B, that is the elastic energy (docs/verification.md, "Energy budget"). xi
+//! is nearly linear in x (exactly so where the material is undeformed or moved rigidly,
+//! which every scheme here carries exactly), and mixing it is linear.
 //!
-//! In a cut cell the concentrated rule scales the symmetric part of grad xi - I by the
-//! rate factor of [`momentum::elastic_weights`], as the B source scales the symmetric
-//! velocity gradient: at small strain the two give the same B.
+//! At a bonded rigid surface the map has a kink: inside the body it is the body's own
+//! (x - shift), outside it the rubber's, whose gradient differs. Upwind stencils that
+//! reach across the kink make an O(1) error in the gradient, which piles up as noise in
+//! the first cells around the shaft until the map folds there (the elastic annulus at 5
+//! mm and 64 cells folded within a period). So the nodes of the rigid bodies near their
+//! surfaces carry the rubber's map extended across the surface ([`fill_rigid`]), and a
+//! cut cell's Q1 gradient is then the rubber's own, not one diluted by the rigid part:
+//! its B needs no cut-cell scaling. The stress weights stay the cut-cell rule's.
 
 use crate::fields::{Fields, FIXED};
 use crate::grid::Grid;
@@ -53,16 +55,30 @@ pub struct Bond {
     pub shift: [f64; 2],
 }
 
+impl Bond {
+    /// Depth of the in-plane point `x` inside the rigid body (negative outside).
+    pub fn depth(&self, x: [f64; 2]) -> f64 {
+        let r = ((x[0] - self.centre[0]).powi(2) + (x[1] - self.centre[1]).powi(2)).sqrt();
+        if self.inside {
+            self.radius - r
+        } else {
+            r - self.radius
+        }
+    }
+}
+
 /// Sets xi on the nodes of the rigid bodies. Nodes deeper than `band` in a body take its
-/// own map, `x - shift`; nodes within `band` of its surface (and those snapped onto it from
-/// within `snap` outside) take the rubber's map extended across the surface, so that the
-/// advection's stencils and the cut cells' gradients see the rubber's smooth field and
-/// not the kink where the rigid map meets it. The extension is linear along the normal
-/// and anchored at the surface, where a bonded rubber's map is exact: at the surface
-/// point p, xi(p) = p - shift; its normal derivative is (xi(q) - xi(p)) / delta at q = p +
-/// delta n in the rubber (n the normal into the rubber, delta 2 to 4 cells, xi(q)
-/// interpolated bilinearly from free nodes), and a node at depth d below p takes xi(p) - d
-/// (xi(q) - xi(p)) / delta. Fixed nodes of walls take x.
+/// own map, `x - shift`; nodes within `band` of its surface (and those snapped onto it
+/// from within `snap` outside) take the rubber's map extended across the surface, so
+/// that the advection's stencils and the cut cells' gradients see the rubber's smooth
+/// field and not the kink where the body's map meets it. The extension is linear along
+/// the normal and anchored at the surface point p under the node, where a bonded rubber's
+/// map is exact, xi(p) = p - shift. Its normal derivative is the secant (xi(q) - xi(p)) /
+/// delta to q = p + delta n in the rubber (n the normal into the rubber; delta the first
+/// of 2, 3 or 4 cells whose interpolation cell holds no rigid node; xi(q) bilinear), and a
+/// node at depth d below p takes xi(p) - d (xi(q) - xi(p)) / delta. Where no such q exists
+/// (another rigid body or the grid's edge within 4 cells) the node takes the body's own
+/// map. Fixed nodes of walls take x; free nodes and those of moving walls keep theirs.
 pub fn fill_rigid<const D: usize>(
     grid: &Grid<D>,
     kind: &[u8],
@@ -72,22 +88,13 @@ pub fn fill_rigid<const D: usize>(
     snap: f64,
 ) {
     let hmax = grid.h[0].max(grid.h[1]);
-    // depth of a point inside each bond's rigid body (negative outside)
-    let depth = |b: &Bond, x: [f64; 2]| {
-        let r = ((x[0] - b.centre[0]).powi(2) + (x[1] - b.centre[1]).powi(2)).sqrt();
-        if b.inside {
-            b.radius - r
-        } else {
-            r - b.radius
-        }
-    };
-    let rigid_at = |x: [f64; 2]| bonds.iter().any(|b| depth(b, x) > -snap);
+    let rigid_at = |x: [f64; 2]| bonds.iter().any(|b| b.depth(x) > -snap);
     let mut ghosts: Vec<(usize, [f64; D])> = Vec::new();
     for a in 0..grid.nnodes {
         let ijk = grid.node_ijk(a);
         let x = grid.node_pos(ijk);
         let xy = [x[0], x[1]];
-        let Some(b) = bonds.iter().find(|b| depth(b, xy) > -snap) else {
+        let Some(b) = bonds.iter().find(|b| b.depth(xy) > -snap) else {
             if kind[a] == FIXED {
                 for k in 0..D {
                     xi[k][a] = x[k];
@@ -95,7 +102,7 @@ pub fn fill_rigid<const D: usize>(
             }
             continue;
         };
-        let d = depth(b, xy);
+        let d = b.depth(xy);
         let own = |k: usize| x[k] - if k < 2 { b.shift[k] } else { 0.0 };
         if d > band {
             for k in 0..D {
@@ -106,11 +113,15 @@ pub fn fill_rigid<const D: usize>(
         let (ex, ey) = (x[0] - b.centre[0], x[1] - b.centre[1]);
         let r = (ex * ex + ey * ey).sqrt();
         if r == 0.0 {
+            for k in 0..D {
+                xi[k][a] = own(k);
+            }
             continue;
         }
         let e = [ex / r, ey / r];
         let n = if b.inside { e } else { [-e[0], -e[1]] };
         let p = [b.centre[0] + b.radius * e[0], b.centre[1] + b.radius * e[1]];
+        let mut g = [0.0; D];
         // the first distance whose interpolation cell holds no rigid node
         let mut found = None;
         for m in 2..=4 {
@@ -128,9 +139,13 @@ pub fn fill_rigid<const D: usize>(
             }
         }
         let Some((delta, nodes, w)) = found else {
+            // no rubber 2 to 4 cells out (another rigid body or the grid's edge there):
+            // the body's own map
+            for k in 0..D {
+                xi[k][a] = own(k);
+            }
             continue;
         };
-        let mut g = [0.0; D];
         for k in 0..D {
             let xq: f64 = nodes.iter().zip(&w).map(|(&c, w)| w * xi[k][c]).sum();
             let xp = if k < 2 { p[k] - b.shift[k] } else { x[k] };
@@ -199,8 +214,7 @@ pub fn set_b<const D: usize>(grid: &Grid<D>, mats: &[Material], fields: &mut Fie
         for (ci, bc) in block.chunks_mut(ng * nsym).enumerate() {
             let c = first + ci;
             let holds = momentum::fractions(fr, ndef, c).def[m] > crate::step::interface::EMPTY;
-            let nodes = grid.cell_nodes(grid.cell_ijk(c));
-            let xv = grid.cell_velocities(xi, &nodes);
+            let xv = grid.cell_velocities(xi, &grid.cell_nodes(grid.cell_ijk(c)));
             for (g, dn) in grid.dn_gp.iter().enumerate().take(ng) {
                 let h = crate::step::walls::gradient(dn, &xv);
                 if crate::material::det::<D>(&h) <= 0.0 {
