@@ -109,7 +109,11 @@ impl<const D: usize> Fields<D> {
             && self.p.iter().all(|x| x.is_finite())
             && self.b.iter().all(|b| b.iter().all(|x| x.is_finite()))
             && self.phi.iter().all(|b| b.iter().all(|x| x.is_finite()))
-            && self.xi.iter().flatten().all(|b| b.iter().all(|x| x.is_finite()))
+            && self
+                .xi
+                .iter()
+                .flatten()
+                .all(|b| b.iter().all(|x| x.is_finite()))
     }
 }
 

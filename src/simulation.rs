@@ -1619,6 +1619,8 @@ pub struct Snapshot {
     pub phi: Vec<Vec<f64>>,
     /// Shaft fraction.
     pub phi_shaft: Option<Vec<f64>>,
+    /// Reference map per axis (`solver.strain = "reference-map"` only).
+    pub xi: Option<Vec<Vec<f64>>>,
     /// Node kinds.
     pub kind: Vec<u8>,
 }
@@ -1643,6 +1645,7 @@ impl<const D: usize> Sim<D> {
             b: self.fields.b.clone(),
             phi: self.fields.phi.clone(),
             phi_shaft: self.fields.phi_shaft.clone(),
+            xi: self.fields.xi.as_ref().map(|x| x.to_vec()),
             kind: self.work.kind.clone(),
         }
     }
@@ -1670,6 +1673,8 @@ impl<const D: usize> Sim<D> {
                 .all(|(a, b)| a.len() == b.len())
             && s.phi_shaft.as_ref().map(|v| v.len())
                 == self.fields.phi_shaft.as_ref().map(|v| v.len())
+            && s.xi.as_ref().map(|x| x.iter().map(Vec::len).collect::<Vec<_>>())
+                == self.fields.xi.as_ref().map(|x| x.iter().map(Vec::len).collect::<Vec<_>>())
             && s.kind.len() == self.grid.nnodes
             // a node is free, on the shaft, fixed, or on one of the 2 D moving walls
             && s.kind.iter().all(|&k| (k as usize) < MOVING as usize + 2 * D)
@@ -1703,6 +1708,11 @@ impl<const D: usize> Sim<D> {
         }
         if let (Some(d), Some(src)) = (self.fields.phi_shaft.as_mut(), &s.phi_shaft) {
             d.copy_from_slice(src);
+        }
+        if let (Some(d), Some(src)) = (self.fields.xi.as_mut(), &s.xi) {
+            for (d, src) in d.iter_mut().zip(src) {
+                d.copy_from_slice(src);
+            }
         }
         self.work.kind.copy_from_slice(&s.kind);
         self.refresh_cut_cell_dt();

@@ -290,6 +290,32 @@ pub fn validate(source: &str, s: &Scene) -> Result<()> {
         ));
     }
 
+    if s.solver.strain == crate::scene::schema::Strain::ReferenceMap {
+        // the map is one field of one material, bonded where it meets rigid bodies
+        let elastic = s.materials.get(&s.background).map(|m| m.model) == Some(Model::NeoHookean);
+        if used.len() != 1 || !elastic {
+            return Err(Error::scene(
+                source,
+                "solver.strain",
+                format!(
+                    "\"reference-map\" needs one deformable material, a neo-hookean one, filling \
+                     the scene (its map is one field, and fluid never carries one); this scene \
+                     paints {}: take \"b\"",
+                    used.join(", ")
+                ),
+            ));
+        }
+        if s.solver.cut_cell != crate::scene::schema::CutCell::Concentrated {
+            return Err(Error::scene(
+                source,
+                "solver.cut_cell",
+                "\"reference-map\" takes the cut-cell rule \"concentrated\" (its cut cells' \
+                 gradients are the rubber's own; with \"voigt\" the annulus at 5 mm folded \
+                 within a period, and \"edge\" is not built for it)",
+            ));
+        }
+    }
+
     // time
     let t = &s.time;
     if !(t.safety > 0.0 && t.safety <= 1.0) {

@@ -291,7 +291,10 @@ mod tests {
         for i in 0..3 {
             for j in 0..3 {
                 let s: f64 = (0..3).map(|k| a3f[i][k] * c3[k][j]).sum();
-                assert!((s - if i == j { d3 } else { 0.0 }).abs() < 1e-14, "{i} {j} {s}");
+                assert!(
+                    (s - if i == j { d3 } else { 0.0 }).abs() < 1e-14,
+                    "{i} {j} {s}"
+                );
             }
         }
     }
