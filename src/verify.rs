@@ -45,6 +45,8 @@ pub const CASES: &[&str] = &[
     "annulus-elastic-5mm",
     "annulus-elastic-5mm-upwind",
     "annulus-elastic-5mm-tvd",
+    "annulus-elastic-map",
+    "annulus-elastic-5mm-map",
     "annulus-fluid",
     "annulus-paper-fluid-200",
     "annulus-paper-fluid-300",
@@ -95,7 +97,7 @@ fn run_scene(scene: &Scene) -> Result<crate::Outputs> {
 /// The row's numerical setting: the B transport scheme and the projection that ran, and
 /// the cut-cell rule and mass where they are not the defaults.
 fn scheme_of(scene: &Scene) -> String {
-    use crate::scene::schema::{CutCell, CutCellMass};
+    use crate::scene::schema::{CutCell, CutCellMass, Strain};
     let mut s = format!(
         "{:?}/{:?}",
         scene.solver.scheme,
@@ -106,6 +108,9 @@ fn scheme_of(scene: &Scene) -> String {
     }
     if scene.solver.cut_cell_mass != CutCellMass::default() {
         s += &format!("/{:?}-mass", scene.solver.cut_cell_mass);
+    }
+    if scene.solver.strain == Strain::ReferenceMap {
+        s += "/reference-map";
     }
     s.to_lowercase()
 }
@@ -118,6 +123,12 @@ pub fn wall_sets() -> Vec<String> {
         "solver.cut_cell=\"edge\"".into(),
         "solver.cut_cell_mass=\"deformable\"".into(),
     ]
+}
+
+/// The settings of the `-map` elastic annulus cases: the rubber's strain carried by a
+/// reference map (see [`crate::step::reference_map`]).
+pub fn map_sets() -> Vec<String> {
+    vec!["solver.strain=\"reference-map\"".into()]
 }
 
 /// The Lagrangian finite-element K of the elastic annulus at 5 mm, 200 Hz (REFERENCE.md
@@ -694,6 +705,8 @@ pub fn run_case(case: &str, cells: usize) -> Result<Vec<Row>> {
             annulus_elastic_5mm(cells, &["solver.scheme=\"upwind\"".into()])
         }
         "annulus-elastic-5mm-tvd" => annulus_elastic_5mm(cells, &["solver.scheme=\"tvd\"".into()]),
+        "annulus-elastic-map" => annulus_elastic(cells, &map_sets()),
+        "annulus-elastic-5mm-map" => annulus_elastic_5mm(cells, &map_sets()),
         "annulus-fluid" => annulus_fluid(cells, &[]),
         "annulus-paper-fluid-200" => annulus_paper_fluid(cells, 200.0, &[]),
         "annulus-paper-fluid-300" => annulus_paper_fluid(cells, 300.0, &[]),
@@ -717,14 +730,24 @@ pub fn run_case(case: &str, cells: usize) -> Result<Vec<Row>> {
 /// Resolutions of each case (cells along the longest side).
 pub fn resolutions(case: &str, quick: bool) -> Vec<usize> {
     match (case, quick) {
-        ("annulus-elastic" | "annulus-elastic-compact", false) => vec![24, 32, 48, 64, 72, 96, 128],
-        ("annulus-elastic" | "annulus-elastic-compact", true) => vec![24, 32, 48, 64],
+        ("annulus-elastic" | "annulus-elastic-compact" | "annulus-elastic-map", false) => {
+            vec![24, 32, 48, 64, 72, 96, 128]
+        }
+        ("annulus-elastic" | "annulus-elastic-compact" | "annulus-elastic-map", true) => {
+            vec![24, 32, 48, 64]
+        }
         (
-            "annulus-elastic-5mm" | "annulus-elastic-5mm-upwind" | "annulus-elastic-5mm-tvd",
+            "annulus-elastic-5mm"
+            | "annulus-elastic-5mm-upwind"
+            | "annulus-elastic-5mm-tvd"
+            | "annulus-elastic-5mm-map",
             false,
         ) => vec![32, 48, 64, 96],
         (
-            "annulus-elastic-5mm" | "annulus-elastic-5mm-upwind" | "annulus-elastic-5mm-tvd",
+            "annulus-elastic-5mm"
+            | "annulus-elastic-5mm-upwind"
+            | "annulus-elastic-5mm-tvd"
+            | "annulus-elastic-5mm-map",
             true,
         ) => vec![32, 48],
         ("annulus-fluid", false) => vec![16, 24, 32, 48, 64, 80],

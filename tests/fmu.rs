@@ -403,3 +403,40 @@ fn restored_snapshot_replays_bit_identically() {
     sb.stats.phases = Default::default();
     assert!(sa == sb, "the restored run diverged");
 }
+
+/// The same with the rubber's strain carried by a reference map: the map is state (a
+/// run restored without it would rebuild B from the identity map, and the force would
+/// jump), and the snapshot of a scene without a map is refused by one with it.
+#[test]
+fn reference_map_is_in_the_state() {
+    let sets = [
+        "grid.cells=24".to_string(),
+        "drive.amplitude=5e-3".to_string(),
+        eulerbush::verify::map_sets()[0].clone(),
+    ];
+    let sc = eulerbush::Scene::load("annulus-elastic", &sets).unwrap();
+    let mut a = eulerbush::Simulation::new(&sc).unwrap();
+    let step = |s: &mut eulerbush::Simulation| {
+        let dt = s.stable_dt();
+        s.step_dt(dt).unwrap();
+    };
+    for _ in 0..200 {
+        step(&mut a);
+    }
+    let snap = a.snapshot();
+    assert!(snap.xi.is_some());
+    let mut b = eulerbush::Simulation::new(&sc).unwrap();
+    b.restore(&snap).unwrap();
+    for _ in 0..20 {
+        step(&mut a);
+        step(&mut b);
+    }
+    let (mut sa, mut sb) = (a.snapshot(), b.snapshot());
+    sa.stats.phases = Default::default();
+    sb.stats.phases = Default::default();
+    assert!(sa == sb, "the restored run diverged");
+    // a B-only snapshot does not fit a simulation that carries a map
+    let plain = eulerbush::Scene::load("annulus-elastic", &sets[..2]).unwrap();
+    let snap_b = eulerbush::Simulation::new(&plain).unwrap().snapshot();
+    assert!(b.restore(&snap_b).is_err());
+}

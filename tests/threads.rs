@@ -100,3 +100,16 @@ fn edge_rule_and_deformable_mass_give_the_same_bits() {
         assert!(a.3[0] != 0.0);
     }
 }
+
+/// The reference map (its nodal transport, the extension across the shaft and housing,
+/// B from its gradient, and the budget's elastic power) gives the same bits on one and
+/// three threads.
+#[test]
+fn reference_map_gives_the_same_bits() {
+    let mut sets = vec![format!("grid.cells={CELLS}"), "drive.amplitude=5e-3".into()];
+    sets.extend(eulerbush::verify::map_sets());
+    let a = run_with("annulus-elastic", &sets, 1);
+    let b = run_with("annulus-elastic", &sets, 3);
+    assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3);
+    assert!(a.3[0] != 0.0);
+}

@@ -203,6 +203,59 @@ fn annulus_at_5mm_keeps_its_stiffness() {
     assert!(l32 < 0.6 * l32u, "tvd {l32} against upwind {l32u}");
 }
 
+/// The reference map (`solver.strain = "reference-map"`) on the same annulus at 5 mm and
+/// 64 cells meets issue 6's targets that carrying B does not: loss factor at most 0.01
+/// (measured 0.0028, against B's 0.0166 above), K within 3 % of the Lagrangian reference
+/// (measured +0.51 %), and at 0.1 mm K within 1 % of the exact 4.2070e9 (measured -0.96 %:
+/// the extension's secant slope underestimates the shear at the shaft, so the map is the
+/// stiffer of the two schemes only at large amplitude). The energy budget finds the fitted
+/// C numerical (share measured 0.91), the map never folds at these grids, K moves by less
+/// than 1 % from one period to the next (measured 0.4 %), and at 48 cells the loss is
+/// under a quarter of B's (measured 0.0038 against 0.024). Without the extension across
+/// the shaft (the body's own map there) the 64-cell run folded in its second period.
+#[test]
+fn reference_map_keeps_the_elastic_energy() {
+    let run = |n: usize, amplitude: f64, map: bool| {
+        let mut sets = vec![
+            format!("grid.cells={n}"),
+            format!("drive.amplitude={amplitude}"),
+            "drive.periods=3".to_string(),
+        ];
+        if map {
+            sets.extend(eulerbush::verify::map_sets());
+        }
+        let sc = Scene::load("annulus-elastic", &sets).unwrap();
+        eulerbush::Simulation::new(&sc)
+            .unwrap()
+            .run(&mut |_, _| {})
+            .unwrap()
+    };
+    let loss = |o: &eulerbush::Outputs| {
+        let f = o.fit.unwrap();
+        2.0 * std::f64::consts::PI * 200.0 * f.c / f.k
+    };
+    let o = run(64, 5e-3, true);
+    let k = o.fit.unwrap().k / eulerbush::verify::K_LAGRANGIAN_5MM - 1.0;
+    assert!(loss(&o) < 0.01 && k.abs() < 0.03, "loss {}, K {k}", loss(&o));
+    assert_eq!(o.stats.map_folds, 0);
+    let share = o.numerical_share_of_c();
+    assert!((share - 1.0).abs() < 0.2, "numerical share {share}");
+    let pf = &o.period_fits;
+    let (k2, k3) = (pf[pf.len() - 2].1.k, pf[pf.len() - 1].1.k);
+    assert!((k3 / k2 - 1.0).abs() < 0.01, "K by period {k2} {k3}");
+    let small = run(64, 1e-4, true);
+    let ks = small.fit.unwrap().k / 4.2070e9 - 1.0;
+    assert!(ks.abs() < 0.01, "0.1 mm: K {ks}");
+    let (m48, b48) = (run(48, 5e-3, true), run(48, 5e-3, false));
+    assert_eq!(m48.stats.map_folds, 0);
+    assert!(
+        loss(&m48) < 0.25 * loss(&b48),
+        "48: map {} against B {}",
+        loss(&m48),
+        loss(&b48)
+    );
+}
+
 /// The same pocket as a 3D slab (PLIC in 3D: closed-form plane constant, Youngs normals):
 /// the fluid keeps its volume to round-off and B (3 x 3) stays positive definite, det 1.
 /// (At 24 cells the pocket reaches the cells the shaft cuts at full stroke, where the fill

@@ -268,6 +268,89 @@ fn adjugate_sym<const D: usize>(c: &[[f64; D]; D], out: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fields::{FREE, SHAFT};
+
+    /// The extension across a bonded shaft: a map that is the shaft's own translation
+    /// everywhere is extended exactly, and a bonded map that varies linearly along the
+    /// radius, xi = x - s (1 - (r - a) / L), is continued into the shaft along that line
+    /// within the bilinear interpolation's error (measured: 0.5 % of what the body's own
+    /// map would be off by there); deep nodes take the body's map, free ones are untouched.
+    #[test]
+    fn extension_across_the_shaft() {
+        let n = 64;
+        let h = 0.064 / n as f64;
+        let grid = Grid::<2>::new([n, n], [h, h], [-0.032, -0.032], [false, false]);
+        let (a, l, s) = (0.01, 0.02, [1.5e-3, -0.5e-3]);
+        let centre = [s[0], s[1]];
+        let bond = Bond {
+            centre,
+            radius: a,
+            inside: true,
+            shift: s,
+        };
+        let mut kind = vec![FREE; grid.nnodes];
+        for (a_, k) in kind.iter_mut().enumerate() {
+            let x = grid.node_pos(grid.node_ijk(a_));
+            if bond.depth(x) > 0.0 {
+                *k = SHAFT;
+            }
+        }
+        let band = 2.0 * h;
+        // 1. a rigid translation everywhere
+        let mut xi = identity(&grid);
+        for a_ in 0..grid.nnodes {
+            for k in 0..2 {
+                xi[k][a_] -= s[k];
+            }
+        }
+        let want = xi.clone();
+        for a_ in 0..grid.nnodes {
+            if kind[a_] == SHAFT {
+                xi[0][a_] = 7.0;
+                xi[1][a_] = -7.0;
+            }
+        }
+        fill_rigid(&grid, &kind, &mut xi, &[bond], band, 1e-12);
+        for a_ in 0..grid.nnodes {
+            for k in 0..2 {
+                assert!((xi[k][a_] - want[k][a_]).abs() < 1e-15, "{a_} {k}");
+            }
+        }
+        // 2. a bonded map linear along the radius
+        let exact = |x: [f64; 2]| {
+            let r = ((x[0] - centre[0]).powi(2) + (x[1] - centre[1]).powi(2)).sqrt();
+            let phi = 1.0 - (r - a) / l;
+            [x[0] - s[0] * phi, x[1] - s[1] * phi]
+        };
+        let mut xi = identity(&grid);
+        for a_ in 0..grid.nnodes {
+            let x = grid.node_pos(grid.node_ijk(a_));
+            let e = if kind[a_] == SHAFT { [9.0, 9.0] } else { exact(x) };
+            xi[0][a_] = e[0];
+            xi[1][a_] = e[1];
+        }
+        let before = xi.clone();
+        fill_rigid(&grid, &kind, &mut xi, &[bond], band, 1e-12);
+        let (mut worst, mut ghosts) = (0.0f64, 0);
+        for a_ in 0..grid.nnodes {
+            let x = grid.node_pos(grid.node_ijk(a_));
+            let d = bond.depth(x);
+            if kind[a_] == FREE {
+                assert_eq!([xi[0][a_], xi[1][a_]], [before[0][a_], before[1][a_]]);
+            } else if d > band {
+                assert_eq!([xi[0][a_], xi[1][a_]], [x[0] - s[0], x[1] - s[1]]);
+            } else {
+                ghosts += 1;
+                let e = exact(x);
+                let err = ((xi[0][a_] - e[0]).powi(2) + (xi[1][a_] - e[1]).powi(2)).sqrt();
+                // the body's own map is off by |s| d / L here
+                let own = s[0].hypot(s[1]) * d / l;
+                worst = worst.max(err / own.max(1e-3 * h));
+            }
+        }
+        assert!(ghosts > 50, "{ghosts}");
+        assert!(worst < 0.02, "worst error {worst} of the body's own map's");
+    }
 
     /// The adjugate of a symmetric positive definite matrix times the matrix is det I.
     #[test]
