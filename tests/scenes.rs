@@ -139,6 +139,40 @@ fn bad_input_is_refused_with_the_key() {
         &["run", "annulus-fluid", "--set", "solver.viscous_passes=0"],
         &["solver.viscous_passes", "at least 1"],
     );
+    // the reference map: one neo-hookean material, the concentrated rule
+    refused(
+        &[
+            "run",
+            "bush-model1",
+            "--set",
+            "solver.strain=\"reference-map\"",
+        ],
+        &["solver.strain", "one deformable material", "rubber, fluid"],
+    );
+    refused(
+        &[
+            "run",
+            "annulus-fluid",
+            "--set",
+            "solver.strain=\"reference-map\"",
+        ],
+        &["solver.strain", "neo-hookean"],
+    );
+    refused(
+        &[
+            "run",
+            "annulus-elastic",
+            "--set",
+            "solver.strain=\"reference-map\"",
+            "--set",
+            "solver.cut_cell=\"voigt\"",
+        ],
+        &["solver.cut_cell", "concentrated"],
+    );
+    refused(
+        &["run", "annulus-elastic", "--set", "solver.strain=\"map\""],
+        &["solver.strain", "reference-map"],
+    );
     refused(&["run", "no-such-preset"], &["no-such-preset"]);
     refused(
         &["run", "annulus-elastic", "--set", "novalue"],

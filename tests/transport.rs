@@ -236,7 +236,11 @@ fn reference_map_keeps_the_elastic_energy() {
     };
     let o = run(64, 5e-3, true);
     let k = o.fit.unwrap().k / eulerbush::verify::K_LAGRANGIAN_5MM - 1.0;
-    assert!(loss(&o) < 0.01 && k.abs() < 0.03, "loss {}, K {k}", loss(&o));
+    assert!(
+        loss(&o) < 0.01 && k.abs() < 0.03,
+        "loss {}, K {k}",
+        loss(&o)
+    );
     assert_eq!(o.stats.map_folds, 0);
     let share = o.numerical_share_of_c();
     assert!((share - 1.0).abs() < 0.2, "numerical share {share}");

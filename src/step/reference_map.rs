@@ -325,7 +325,11 @@ mod tests {
         let mut xi = identity(&grid);
         for a_ in 0..grid.nnodes {
             let x = grid.node_pos(grid.node_ijk(a_));
-            let e = if kind[a_] == SHAFT { [9.0, 9.0] } else { exact(x) };
+            let e = if kind[a_] == SHAFT {
+                [9.0, 9.0]
+            } else {
+                exact(x)
+            };
             xi[0][a_] = e[0];
             xi[1][a_] = e[1];
         }
