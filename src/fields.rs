@@ -30,9 +30,10 @@ pub struct Fields<const D: usize> {
     pub phi_shaft: Option<Vec<f64>>,
     /// Housing volume fraction (static).
     pub phi_housing: Option<Vec<f64>>,
-    /// Reference map (the nodal position each point's material started from, one array
-    /// per axis), only with `solver.strain = "reference-map"`; B then follows from it.
-    pub xi: Option<[Vec<f64>; D]>,
+    /// The reference map's displacement u = x - xi (xi the nodal position each point's
+    /// material started from; one array per axis), only with `solver.strain =
+    /// "reference-map"`; B then follows from it.
+    pub map_u: Option<[Vec<f64>; D]>,
 }
 
 impl<const D: usize> Fields<D> {
@@ -65,7 +66,7 @@ impl<const D: usize> Fields<D> {
             },
             phi_shaft: has_shaft.then(|| vec![0.0; grid.ncells]),
             phi_housing: has_housing.then(|| vec![0.0; grid.ncells]),
-            xi: None,
+            map_u: None,
         }
     }
 
@@ -97,8 +98,8 @@ impl<const D: usize> Fields<D> {
         if let Some(s) = &self.phi_housing {
             out.push(("phi_housing".into(), s.len() * 8));
         }
-        for (k, x) in self.xi.iter().flatten().enumerate() {
-            out.push((format!("reference_map_{}", axes[k]), x.len() * 8));
+        for (k, x) in self.map_u.iter().flatten().enumerate() {
+            out.push((format!("reference_map_u{}", axes[k]), x.len() * 8));
         }
         out
     }
@@ -110,7 +111,7 @@ impl<const D: usize> Fields<D> {
             && self.b.iter().all(|b| b.iter().all(|x| x.is_finite()))
             && self.phi.iter().all(|b| b.iter().all(|x| x.is_finite()))
             && self
-                .xi
+                .map_u
                 .iter()
                 .flatten()
                 .all(|b| b.iter().all(|x| x.is_finite()))

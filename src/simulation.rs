@@ -88,6 +88,9 @@ pub struct RunStats {
     /// Gauss points where the reference map's gradient had no positive determinant (a
     /// fold), so B was kept from the step before.
     pub map_folds: u64,
+    /// Rigid nodes near a surface where the reference map could not be extended across it
+    /// (no rubber 2 to 4 cells out along the normal) and took the body's own map.
+    pub map_extension_fallbacks: u64,
     /// Pressure solves that ended above their tolerance (iteration cap or CG breakdown).
     pub poisson_unconverged: u64,
     /// CG iterations of the implicit viscous solves, in all.
@@ -184,7 +187,7 @@ pub struct Sim<const D: usize> {
     /// energy then (None before the first measured step, or after the state was set).
     energy_end: Option<(f64, f64)>,
     /// The shaft's displacement when the simulation was built, where the reference map
-    /// (if any) has xi = x on the shaft.
+    /// (if any) has u = 0 on the shaft.
     shaft_origin: [f64; 2],
 }
 
@@ -386,7 +389,7 @@ impl<const D: usize> Sim<D> {
         sim.kin = sim.kinematics(0.0);
         sim.shaft_origin = sim.kin.x;
         if scene.solver.strain == crate::scene::schema::Strain::ReferenceMap {
-            sim.fields.xi = Some(crate::step::reference_map::identity(&sim.grid));
+            sim.fields.map_u = Some(crate::step::reference_map::identity(&sim.grid));
         }
         sim.place_shaft(sim.kin.x, true);
         if !shares.is_empty() {
@@ -405,19 +408,27 @@ impl<const D: usize> Sim<D> {
     }
 
     /// Advects the reference map over `dt` with the (projected) velocity and extends it
-    /// across the rigid surfaces as they stand at `t1`.
-    fn advect_reference_map(&mut self, dt: f64, t1: f64, scheme: crate::scene::schema::Scheme) {
+    /// across the rigid surfaces as they stand at `t1`; returns the largest nodal Courant
+    /// number, sum_k |v_k| dt / h_k (what the transport report calls `max_courant`).
+    fn advect_reference_map(
+        &mut self,
+        dt: f64,
+        t1: f64,
+        scheme: crate::scene::schema::Scheme,
+    ) -> f64 {
         let bonds = self.bonds(t1);
-        let Some(xi) = self.fields.xi.as_mut() else {
-            return;
+        let Some(u) = self.fields.map_u.as_mut() else {
+            return 0.0;
         };
         let g = &self.grid;
         let snap = self.scene.solver.node_snap * g.h[0].min(g.h[1]);
         // the stencils of free nodes reach two nodes upstream
         let band = 2.0 * g.h[0].max(g.h[1]);
         let third = scheme != crate::scene::schema::Scheme::Upwind;
-        advection::advect_nodal_field(g, third, &self.fields.v, xi, &mut self.work.vtmp, dt);
-        reference_map::fill_rigid(g, &self.work.kind, xi, &bonds, band, snap);
+        let courant = reference_map::advect(g, third, &self.fields.v, u, &mut self.work.vtmp, dt);
+        self.stats.map_extension_fallbacks +=
+            reference_map::fill_rigid(g, &self.work.kind, u, &bonds, band, snap);
+        courant
     }
 
     /// The bonded rigid surfaces at `t` for the reference map: the shaft, with its
@@ -872,7 +883,7 @@ impl<const D: usize> Sim<D> {
         //    map once the shaft has moved, and the budget books the elastic forces' work
         //    on the velocity as the physical change of elastic energy)
         let mut bad_det = 0;
-        let mapped = self.fields.xi.is_some();
+        let mapped = self.fields.map_u.is_some();
         let mut power0 = 0.0;
         if !mapped {
             bad_det = momentum::update_b(
@@ -906,7 +917,7 @@ impl<const D: usize> Sim<D> {
         let scheme = solver.scheme;
         let mut trep = interface::TransportReport::default();
         if mapped {
-            self.advect_reference_map(dt, t1, scheme);
+            trep.max_courant = self.advect_reference_map(dt, t1, scheme);
         } else if self.needs_transport() {
             let (rep, bad) = self.transport_materials(dt, k0.x, scheme);
             trep = rep;
@@ -986,7 +997,12 @@ impl<const D: usize> Sim<D> {
         self.refresh_cut_cell_dt();
         if on {
             ek[3] = self.kinetic_energy();
-            ee[3] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
+            // (with a map, B and the fractions are those ee[2] was measured with)
+            ee[3] = if mapped {
+                ee[2]
+            } else {
+                energy::elastic(&self.grid, &self.mats, rule, &self.fields)
+            };
             // the shaft's displacement over the step, by the velocity at t0 where the
             // reaction force is, as the fit pairs them (the left-point x1 - x0 would add
             // -K dt / 2 to the work's C: at 0.1 mm and 64 cells -2310 N s/m, against a
@@ -1619,8 +1635,8 @@ pub struct Snapshot {
     pub phi: Vec<Vec<f64>>,
     /// Shaft fraction.
     pub phi_shaft: Option<Vec<f64>>,
-    /// Reference map per axis (`solver.strain = "reference-map"` only).
-    pub xi: Option<Vec<Vec<f64>>>,
+    /// The reference map's displacement per axis (`solver.strain = "reference-map"` only).
+    pub map_u: Option<Vec<Vec<f64>>>,
     /// Node kinds.
     pub kind: Vec<u8>,
 }
@@ -1645,7 +1661,7 @@ impl<const D: usize> Sim<D> {
             b: self.fields.b.clone(),
             phi: self.fields.phi.clone(),
             phi_shaft: self.fields.phi_shaft.clone(),
-            xi: self.fields.xi.as_ref().map(|x| x.to_vec()),
+            map_u: self.fields.map_u.as_ref().map(|x| x.to_vec()),
             kind: self.work.kind.clone(),
         }
     }
@@ -1673,8 +1689,8 @@ impl<const D: usize> Sim<D> {
                 .all(|(a, b)| a.len() == b.len())
             && s.phi_shaft.as_ref().map(|v| v.len())
                 == self.fields.phi_shaft.as_ref().map(|v| v.len())
-            && s.xi.as_ref().map(|x| x.iter().map(Vec::len).collect::<Vec<_>>())
-                == self.fields.xi.as_ref().map(|x| x.iter().map(Vec::len).collect::<Vec<_>>())
+            && s.map_u.as_ref().map(|x| x.iter().map(Vec::len).collect::<Vec<_>>())
+                == self.fields.map_u.as_ref().map(|x| x.iter().map(Vec::len).collect::<Vec<_>>())
             && s.kind.len() == self.grid.nnodes
             // a node is free, on the shaft, fixed, or on one of the 2 D moving walls
             && s.kind.iter().all(|&k| (k as usize) < MOVING as usize + 2 * D)
@@ -1709,7 +1725,7 @@ impl<const D: usize> Sim<D> {
         if let (Some(d), Some(src)) = (self.fields.phi_shaft.as_mut(), &s.phi_shaft) {
             d.copy_from_slice(src);
         }
-        if let (Some(d), Some(src)) = (self.fields.xi.as_mut(), &s.xi) {
+        if let (Some(d), Some(src)) = (self.fields.map_u.as_mut(), &s.map_u) {
             for (d, src) in d.iter_mut().zip(src) {
                 d.copy_from_slice(src);
             }

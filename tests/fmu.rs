@@ -424,7 +424,7 @@ fn reference_map_is_in_the_state() {
         step(&mut a);
     }
     let snap = a.snapshot();
-    assert!(snap.xi.is_some());
+    assert!(snap.map_u.is_some());
     let mut b = eulerbush::Simulation::new(&sc).unwrap();
     b.restore(&snap).unwrap();
     for _ in 0..20 {

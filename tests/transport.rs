@@ -260,6 +260,29 @@ fn reference_map_keeps_the_elastic_energy() {
     );
 }
 
+/// The reference map in a 3D slab, periodic in z (2 cells thick): K within 1 % of the 2D
+/// run's (measured -0.42 %; the slab with B is within 0.5 %) and no fold. The map is kept
+/// as its displacement u = x - xi: with xi itself the periodic seam saw a jump of the box
+/// in xi_z, and every Gauss point of the seam's layer folded.
+#[test]
+fn reference_map_in_a_3d_slab() {
+    let run = |extra: &[&str]| {
+        let mut sets = vec!["grid.cells=32".to_string(), "drive.periods=2".to_string()];
+        sets.extend(eulerbush::verify::map_sets());
+        sets.extend(extra.iter().map(|s| s.to_string()));
+        let sc = Scene::load("annulus-elastic", &sets).unwrap();
+        eulerbush::Simulation::new(&sc)
+            .unwrap()
+            .run(&mut |_, _| {})
+            .unwrap()
+    };
+    let slab = run(&["dimension=3", "grid.cells_z=2"]);
+    let plane = run(&[]);
+    assert_eq!(slab.stats.map_folds, 0);
+    let r = slab.fit.unwrap().k / plane.fit.unwrap().k - 1.0;
+    assert!(r.abs() < 0.01, "K_3D / K_2D - 1 = {r}");
+}
+
 /// The same pocket as a 3D slab (PLIC in 3D: closed-form plane constant, Youngs normals):
 /// the fluid keeps its volume to round-off and B (3 x 3) stays positive definite, det 1.
 /// (At 24 cells the pocket reaches the cells the shaft cuts at full stroke, where the fill

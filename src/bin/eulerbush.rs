@@ -256,6 +256,12 @@ fn command(cmd: Cmd) -> Result<(), Error> {
                     o.stats.map_folds
                 );
             }
+            if o.stats.map_extension_fallbacks > 0 {
+                eprintln!(
+                    "warning: the reference map could not be extended across a rigid surface at {} node-steps (no rubber 2 to 4 cells out along the normal: another rigid body or the grid's edge; reference_map_extension_fallbacks in summary.json): those nodes took the body's own map, whose kink the stencils then see",
+                    o.stats.map_extension_fallbacks
+                );
+            }
             match o.fit {
                 Some(f) => println!(
                     "{}: K = {:.6e} N/m, C = {:.6e} N s/m, r2 = {:.6}, {} steps, {:.1} s wall, {:.0} ns/cell/step -> {}",

@@ -51,6 +51,7 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         "b_fallbacks": st.b_fallbacks,
         "b_kept": st.b_kept,
         "reference_map_folds": st.map_folds,
+        "reference_map_extension_fallbacks": st.map_extension_fallbacks,
         "b_det_nonpositive": st.b_det_nonpositive,
         "max_courant": st.max_courant,
         "clip_volume_m3": st.clip_volume,

@@ -398,12 +398,13 @@ pub enum Strain {
     /// source) and carried by the rubber's volume flux (`solver.scheme`).
     #[default]
     B,
-    /// A reference map: the nodal field xi(x, t) of where each point's material started,
-    /// advected with the projected velocity (`solver.scheme`'s order: upwind, or the
-    /// third-order nodal update for tvd and quickest), pinned on the rigid bodies (on
-    /// the shaft xi = x - d(t), on the housing and fixed walls xi = x), and B = F F^T
-    /// with F = (grad xi)^-1 at each Gauss point, det 1. Scenes whose one deformable
-    /// material is elastic and bonded (no fluid) only.
+    /// A reference map: the nodal field xi(x, t) of where each point's material started
+    /// (stored as its displacement x - xi), advected with the projected velocity
+    /// (`solver.scheme`'s order: upwind, or the third-order nodal update for tvd and
+    /// quickest), the body's own map deep in the rigid bodies and the rubber's extended
+    /// across their surfaces near them (`step::reference_map`), and B = F F^T with F =
+    /// (grad xi)^-1 at each Gauss point, det 1. Scenes whose one deformable material is a
+    /// bonded neo-hookean one (no fluid, no moving walls), with the concentrated rule.
     ReferenceMap,
 }
 

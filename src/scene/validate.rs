@@ -305,6 +305,17 @@ pub fn validate(source: &str, s: &Scene) -> Result<()> {
                 ),
             ));
         }
+        if let Some((key, _)) = sides
+            .iter()
+            .find(|(_, side)| matches!(side, Some(SideSpec::Moving(_))))
+        {
+            return Err(Error::scene(
+                source,
+                key,
+                "\"reference-map\" does not take moving walls yet (their nodes' map is \
+                 carried with one-sided stencils, not verified): take solver.strain = \"b\"",
+            ));
+        }
         if s.solver.cut_cell != crate::scene::schema::CutCell::Concentrated {
             return Err(Error::scene(
                 source,

@@ -7,10 +7,16 @@
 //! [`crate::step::advection`]). B = F F^T with F = (grad xi)^-1, that is B = (H^T H)^-1
 //! with H = grad xi, the Q1 gradient at each Gauss point, scaled to det B = 1.
 //!
+//! The state holds the map's displacement u = x - xi, not xi: u is periodic where the grid
+//! is (xi = x is not: across a periodic seam it jumps by the box), it is small where x is
+//! large (no cancellation), and u obeys du/dt + v . grad u = v. The update below is the
+//! one of xi written for u: every scheme here carries the linear x exactly, so the x part
+//! contributes dt v_k to u_k along each axis that has an upstream node.
+//!
 //! Why: B is a nonlinear function of the deformation, and the numerical diffusion of a
 //! transport mixes neighbouring B, whose mean is not isochoric; scaling it back to det 1
 //! lowers tr B, that is the elastic energy (docs/verification.md, "Energy budget"). xi
-//! is nearly linear in x (exactly so where the material is undeformed or moved rigidly,
+//! is nearly linear in x (exactly so where the material is undeformed or translated,
 //! which every scheme here carries exactly), and mixing it is linear.
 //!
 //! At a bonded rigid surface the map has a kink: inside the body it is the body's own
@@ -27,16 +33,43 @@ use crate::grid::Grid;
 use crate::material::Material;
 use crate::step::momentum;
 
-/// The identity map xi = x at every node.
+/// The identity map (u = 0) at every node.
 pub fn identity<const D: usize>(grid: &Grid<D>) -> [Vec<f64>; D] {
-    let mut xi: [Vec<f64>; D] = std::array::from_fn(|_| vec![0.0; grid.nnodes]);
+    std::array::from_fn(|_| vec![0.0; grid.nnodes])
+}
+
+/// Advects the map's displacement `u` over `dt` with the nodal velocity `v` (`third`: the
+/// third-order update; `tmp` scratch): the update of xi = x - u, whose linear part x
+/// every scheme carries exactly, so u takes the advected u plus dt v_k along each axis k
+/// on which the node has an upstream neighbour (the update leaves an axis without one
+/// alone). Returns the largest nodal Courant number, sum_k |v_k| dt / h_k.
+pub fn advect<const D: usize>(
+    grid: &Grid<D>,
+    third: bool,
+    v: &[Vec<f64>; D],
+    u: &mut [Vec<f64>; D],
+    tmp: &mut [Vec<f64>; D],
+    dt: f64,
+) -> f64 {
+    crate::step::advection::advect_nodal_field(grid, third, v, u, tmp, dt);
+    let mut courant: f64 = 0.0;
     for a in 0..grid.nnodes {
-        let x = grid.node_pos(grid.node_ijk(a));
+        let ijk = grid.node_ijk(a);
+        let mut c = 0.0;
         for k in 0..D {
-            xi[k][a] = x[k];
+            let vk = v[k][a];
+            c += vk.abs() * dt / grid.h[k];
+            if vk != 0.0
+                && grid
+                    .node_neighbour(ijk, k, if vk > 0.0 { -1 } else { 1 })
+                    .is_some()
+            {
+                u[k][a] += dt * vk;
+            }
         }
+        courant = courant.max(c);
     }
-    xi
+    courant
 }
 
 /// A bonded circular rigid surface for [`fill_rigid`]: the shaft (rigid inside) or the
@@ -67,46 +100,48 @@ impl Bond {
     }
 }
 
-/// Sets xi on the nodes of the rigid bodies. Nodes deeper than `band` in a body take its
+/// Sets the map on the nodes of the rigid bodies. Nodes deeper than `band` in a body take its
 /// own map, `x - shift`; nodes within `band` of its surface (and those snapped onto it
 /// from within `snap` outside) take the rubber's map extended across the surface, so
 /// that the advection's stencils and the cut cells' gradients see the rubber's smooth
 /// field and not the kink where the body's map meets it. The extension is linear along
 /// the normal and anchored at the surface point p under the node, where a bonded rubber's
-/// map is exact, xi(p) = p - shift. Its normal derivative is the secant (xi(q) - xi(p)) /
-/// delta to q = p + delta n in the rubber (n the normal into the rubber; delta the first
-/// of 2, 3 or 4 cells whose interpolation cell holds no rigid node; xi(q) bilinear), and a
-/// node at depth d below p takes xi(p) - d (xi(q) - xi(p)) / delta. Where no such q exists
-/// (another rigid body or the grid's edge within 4 cells) the node takes the body's own
-/// map. Fixed nodes of walls take x; free nodes and those of moving walls keep theirs.
+/// map is exact: its displacement there is the body's, u(p) = shift. Its normal derivative
+/// is the secant (u(q) - u(p)) / delta to q = p + delta n in the rubber (n the normal into
+/// the rubber; delta the first of 2, 3 or 4 cells whose interpolation cell holds no rigid
+/// node; u(q) bilinear), and a node at depth d below p takes u(p) - d (u(q) - u(p)) /
+/// delta. Where no such q exists (another rigid body or the grid's edge within 4 cells)
+/// the node takes the body's own map, and is counted in the return value. Fixed nodes of
+/// walls take u = 0; free nodes and those of moving walls keep theirs.
 pub fn fill_rigid<const D: usize>(
     grid: &Grid<D>,
     kind: &[u8],
-    xi: &mut [Vec<f64>; D],
+    u: &mut [Vec<f64>; D],
     bonds: &[Bond],
     band: f64,
     snap: f64,
-) {
+) -> u64 {
     let hmax = grid.h[0].max(grid.h[1]);
     let rigid_at = |x: [f64; 2]| bonds.iter().any(|b| b.depth(x) > -snap);
     let mut ghosts: Vec<(usize, [f64; D])> = Vec::new();
+    let mut fallbacks = 0;
     for a in 0..grid.nnodes {
         let ijk = grid.node_ijk(a);
         let x = grid.node_pos(ijk);
         let xy = [x[0], x[1]];
         let Some(b) = bonds.iter().find(|b| b.depth(xy) > -snap) else {
             if kind[a] == FIXED {
-                for k in 0..D {
-                    xi[k][a] = x[k];
+                for uk in u.iter_mut() {
+                    uk[a] = 0.0;
                 }
             }
             continue;
         };
         let d = b.depth(xy);
-        let own = |k: usize| x[k] - if k < 2 { b.shift[k] } else { 0.0 };
+        let own = |k: usize| if k < 2 { b.shift[k] } else { 0.0 };
         if d > band {
             for k in 0..D {
-                xi[k][a] = own(k);
+                u[k][a] = own(k);
             }
             continue;
         }
@@ -114,8 +149,9 @@ pub fn fill_rigid<const D: usize>(
         let r = (ex * ex + ey * ey).sqrt();
         if r == 0.0 {
             for k in 0..D {
-                xi[k][a] = own(k);
+                u[k][a] = own(k);
             }
+            fallbacks += 1;
             continue;
         }
         let e = [ex / r, ey / r];
@@ -142,23 +178,26 @@ pub fn fill_rigid<const D: usize>(
             // no rubber 2 to 4 cells out (another rigid body or the grid's edge there):
             // the body's own map
             for k in 0..D {
-                xi[k][a] = own(k);
+                u[k][a] = own(k);
             }
+            fallbacks += 1;
             continue;
         };
         for k in 0..D {
-            let xq: f64 = nodes.iter().zip(&w).map(|(&c, w)| w * xi[k][c]).sum();
-            let xp = if k < 2 { p[k] - b.shift[k] } else { x[k] };
+            let uq: f64 = nodes.iter().zip(&w).map(|(&c, w)| w * u[k][c]).sum();
+            let up = own(k);
+            let slope = (uq - up) / delta;
             // at depth d (below p; the node may sit up to `snap` outside)
-            g[k] = xp - d * (xq - xp) / delta;
+            g[k] = up - d * slope;
         }
         ghosts.push((a, g));
     }
     for (a, g) in ghosts {
         for k in 0..D {
-            xi[k][a] = g[k];
+            u[k][a] = g[k];
         }
     }
+    fallbacks
 }
 
 /// The four nodes of the in-plane cell holding `q` (in the layer of `at` in 3D), with
@@ -208,15 +247,25 @@ pub fn set_b<const D: usize>(grid: &Grid<D>, mats: &[Material], fields: &mut Fie
     };
     let mut b_all = std::mem::take(&mut fields.b[0]);
     let fr: &Fields<D> = fields;
-    let xi = fr.xi.as_ref().expect("the scene carries a reference map");
+    let u = fr
+        .map_u
+        .as_ref()
+        .expect("the scene carries a reference map");
     crate::par::for_each_item_block(&mut b_all, ng * nsym, |first, block| {
         let mut n = 0;
         for (ci, bc) in block.chunks_mut(ng * nsym).enumerate() {
             let c = first + ci;
-            let holds = momentum::fractions(fr, ndef, c).def[m] > crate::step::interface::EMPTY;
-            let xv = grid.cell_velocities(xi, &grid.cell_nodes(grid.cell_ijk(c)));
+            // (any trace of rubber takes the concentrated rule's full stress weight)
+            let holds = momentum::fractions(fr, ndef, c).def[m] > 0.0;
+            let uv = grid.cell_velocities(u, &grid.cell_nodes(grid.cell_ijk(c)));
             for (g, dn) in grid.dn_gp.iter().enumerate().take(ng) {
-                let h = crate::step::walls::gradient(dn, &xv);
+                // H = grad xi = I - grad u
+                let mut h = crate::step::walls::gradient(dn, &uv);
+                for (i, row) in h.iter_mut().enumerate() {
+                    for (j, x) in row.iter_mut().enumerate() {
+                        *x = if i == j { 1.0 } else { 0.0 } - *x;
+                    }
+                }
                 if crate::material::det::<D>(&h) <= 0.0 {
                     n += u64::from(holds);
                     continue;
@@ -270,11 +319,12 @@ mod tests {
     use super::*;
     use crate::fields::{FREE, SHAFT};
 
-    /// The extension across a bonded shaft: a map that is the shaft's own translation
-    /// everywhere is extended exactly, and a bonded map that varies linearly along the
-    /// radius, xi = x - s (1 - (r - a) / L), is continued into the shaft along that line
-    /// within the bilinear interpolation's error (measured: 0.5 % of what the body's own
-    /// map would be off by there); deep nodes take the body's map, free ones are untouched.
+    /// The extension across a bonded shaft, on the map's displacement u: a map that is the
+    /// shaft's own translation everywhere is extended exactly, and a bonded map whose
+    /// displacement falls linearly along the radius, u = s (1 - (r - a) / L), is continued
+    /// into the shaft along that line within the bilinear interpolation's error (measured:
+    /// 0.5 % of what the body's own map would be off by there); deep nodes take the body's
+    /// map, free ones are untouched, and nothing falls back.
     #[test]
     fn extension_across_the_shaft() {
         let n = 64;
@@ -297,32 +347,26 @@ mod tests {
         }
         let band = 2.0 * h;
         // 1. a rigid translation everywhere
-        let mut xi = identity(&grid);
+        let mut u = identity(&grid);
+        for a_ in 0..grid.nnodes {
+            let inside = kind[a_] == SHAFT;
+            for k in 0..2 {
+                u[k][a_] = if inside { 7.0 } else { s[k] };
+            }
+        }
+        assert_eq!(fill_rigid(&grid, &kind, &mut u, &[bond], band, 1e-12), 0);
         for a_ in 0..grid.nnodes {
             for k in 0..2 {
-                xi[k][a_] -= s[k];
+                assert!((u[k][a_] - s[k]).abs() < 1e-15, "{a_} {k}");
             }
         }
-        let want = xi.clone();
-        for a_ in 0..grid.nnodes {
-            if kind[a_] == SHAFT {
-                xi[0][a_] = 7.0;
-                xi[1][a_] = -7.0;
-            }
-        }
-        fill_rigid(&grid, &kind, &mut xi, &[bond], band, 1e-12);
-        for a_ in 0..grid.nnodes {
-            for k in 0..2 {
-                assert!((xi[k][a_] - want[k][a_]).abs() < 1e-15, "{a_} {k}");
-            }
-        }
-        // 2. a bonded map linear along the radius
+        // 2. a bonded map whose displacement falls linearly along the radius
         let exact = |x: [f64; 2]| {
             let r = ((x[0] - centre[0]).powi(2) + (x[1] - centre[1]).powi(2)).sqrt();
             let phi = 1.0 - (r - a) / l;
-            [x[0] - s[0] * phi, x[1] - s[1] * phi]
+            [s[0] * phi, s[1] * phi]
         };
-        let mut xi = identity(&grid);
+        let mut u = identity(&grid);
         for a_ in 0..grid.nnodes {
             let x = grid.node_pos(grid.node_ijk(a_));
             let e = if kind[a_] == SHAFT {
@@ -330,23 +374,23 @@ mod tests {
             } else {
                 exact(x)
             };
-            xi[0][a_] = e[0];
-            xi[1][a_] = e[1];
+            u[0][a_] = e[0];
+            u[1][a_] = e[1];
         }
-        let before = xi.clone();
-        fill_rigid(&grid, &kind, &mut xi, &[bond], band, 1e-12);
+        let before = u.clone();
+        assert_eq!(fill_rigid(&grid, &kind, &mut u, &[bond], band, 1e-12), 0);
         let (mut worst, mut ghosts) = (0.0f64, 0);
         for a_ in 0..grid.nnodes {
             let x = grid.node_pos(grid.node_ijk(a_));
             let d = bond.depth(x);
             if kind[a_] == FREE {
-                assert_eq!([xi[0][a_], xi[1][a_]], [before[0][a_], before[1][a_]]);
+                assert_eq!([u[0][a_], u[1][a_]], [before[0][a_], before[1][a_]]);
             } else if d > band {
-                assert_eq!([xi[0][a_], xi[1][a_]], [x[0] - s[0], x[1] - s[1]]);
+                assert_eq!([u[0][a_], u[1][a_]], s);
             } else {
                 ghosts += 1;
                 let e = exact(x);
-                let err = ((xi[0][a_] - e[0]).powi(2) + (xi[1][a_] - e[1]).powi(2)).sqrt();
+                let err = ((u[0][a_] - e[0]).powi(2) + (u[1][a_] - e[1]).powi(2)).sqrt();
                 // the body's own map is off by |s| d / L here
                 let own = s[0].hypot(s[1]) * d / l;
                 worst = worst.max(err / own.max(1e-3 * h));
@@ -354,6 +398,68 @@ mod tests {
         }
         assert!(ghosts > 50, "{ghosts}");
         assert!(worst < 0.02, "worst error {worst} of the body's own map's");
+    }
+
+    /// The same for the housing (rigid outside the circle, at rest): a bonded map whose
+    /// displacement grows linearly inward from the bore is continued outward.
+    #[test]
+    fn extension_across_the_housing() {
+        let n = 64;
+        let h = 0.064 / n as f64;
+        let grid = Grid::<2>::new([n, n], [h, h], [-0.032, -0.032], [false, false]);
+        let (b_, l) = (0.028, 0.02);
+        let s = [1e-3, 0.4e-3];
+        let bond = Bond {
+            centre: [0.0, 0.0],
+            radius: b_,
+            inside: false,
+            shift: [0.0, 0.0],
+        };
+        let kind: Vec<u8> = (0..grid.nnodes)
+            .map(|a_| {
+                if bond.depth(grid.node_pos(grid.node_ijk(a_))) > 0.0 {
+                    crate::fields::FIXED
+                } else {
+                    FREE
+                }
+            })
+            .collect();
+        let exact = |x: [f64; 2]| {
+            let r = x[0].hypot(x[1]);
+            let phi = (b_ - r) / l;
+            [s[0] * phi, s[1] * phi]
+        };
+        let mut u = identity(&grid);
+        for a_ in 0..grid.nnodes {
+            let x = grid.node_pos(grid.node_ijk(a_));
+            let e = if kind[a_] == FREE {
+                exact(x)
+            } else {
+                [5.0, 5.0]
+            };
+            u[0][a_] = e[0];
+            u[1][a_] = e[1];
+        }
+        let band = 2.0 * h;
+        // corners of the box lie more than 4 cells from any rubber along their normal?
+        // no: every node within the band of the bore has rubber inward
+        assert_eq!(fill_rigid(&grid, &kind, &mut u, &[bond], band, 1e-12), 0);
+        let mut worst = 0.0f64;
+        for a_ in 0..grid.nnodes {
+            let x = grid.node_pos(grid.node_ijk(a_));
+            let d = bond.depth(x);
+            if kind[a_] == FREE || d <= 0.0 {
+                continue;
+            }
+            if d > band {
+                assert_eq!([u[0][a_], u[1][a_]], [0.0, 0.0]);
+                continue;
+            }
+            let e = exact(x);
+            let err = ((u[0][a_] - e[0]).powi(2) + (u[1][a_] - e[1]).powi(2)).sqrt();
+            worst = worst.max(err / (s[0].hypot(s[1]) * d / l).max(1e-3 * h));
+        }
+        assert!(worst < 0.02, "worst error {worst}");
     }
 
     /// The adjugate of a symmetric positive definite matrix times the matrix is det I.
