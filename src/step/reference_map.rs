@@ -235,10 +235,10 @@ fn cell_at<const D: usize>(
     ))
 }
 
-/// B of the elastic material (the scene's only deformable one) at every Gauss point, from
-/// the reference map. Returns the number of Gauss points of cells holding the material
-/// where grad xi has no positive determinant (a fold of the map, which no deformation
-/// makes): their B is left as it was, and the caller counts them.
+/// B of the elastic material (the scene's only deformable one) at every Gauss point of the
+/// cells that hold it, from the reference map (B = I in the others). Returns the number of
+/// Gauss points where grad xi has no positive determinant (a fold of the map, which no
+/// deformation makes): their B is left as it was, and the caller counts them.
 pub fn set_b<const D: usize>(grid: &Grid<D>, mats: &[Material], fields: &mut Fields<D>) -> u64 {
     let folds = std::sync::atomic::AtomicU64::new(0);
     let (ng, nsym, ndef) = (Grid::<D>::GPS, Grid::<D>::SYM, mats.len());
@@ -255,8 +255,15 @@ pub fn set_b<const D: usize>(grid: &Grid<D>, mats: &[Material], fields: &mut Fie
         let mut n = 0;
         for (ci, bc) in block.chunks_mut(ng * nsym).enumerate() {
             let c = first + ci;
-            // (any trace of rubber takes the concentrated rule's full stress weight)
-            let holds = momentum::fractions(fr, ndef, c).def[m] > 0.0;
+            // a cell without the rubber (round-off traces of it count as none, as in the
+            // transport of B) has no strain: B = I, so that the trace's full stress weight
+            // under the concentrated rule carries no stress from the extension inside a body
+            if momentum::fractions(fr, ndef, c).def[m] <= crate::step::interface::EMPTY {
+                for blk in bc.chunks_mut(nsym) {
+                    crate::material::set_identity::<D>(blk);
+                }
+                continue;
+            }
             let uv = grid.cell_velocities(u, &grid.cell_nodes(grid.cell_ijk(c)));
             for (g, dn) in grid.dn_gp.iter().enumerate().take(ng) {
                 // H = grad xi = I - grad u
@@ -267,7 +274,7 @@ pub fn set_b<const D: usize>(grid: &Grid<D>, mats: &[Material], fields: &mut Fie
                     }
                 }
                 if crate::material::det::<D>(&h) <= 0.0 {
-                    n += u64::from(holds);
+                    n += 1;
                     continue;
                 }
                 // C = H^T H and B = C^-1: its adjugate, scaled to det 1
@@ -284,7 +291,7 @@ pub fn set_b<const D: usize>(grid: &Grid<D>, mats: &[Material], fields: &mut Fie
                 if crate::material::normalise_det::<D>(&mut b[..nsym]) {
                     bc[g * nsym..(g + 1) * nsym].copy_from_slice(&b[..nsym]);
                 } else {
-                    n += u64::from(holds);
+                    n += 1;
                 }
             }
         }
