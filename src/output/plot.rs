@@ -35,9 +35,15 @@ pub fn error_vs_runtime(path: &Path, title: &str, series: &[Series]) -> Result<(
     let (t0, t1) = (t0 / 2.0, t1 * 2.0);
     let (e0, e1) = (e0 / 2.0, e1 * 2.0);
     let err = |e: Box<dyn std::error::Error>| Error::io(path, e);
-    let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
+    // the legend has a panel of its own to the right of the plot, one row a series, so
+    // that it covers no data however many series there are (a full verify has about 40)
+    let (plot_w, row_h) = (1000u32, 17u32);
+    let legend_w = 30 + 7 * series.iter().map(|s| s.label.len()).max().unwrap_or(0) as u32;
+    let height = 700u32.max(60 + row_h * series.len() as u32);
+    let root = BitMapBackend::new(path, (plot_w + legend_w, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(Box::new(e)))?;
-    let mut chart = ChartBuilder::on(&root)
+    let (plot_area, legend_area) = root.split_horizontally(plot_w);
+    let mut chart = ChartBuilder::on(&plot_area)
         .caption(title, ("sans-serif", 26))
         .margin(20)
         .x_label_area_size(50)
@@ -63,22 +69,25 @@ pub fn error_vs_runtime(path: &Path, title: &str, series: &[Series]) -> Result<(
         p.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap_or(std::cmp::Ordering::Equal));
         chart
             .draw_series(LineSeries::new(p.clone(), colour.stroke_width(2)))
-            .map_err(|e| err(Box::new(e)))?
-            .label(s.label.clone())
-            .legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
-            });
+            .map_err(|e| err(Box::new(e)))?;
         chart
             .draw_series(p.into_iter().map(|q| Circle::new(q, 4, colour.filled())))
             .map_err(|e| err(Box::new(e)))?;
+        let y = 50 + (row_h * i as u32) as i32;
+        legend_area
+            .draw(&PathElement::new(
+                vec![(5, y), (25, y)],
+                colour.stroke_width(2),
+            ))
+            .map_err(|e| err(Box::new(e)))?;
+        legend_area
+            .draw(&Text::new(
+                s.label.clone(),
+                (30, y - 7),
+                ("sans-serif", 13).into_font().color(&BLACK),
+            ))
+            .map_err(|e| err(Box::new(e)))?;
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.8))
-        .border_style(BLACK)
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(|e| err(Box::new(e)))?;
     root.present().map_err(|e| err(Box::new(e)))?;
     Ok(())
 }
@@ -449,4 +458,34 @@ pub fn flow_panels(
     }
     root.present().map_err(&e)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// With as many series as a full verify draws, the legend gets a panel of its own to
+    /// the right of the 1000-pixel plot, tall enough for one row a series (the old legend,
+    /// drawn inside the plot, covered most of the data).
+    #[test]
+    fn legend_beside_the_plot() {
+        let series: Vec<Series> = (0..40)
+            .map(|i| Series {
+                label: format!("case-{i} K_rel (quickest/consistent)"),
+                points: (1..5)
+                    .map(|k| (k as f64 * (1.0 + i as f64), 1e-2 / (k * k) as f64))
+                    .collect(),
+            })
+            .collect();
+        let path = std::env::temp_dir().join(format!("eb-plot-{}.png", std::process::id()));
+        error_vs_runtime(&path, "test", &series).unwrap();
+        let png = std::fs::read(&path).unwrap();
+        std::fs::remove_file(&path).ok();
+        // IHDR: width and height, big-endian, at bytes 16..24
+        let w = u32::from_be_bytes(png[16..20].try_into().unwrap());
+        let h = u32::from_be_bytes(png[20..24].try_into().unwrap());
+        let longest = series.iter().map(|s| s.label.len()).max().unwrap() as u32;
+        assert_eq!(w, 1000 + 30 + 7 * longest);
+        assert!(h >= 60 + 17 * 40, "{w} x {h}");
+    }
 }
