@@ -132,6 +132,11 @@ impl Simulation {
         dispatch!(self, s => s.last)
     }
 
+    /// Run statistics so far.
+    pub fn stats(&self) -> simulation::RunStats {
+        dispatch!(self, s => s.stats)
+    }
+
     /// Whether the scene has a shaft.
     pub fn has_shaft(&self) -> bool {
         dispatch!(self, s => s.shaft.is_some())

@@ -131,6 +131,17 @@ pub fn map_sets() -> Vec<String> {
     vec!["solver.strain=\"reference-map\"".into()]
 }
 
+/// The reference map's defects of a run for a row's detail (empty without any): the
+/// Gauss points where it folded and the nodes where it could not be extended.
+fn map_defects(o: &crate::Outputs) -> String {
+    let (f, x) = (o.stats.map_folds, o.stats.map_extension_fallbacks);
+    if f + x == 0 {
+        String::new()
+    } else {
+        format!("; reference map: {f} folds, {x} extension fallbacks")
+    }
+}
+
 /// The Lagrangian finite-element K of the elastic annulus at 5 mm, 200 Hz (REFERENCE.md
 /// section 6: mixed P2/P1, exactly incompressible, energy-conserving; N/m per m).
 pub const K_LAGRANGIAN_5MM: f64 = 4.2207e9;
@@ -160,11 +171,12 @@ pub fn annulus_elastic_5mm(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
         "K_rel",
         (fit.k / kref - 1.0).abs(),
         format!(
-            "K = {:.5e}, Lagrangian {:.5e} ({:+.2} %), w C / K = {eta:.3e}, r2 = {:.6}",
+            "K = {:.5e}, Lagrangian {:.5e} ({:+.2} %), w C / K = {eta:.3e}, r2 = {:.6}{}",
             fit.k,
             kref,
             100.0 * (fit.k / kref - 1.0),
-            fit.r2
+            fit.r2,
+            map_defects(&o)
         ),
     );
     let loss = Row {
@@ -231,8 +243,12 @@ pub fn annulus_elastic(cells: usize, sets: &[String]) -> Result<Vec<Row>> {
         "K_rel",
         (fit.k / ke - 1.0).abs(),
         format!(
-            "K = {:.5e}, exact {:.5e}, C = {:.4e}, r2 = {:.6}",
-            fit.k, ke, fit.c, fit.r2
+            "K = {:.5e}, exact {:.5e}, C = {:.4e}, r2 = {:.6}{}",
+            fit.k,
+            ke,
+            fit.c,
+            fit.r2,
+            map_defects(&o)
         ),
     );
     let loss = Row {

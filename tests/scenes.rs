@@ -173,6 +173,17 @@ fn bad_input_is_refused_with_the_key() {
         &["run", "annulus-elastic", "--set", "solver.strain=\"map\""],
         &["solver.strain", "reference-map"],
     );
+    refused(
+        &[
+            "run",
+            "annulus-elastic",
+            "--set",
+            "solver.strain=\"reference-map\"",
+            "--set",
+            "boundary.y_max={type=\"moving_wall\", velocity=[1.0, 0.0], frequency=0.0}",
+        ],
+        &["boundary.y_max", "moving walls"],
+    );
     refused(&["run", "no-such-preset"], &["no-such-preset"]);
     refused(
         &["run", "annulus-elastic", "--set", "novalue"],

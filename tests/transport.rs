@@ -242,6 +242,7 @@ fn reference_map_keeps_the_elastic_energy() {
         loss(&o)
     );
     assert_eq!(o.stats.map_folds, 0);
+    assert_eq!(o.stats.map_extension_fallbacks, 0);
     let share = o.numerical_share_of_c();
     assert!((share - 1.0).abs() < 0.2, "numerical share {share}");
     let pf = &o.period_fits;
@@ -279,6 +280,7 @@ fn reference_map_in_a_3d_slab() {
     let slab = run(&["dimension=3", "grid.cells_z=2"]);
     let plane = run(&[]);
     assert_eq!(slab.stats.map_folds, 0);
+    assert_eq!(slab.stats.map_extension_fallbacks, 0);
     let r = slab.fit.unwrap().k / plane.fit.unwrap().k - 1.0;
     assert!(r.abs() < 0.01, "K_3D / K_2D - 1 = {r}");
 }

@@ -874,6 +874,10 @@ impl Instance {
             return self.error("fmi2DoStep: no simulation (initialization did not complete)");
         };
         let backup = sim.clone();
+        let defects0 = {
+            let st = sim.stats();
+            st.map_folds + st.map_extension_fallbacks
+        };
         sim.set_motion(motion);
         let t0 = self.dy.time;
         let t_end = t0 + h;
@@ -942,9 +946,21 @@ impl Instance {
         self.dy.coupling.last_core = last;
         self.dy.coupling.deriv_axes = [false; 2];
         let rep = sim.last();
+        let st = sim.stats();
+        let defects = st.map_folds + st.map_extension_fallbacks - defects0;
         self.dy.dt = rep.dt;
         self.dy.div_max = rep.div_max;
         self.dy.substeps = n;
+        if defects > 0 {
+            status = Status::Warning;
+            self.say(
+                Status::Warning,
+                "logStatusWarning",
+                format!(
+                    "fmi2DoStep from t = {t0} with h = {h}: the reference map folded or could not be extended at {defects} places (B kept from the step before there; the grid is too coarse for the strain at the rigid surfaces)"
+                ),
+            );
+        }
         self.dy.time = t_end;
         self.dy.last_successful_time = t_end;
         self.dy.h_prev = h;

@@ -38,7 +38,18 @@ pub fn error_vs_runtime(path: &Path, title: &str, series: &[Series]) -> Result<(
     // the legend has a panel of its own to the right of the plot, one row a series, so
     // that it covers no data however many series there are (a full verify has about 40)
     let (plot_w, row_h) = (1000u32, 17u32);
-    let legend_w = 30 + 7 * series.iter().map(|s| s.label.len()).max().unwrap_or(0) as u32;
+    let font = ("sans-serif", 13).into_font().color(&BLACK);
+    let probe = BitMapBackend::new(path, (10, 10)).into_drawing_area();
+    let mut text_w = 0u32;
+    for s in series {
+        let (w, _) = probe
+            .estimate_text_size(&s.label, &font)
+            .map_err(|e| err(Box::new(e)))?;
+        text_w = text_w.max(w);
+    }
+    drop(probe);
+    // line sample, gap, text, right margin
+    let legend_w = 30 + text_w + 15;
     let height = 700u32.max(60 + row_h * series.len() as u32);
     let root = BitMapBackend::new(path, (plot_w + legend_w, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(Box::new(e)))?;
@@ -81,11 +92,7 @@ pub fn error_vs_runtime(path: &Path, title: &str, series: &[Series]) -> Result<(
             ))
             .map_err(|e| err(Box::new(e)))?;
         legend_area
-            .draw(&Text::new(
-                s.label.clone(),
-                (30, y - 7),
-                ("sans-serif", 13).into_font().color(&BLACK),
-            ))
+            .draw(&Text::new(s.label.clone(), (30, y - 7), font.clone()))
             .map_err(|e| err(Box::new(e)))?;
     }
     root.present().map_err(|e| err(Box::new(e)))?;
@@ -484,8 +491,9 @@ mod tests {
         // IHDR: width and height, big-endian, at bytes 16..24
         let w = u32::from_be_bytes(png[16..20].try_into().unwrap());
         let h = u32::from_be_bytes(png[20..24].try_into().unwrap());
+        // at least 7 pixels a character of the longest label beside the plot
         let longest = series.iter().map(|s| s.label.len()).max().unwrap() as u32;
-        assert_eq!(w, 1000 + 30 + 7 * longest);
+        assert!(w >= 1000 + 30 + 7 * longest, "{w} x {h}");
         assert!(h >= 60 + 17 * 40, "{w} x {h}");
     }
 }
