@@ -37,33 +37,38 @@ pub fn advect_velocity<const D: usize>(
         tmp[k].copy_from_slice(&v[k]);
     }
     let third = scheme == VelocityScheme::Quickest;
-    advect_nodes(grid, Some(kind), third, None, v, tmp, dt);
+    advect_nodes(grid, Some(kind), third, None, false, v, tmp, dt);
 }
 
-/// Advects a nodal vector field `q` (the reference map) with the nodal velocity `vel`,
-/// at every node, by the same update as [`advect_velocity`] (`third`: the third-order
-/// one); `tmp` is scratch.
-pub fn advect_nodal_field<const D: usize>(
+/// Advects the displacement `u = x - xi` of a nodal map xi (the reference map) with the
+/// nodal velocity `vel`, at every node: the update [`advect_velocity`] makes (`third`: the
+/// third-order one) applied to xi. Every scheme here carries the linear x exactly, so its
+/// part is `dt vel_k` on `u_k` along each axis that has an upstream node (an axis without
+/// one is left alone). `tmp` is scratch.
+pub fn advect_displacement<const D: usize>(
     grid: &Grid<D>,
     third: bool,
     vel: &[Vec<f64>; D],
-    q: &mut [Vec<f64>; D],
+    u: &mut [Vec<f64>; D],
     tmp: &mut [Vec<f64>; D],
     dt: f64,
 ) {
     for k in 0..D {
-        tmp[k].copy_from_slice(&q[k]);
+        tmp[k].copy_from_slice(&u[k]);
     }
-    advect_nodes(grid, None, third, Some(vel), q, tmp, dt);
+    advect_nodes(grid, None, third, Some(vel), true, u, tmp, dt);
 }
 
 /// The nodal update: `out = tmp + dv` at the free nodes of `kind` (every node without
-/// it), with the advecting velocity `vel`, or the advected field itself (`tmp`) without.
+/// it), with the advecting velocity `vel`, or the advected field itself (`tmp`) without;
+/// with `carry_x`, plus the x part of a map's displacement (see [`advect_displacement`]).
+#[allow(clippy::too_many_arguments)] // the two fields and the update's four settings
 fn advect_nodes<const D: usize>(
     grid: &Grid<D>,
     kind: Option<&[u8]>,
     third: bool,
     vel: Option<&[Vec<f64>; D]>,
+    carry_x: bool,
     v: &mut [Vec<f64>; D],
     tmp: &[Vec<f64>; D],
     dt: f64,
@@ -78,6 +83,7 @@ fn advect_nodes<const D: usize>(
             let ijk = grid.node_ijk(a);
             let u: [f64; D] = std::array::from_fn(|k| vel[k][a]);
             let mut dv = [0.0; D];
+            let mut lin = [0.0; D];
             for k in 0..D {
                 if u[k] == 0.0 {
                     continue;
@@ -86,6 +92,7 @@ fn advect_nodes<const D: usize>(
                 let Some(nb) = grid.node_neighbour(ijk, k, dir) else {
                     continue;
                 };
+                lin[k] = dt * u[k];
                 let c = u[k].abs() * dt / grid.h[k];
                 let far = if third {
                     let down = grid.node_neighbour(ijk, k, -dir);
@@ -134,8 +141,10 @@ fn advect_nodes<const D: usize>(
                 }
             }
             for m in 0..D {
+                let x = tmp[m][a] + dv[m];
+                let x = if carry_x { x + lin[m] } else { x };
                 // SAFETY: each node is written by exactly one chunk
-                unsafe { out[m].write(a, tmp[m][a] + dv[m]) };
+                unsafe { out[m].write(a, x) };
             }
         }
     });

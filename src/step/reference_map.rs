@@ -39,10 +39,8 @@ pub fn identity<const D: usize>(grid: &Grid<D>) -> [Vec<f64>; D] {
 }
 
 /// Advects the map's displacement `u` over `dt` with the nodal velocity `v` (`third`: the
-/// third-order update; `tmp` scratch): the update of xi = x - u, whose linear part x
-/// every scheme carries exactly, so u takes the advected u plus dt v_k along each axis k
-/// on which the node has an upstream neighbour (the update leaves an axis without one
-/// alone). Returns the largest nodal Courant number, sum_k |v_k| dt / h_k.
+/// third-order update; `tmp` scratch; see [`crate::step::advection::advect_displacement`]).
+/// Returns the largest nodal Courant number, sum_k |v_k| dt / h_k.
 pub fn advect<const D: usize>(
     grid: &Grid<D>,
     third: bool,
@@ -51,25 +49,10 @@ pub fn advect<const D: usize>(
     tmp: &mut [Vec<f64>; D],
     dt: f64,
 ) -> f64 {
-    crate::step::advection::advect_nodal_field(grid, third, v, u, tmp, dt);
-    let mut courant: f64 = 0.0;
-    for a in 0..grid.nnodes {
-        let ijk = grid.node_ijk(a);
-        let mut c = 0.0;
-        for k in 0..D {
-            let vk = v[k][a];
-            c += vk.abs() * dt / grid.h[k];
-            if vk != 0.0
-                && grid
-                    .node_neighbour(ijk, k, if vk > 0.0 { -1 } else { 1 })
-                    .is_some()
-            {
-                u[k][a] += dt * vk;
-            }
-        }
-        courant = courant.max(c);
-    }
-    courant
+    crate::step::advection::advect_displacement(grid, third, v, u, tmp, dt);
+    (0..grid.nnodes)
+        .map(|a| (0..D).map(|k| v[k][a].abs() * dt / grid.h[k]).sum::<f64>())
+        .fold(0.0, f64::max)
 }
 
 /// A bonded circular rigid surface for [`fill_rigid`]: the shaft (rigid inside) or the
@@ -448,8 +431,7 @@ mod tests {
             u[1][a_] = e[1];
         }
         let band = 2.0 * h;
-        // corners of the box lie more than 4 cells from any rubber along their normal?
-        // no: every node within the band of the bore has rubber inward
+        // every node within the band of the bore has rubber 2 cells inward: no fallback
         assert_eq!(fill_rigid(&grid, &kind, &mut u, &[bond], band, 1e-12), 0);
         let mut worst = 0.0f64;
         for a_ in 0..grid.nnodes {
