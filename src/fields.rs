@@ -144,6 +144,12 @@ pub struct Work<const D: usize> {
     pub fcell: Vec<f64>,
     /// Per cell: bit 0 it holds deformable material, bit 1 it touches the shaft.
     pub cell_flag: Vec<u8>,
+    /// Per node, the elastic material's share of the deformable volume around it (a
+    /// reference map beside a fluid only; empty otherwise).
+    pub map_share: Vec<f64>,
+    /// The reference map's fitted values before they are written (scratch of
+    /// [`crate::step::reference_map::fill_fluid`]).
+    pub map_ghosts: Vec<(usize, [f64; D])>,
 }
 
 impl<const D: usize> Work<D> {
@@ -161,6 +167,8 @@ impl<const D: usize> Work<D> {
             // sized by the parallel assembly when it first runs
             fcell: vec![],
             cell_flag: vec![],
+            map_share: vec![],
+            map_ghosts: vec![],
         }
     }
 
@@ -174,7 +182,8 @@ impl<const D: usize> Work<D> {
         8 * (self.mass.len() * (1 + 2 * D)
             + 2 * self.rho.len()
             + self.qtmp.len()
-            + self.fcell.len())
+            + self.fcell.len()
+            + self.map_share.len())
             + self.kind.len() * 2
             + self.cell_flag.len()
     }

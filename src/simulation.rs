@@ -91,6 +91,9 @@ pub struct RunStats {
     /// Rigid nodes near a surface where the reference map could not be extended across it
     /// (no rubber 2 to 4 cells out along the normal) and took the body's own map.
     pub map_extension_fallbacks: u64,
+    /// Free nodes beside a fluid, of cells holding the rubber, with no rubber node within 2
+    /// nodes to continue the map from: they kept their advected map (node-steps).
+    pub map_fluid_fallbacks: u64,
     /// Pressure solves that ended above their tolerance (iteration cap or CG breakdown).
     pub poisson_unconverged: u64,
     /// CG iterations of the implicit viscous solves, in all.
@@ -426,8 +429,23 @@ impl<const D: usize> Sim<D> {
         let band = 2.0 * g.h[0].max(g.h[1]);
         let third = scheme != crate::scene::schema::Scheme::Upwind;
         let courant = reference_map::advect(g, third, &self.fields.v, u, &mut self.work.vtmp, dt);
+        if !self.fields.phi.is_empty() {
+            // a fluid beside the rubber: the rubber's map continued into it (with the
+            // fractions the transport has just moved), before the rigid surfaces' extension
+            // reads it
+            let m = self.mats.iter().position(|m| m.is_elastic());
+            let m = m.expect("a reference map has an elastic material");
+            let share = &mut self.work.map_share;
+            reference_map::node_roles(g, &self.work.kind, &self.fields, self.mats.len(), m, share);
+            let u = self.fields.map_u.as_mut().expect("checked above");
+            // the third-order stencils of the sources reach two nodes upstream
+            self.stats.map_fluid_fallbacks +=
+                reference_map::fill_fluid(g, share, u, 2, &mut self.work.map_ghosts);
+        }
+        let u = self.fields.map_u.as_mut().expect("checked above");
+        let roles = (!self.fields.phi.is_empty()).then_some(&self.work.map_share[..]);
         self.stats.map_extension_fallbacks +=
-            reference_map::fill_rigid(g, &self.work.kind, u, &bonds, band, snap);
+            reference_map::fill_rigid(g, &self.work.kind, u, &bonds, band, snap, roles);
         courant
     }
 
@@ -883,7 +901,10 @@ impl<const D: usize> Sim<D> {
         //    map once the shaft has moved, and the budget books the elastic forces' work
         //    on the velocity as the physical change of elastic energy)
         let mut bad_det = 0;
-        let mapped = self.fields.map_u.is_some();
+        // a map beside a fluid sets B from the map only in the cells whose nodes are all
+        // the rubber's own, and B is carried as without a map in the others (`hybrid`)
+        let hybrid = self.fields.map_u.is_some() && !self.fields.phi.is_empty();
+        let mapped = self.fields.map_u.is_some() && !hybrid;
         let mut power0 = 0.0;
         if !mapped {
             bad_det = momentum::update_b(
@@ -922,6 +943,10 @@ impl<const D: usize> Sim<D> {
             let (rep, bad) = self.transport_materials(dt, k0.x, scheme);
             trep = rep;
             bad_det += bad;
+            if hybrid {
+                let courant = self.advect_reference_map(dt, t1, scheme);
+                trep.max_courant = trep.max_courant.max(courant);
+            }
         }
         self.stats.b_det_nonpositive += bad_det;
         if bad_det > 0 {
@@ -977,7 +1002,8 @@ impl<const D: usize> Sim<D> {
             // move and the map are one update here, so the rigid phase keeps only the
             // kinetic energy of the move
             let t_s = Instant::now();
-            self.stats.map_folds += reference_map::set_b(&self.grid, &self.mats, &mut self.fields);
+            self.stats.map_folds +=
+                reference_map::set_b(&self.grid, &self.mats, &mut self.fields, None);
             if on {
                 // the work on the projected velocity (kept in vtmp by the velocity's
                 // transport), with the stresses of t0 and t1 averaged
@@ -991,6 +1017,26 @@ impl<const D: usize> Sim<D> {
                 );
                 ee[1] = ee[0] + 0.5 * dt * (power0 + power1);
                 ee[2] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
+            }
+            t_map = t_s.elapsed().as_secs_f64();
+        }
+        if hybrid {
+            // B of t1 from the map in the rubber's own cells, with the fractions of t1; the
+            // budget books what that changes as transport
+            let t_s = Instant::now();
+            let before = on.then(|| energy::elastic(&self.grid, &self.mats, rule, &self.fields));
+            let m = self
+                .mats
+                .iter()
+                .position(|m| m.is_elastic())
+                .expect("an elastic material");
+            let (g, kind) = (&self.grid, &self.work.kind);
+            let roles = &mut self.work.map_share;
+            reference_map::node_roles(g, kind, &self.fields, self.mats.len(), m, roles);
+            let folds = reference_map::set_b(g, &self.mats, &mut self.fields, Some(&roles[..]));
+            self.stats.map_folds += folds;
+            if let Some(before) = before {
+                ee[2] += energy::elastic(&self.grid, &self.mats, rule, &self.fields) - before;
             }
             t_map = t_s.elapsed().as_secs_f64();
         }

@@ -134,11 +134,16 @@ pub fn map_sets() -> Vec<String> {
 /// The reference map's defects of a run for a row's detail (empty without any): the
 /// Gauss points where it folded and the nodes where it could not be extended.
 fn map_defects(o: &crate::Outputs) -> String {
-    let (f, x) = (o.stats.map_folds, o.stats.map_extension_fallbacks);
-    if f + x == 0 {
+    let st = &o.stats;
+    let (f, x, w) = (
+        st.map_folds,
+        st.map_extension_fallbacks,
+        st.map_fluid_fallbacks,
+    );
+    if f + x + w == 0 {
         String::new()
     } else {
-        format!("; reference map: {f} folds, {x} extension fallbacks")
+        format!("; reference map: {f} folds, {x} extension fallbacks, {w} fluid-side fallbacks")
     }
 }
 

@@ -139,15 +139,24 @@ fn bad_input_is_refused_with_the_key() {
         &["run", "annulus-fluid", "--set", "solver.viscous_passes=0"],
         &["solver.viscous_passes", "at least 1"],
     );
-    // the reference map: one neo-hookean material, the concentrated rule
+    // the reference map: one neo-hookean material (beside any fluids), the concentrated rule
     refused(
         &[
             "run",
             "bush-model1",
             "--set",
             "solver.strain=\"reference-map\"",
+            "--set",
+            "materials.fluid.model=\"neo-hookean\"",
+            "--set",
+            "materials.fluid.shear_modulus=1e6",
         ],
-        &["solver.strain", "one deformable material", "rubber, fluid"],
+        &[
+            "solver.strain",
+            "exactly one neo-hookean",
+            "2 of them",
+            "rubber, fluid",
+        ],
     );
     refused(
         &[

@@ -285,6 +285,43 @@ fn reference_map_in_a_3d_slab() {
     assert!(r.abs() < 0.01, "K_3D / K_2D - 1 = {r}");
 }
 
+/// The reference map beside a fluid: the rubber pocket (48 cells, 5 mm, 200 Hz, 3 periods,
+/// fit over the last two). B is carried as with "b" in a band along the rubber-fluid
+/// interface and set from the map in the cells that are all rubber around. Its fluid is
+/// nearly inviscid (viscous C about 0.2 N s/m), so C is almost all numerical. The numerical
+/// part of C (the shaft's work as C less the viscous dissipation over the window) is
+/// below half of B's: measured 878 against 3897 N s/m. K is within 3 % of B's (measured
+/// -1.9 %). The map never folds, nothing falls back, and the fluid keeps its volume to
+/// round-off (measured 1.4e-13). With the map advected and read in the mixed cells
+/// instead, they folded within 1.4 ms. With the fluid-side fits reading both sides of a
+/// thin fluid layer, the hydro bush folded where its track closed.
+#[test]
+fn reference_map_beside_a_fluid() {
+    let run = |map: bool| {
+        let mut sets = vec!["grid.cells=48".to_string(), "drive.periods=3".to_string()];
+        if map {
+            sets.extend(eulerbush::verify::map_sets());
+        }
+        let sc = Scene::load("rubber-pocket", &sets).unwrap();
+        eulerbush::Simulation::new(&sc)
+            .unwrap()
+            .run(&mut |_, _| {})
+            .unwrap()
+    };
+    let (m, b) = (run(true), run(false));
+    let numerical = |o: &eulerbush::Outputs| o.energy.unwrap().window.numerical_damping();
+    let (cm, cb) = (numerical(&m), numerical(&b));
+    eprintln!("numerical C: map {cm}, B {cb}; stats {:?}", m.stats);
+    assert!(cm > 0.0 && cm < 0.5 * cb, "numerical C: map {cm}, B {cb}");
+    let k = m.fit.unwrap().k / b.fit.unwrap().k - 1.0;
+    assert!(k.abs() < 0.03, "K map / K B - 1 = {k}");
+    assert_eq!(m.stats.map_folds, 0);
+    assert_eq!(m.stats.map_extension_fallbacks, 0);
+    assert_eq!(m.stats.map_fluid_fallbacks, 0);
+    let rel = (m.volumes[1] - m.volumes_initial[1]) / m.volumes_initial[1];
+    assert!(rel.abs() < 1e-12, "fluid volume change {rel:e}");
+}
+
 /// The same pocket as a 3D slab (PLIC in 3D: closed-form plane constant, Youngs normals):
 /// the fluid keeps its volume to round-off and B (3 x 3) stays positive definite, det 1.
 /// (At 24 cells the pocket reaches the cells the shaft cuts at full stroke, where the fill

@@ -258,8 +258,14 @@ fn command(cmd: Cmd) -> Result<(), Error> {
             }
             if o.stats.map_extension_fallbacks > 0 {
                 eprintln!(
-                    "warning: the reference map could not be extended across a rigid surface at {} node-steps (no rubber 2 to 4 cells out along the normal: another rigid body or the grid's edge; reference_map_extension_fallbacks in summary.json): those nodes took the body's own map, whose kink the stencils then see",
+                    "warning: the reference map could not be extended across a rigid surface at {} node-steps (no rubber 2 to 4 cells out along the normal: another rigid body, a fluid or the grid's edge; reference_map_extension_fallbacks in summary.json): those nodes took the body's own map, whose kink the stencils then see",
                     o.stats.map_extension_fallbacks
+                );
+            }
+            if o.stats.map_fluid_fallbacks > 0 {
+                eprintln!(
+                    "warning: the reference map could not be continued into the fluid at {} node-steps (nodes of cells holding rubber with no node of pure rubber within 2 nodes: a rubber wall or fragment thinner than the grid resolves; reference_map_fluid_fallbacks in summary.json): those nodes kept their advected map, which the rubber's stencils then read",
+                    o.stats.map_fluid_fallbacks
                 );
             }
             match o.fit {

@@ -876,7 +876,7 @@ impl Instance {
         let backup = sim.clone();
         let defects0 = {
             let st = sim.stats();
-            st.map_folds + st.map_extension_fallbacks
+            st.map_folds + st.map_extension_fallbacks + st.map_fluid_fallbacks
         };
         sim.set_motion(motion);
         let t0 = self.dy.time;
@@ -947,7 +947,7 @@ impl Instance {
         self.dy.coupling.deriv_axes = [false; 2];
         let rep = sim.last();
         let st = sim.stats();
-        let defects = st.map_folds + st.map_extension_fallbacks - defects0;
+        let defects = st.map_folds + st.map_extension_fallbacks + st.map_fluid_fallbacks - defects0;
         self.dy.dt = rep.dt;
         self.dy.div_max = rep.div_max;
         self.dy.substeps = n;
@@ -957,7 +957,7 @@ impl Instance {
                 Status::Warning,
                 "logStatusWarning",
                 format!(
-                    "fmi2DoStep from t = {t0} with h = {h}: the reference map folded or could not be extended at {defects} places (B kept from the step before there; the grid is too coarse for the strain at the rigid surfaces)"
+                    "fmi2DoStep from t = {t0} with h = {h}: the reference map folded or could not be extended at {defects} places (see reference_map_folds, reference_map_extension_fallbacks and reference_map_fluid_fallbacks of a run: the grid is too coarse for the strain at the rigid surfaces or for a rubber wall beside the fluid)"
                 ),
             );
         }

@@ -38,6 +38,9 @@ pub struct Frame {
     /// axes repeat their first layer as the last. Central differences keep it at the half
     /// step: v(time - dt/2) of the last step.
     pub velocity: [Vec<f64>; 3],
+    /// The reference map's displacement u = x - xi (m) at the same points, where the scene
+    /// carries a map (`solver.strain = "reference-map"`).
+    pub map_displacement: Option<[Vec<f64>; 3]>,
     /// Cell pressure (Pa).
     pub pressure: Vec<f64>,
     /// Cell mean of the first elastic material's B, (xx, yy, zz, xy, yz, xz); the
@@ -190,6 +193,10 @@ fn frame_of<const D: usize>(
     let np: [usize; 3] = std::array::from_fn(|k| if k < D { g.n[k] + 1 } else { 1 });
     let npts = np.iter().product();
     let mut velocity: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; npts]);
+    let mut map_displacement: Option<[Vec<f64>; 3]> = f
+        .map_u
+        .as_ref()
+        .map(|_| std::array::from_fn(|_| vec![0.0; npts]));
     for p in 0..npts {
         let ijk3 = [p % np[0], (p / np[0]) % np[1], p / (np[0] * np[1])];
         let ijk: [usize; D] = std::array::from_fn(|k| ijk3[k]);
@@ -197,6 +204,11 @@ fn frame_of<const D: usize>(
         let a = g.node_index(ijk);
         for k in 0..D {
             velocity[k][p] = f.v[k][a];
+        }
+        if let (Some(md), Some(u)) = (map_displacement.as_mut(), f.map_u.as_ref()) {
+            for k in 0..D {
+                md[k][p] = u[k][a];
+            }
         }
     }
     let nc = g.ncells;
@@ -331,6 +343,7 @@ fn frame_of<const D: usize>(
         force,
         fractions,
         velocity,
+        map_displacement,
         pressure: f.p.clone(),
         b,
         von_mises,

@@ -52,6 +52,7 @@ pub fn summary_json(scene: &Scene, out: &Outputs) -> serde_json::Value {
         "b_kept": st.b_kept,
         "reference_map_folds": st.map_folds,
         "reference_map_extension_fallbacks": st.map_extension_fallbacks,
+        "reference_map_fluid_fallbacks": st.map_fluid_fallbacks,
         "b_det_nonpositive": st.b_det_nonpositive,
         "max_courant": st.max_courant,
         "clip_volume_m3": st.clip_volume,

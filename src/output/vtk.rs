@@ -9,7 +9,8 @@
 //! elastic material's left Cauchy-Green tensor, cell mean of its Gauss points, as a full
 //! 3 x 3 tensor; the identity where the cell holds none of it) and `von_mises` (Pa, see
 //! [`Frame::von_mises`]). Point data: `velocity` (m/s, three components; central
-//! differences keep it at half steps, so a frame at t holds v(t - dt/2)). Field data:
+//! differences keep it at half steps, so a frame at t holds v(t - dt/2)) and, with a
+//! reference map, `map_displacement` (m, u = x - xi, three components). Field data:
 //! `TimeValue` (s).
 
 use super::frame::{Frame, Observer};
@@ -69,6 +70,16 @@ pub fn vti(frame: &Frame) -> String {
             .flat_map(|p| (0..3).map(move |k| (p, k)))
             .map(|(p, k)| frame.velocity[k][p]),
     );
+    if let Some(md) = &frame.map_displacement {
+        push_array(
+            &mut s,
+            "map_displacement",
+            3,
+            (0..np)
+                .flat_map(|p| (0..3).map(move |k| (p, k)))
+                .map(|(p, k)| md[k][p]),
+        );
+    }
     s.push_str("      </PointData>\n");
     s.push_str("      <CellData Scalars=\"pressure\">\n");
     push_array(&mut s, "pressure", 1, frame.pressure.iter().cloned());

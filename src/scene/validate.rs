@@ -291,16 +291,21 @@ pub fn validate(source: &str, s: &Scene) -> Result<()> {
     }
 
     if s.solver.strain == crate::scene::schema::Strain::ReferenceMap {
-        // the map is one field of one material, bonded where it meets rigid bodies
-        let elastic = s.materials.get(&s.background).map(|m| m.model) == Some(Model::NeoHookean);
-        if used.len() != 1 || !elastic {
+        // the map is one field of one material, bonded where it meets rigid bodies and
+        // continued into the fluids beside it
+        let elastic: Vec<&String> = used
+            .iter()
+            .filter(|m| s.materials.get(m.as_str()).map(|x| x.model) == Some(Model::NeoHookean))
+            .collect();
+        if elastic.len() != 1 {
             return Err(Error::scene(
                 source,
                 "solver.strain",
                 format!(
-                    "\"reference-map\" needs one deformable material, a neo-hookean one, filling \
-                     the scene (its map is one field, and fluid never carries one); this scene \
-                     paints {}: take \"b\"",
+                    "\"reference-map\" needs exactly one neo-hookean material (its map is one \
+                     field; fluids carry none, and B is carried beside them as with \"b\"); this \
+                     scene paints {} of them among {}: take \"b\"",
+                    elastic.len(),
                     used.join(", ")
                 ),
             ));

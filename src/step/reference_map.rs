@@ -19,6 +19,16 @@
 //! is nearly linear in x (exactly so where the material is undeformed or translated,
 //! which every scheme here carries exactly), and mixing it is linear.
 //!
+//! Beside a fluid the map and B's transport share the work. The nodes of the mixed cells
+//! carry one velocity for rubber and fluid, whose tangential slip past each other a cell
+//! cannot hold, so a map advected there takes up the fluid's motion as strain (the fluid
+//! pocket's mixed cells folded within 1.4 ms so). B is carried as without a map, by the
+//! rubber's own volume flux; then every cell whose free nodes are all the rubber's own
+//! (every cell around them is rubber, [`node_roles`]) takes B from the map. The map is
+//! continued into the fluid next to the rubber ([`fill_fluid`]) for the upwind stencils of
+//! the rubber's nodes. So B's transport, with its numerical loss, is left to a band about
+//! two cells wide along each rubber-fluid interface, where it is fed with the map's B.
+//!
 //! At a bonded rigid surface the map has a kink: inside the body it is the body's own
 //! (x - shift), outside it the rubber's, whose gradient differs. Upwind stencils that
 //! reach across the kink make an O(1) error in the gradient, which piles up as noise in
@@ -28,7 +38,7 @@
 //! cut cell's Q1 gradient is then the rubber's own, not one diluted by the rigid part:
 //! its B needs no cut-cell scaling. The stress weights stay the cut-cell rule's.
 
-use crate::fields::{Fields, FIXED};
+use crate::fields::{Fields, FIXED, FREE};
 use crate::grid::Grid;
 use crate::material::Material;
 use crate::step::momentum;
@@ -93,8 +103,11 @@ impl Bond {
 /// is the secant (u(q) - u(p)) / delta to q = p + delta n in the rubber (n the normal into
 /// the rubber; delta the first of 2, 3 or 4 cells whose interpolation cell holds no rigid
 /// node; u(q) bilinear), and a node at depth d below p takes u(p) - d (u(q) - u(p)) /
-/// delta. Where no such q exists (another rigid body or the grid's edge within 4 cells)
-/// the node takes the body's own map, and is counted in the return value. Fixed nodes of
+/// delta. Beside a fluid (`roles` from [`node_roles`]) the interpolation cell's nodes must
+/// also be the material's own (role 1), whose map is the rubber's: a q in the fluid would
+/// make the cut cells' stress read a map that no node's motion restores. Where no such
+/// q exists (another rigid body, a fluid or the grid's edge within 4 cells) the node takes
+/// the body's own map, and is counted in the return value. Fixed nodes of
 /// walls take u = 0; free nodes and those of moving walls keep theirs.
 pub fn fill_rigid<const D: usize>(
     grid: &Grid<D>,
@@ -103,6 +116,7 @@ pub fn fill_rigid<const D: usize>(
     bonds: &[Bond],
     band: f64,
     snap: f64,
+    roles: Option<&[f64]>,
 ) -> u64 {
     let hmax = grid.h[0].max(grid.h[1]);
     let rigid_at = |x: [f64; 2]| bonds.iter().any(|b| b.depth(x) > -snap);
@@ -149,7 +163,7 @@ pub fn fill_rigid<const D: usize>(
             if let Some((nodes, w)) = cell_at(grid, q, ijk) {
                 let clear = nodes.iter().all(|&c| {
                     let xc = grid.node_pos(grid.node_ijk(c));
-                    !rigid_at([xc[0], xc[1]])
+                    !rigid_at([xc[0], xc[1]]) && roles.is_none_or(|r| r[c] >= 0.5)
                 });
                 if clear {
                     found = Some((delta, nodes, w));
@@ -176,6 +190,198 @@ pub fn fill_rigid<const D: usize>(
         ghosts.push((a, g));
     }
     for (a, g) in ghosts {
+        for k in 0..D {
+            u[k][a] = g[k];
+        }
+    }
+    fallbacks
+}
+
+/// A node counts as the elastic material's own (a source of [`fill_fluid`]'s fits, and a
+/// node a cell's B from the map may read beside a fluid) where every cell around it holds
+/// the material in at least this share of its deformable volume.
+pub const PURE: f64 = 1.0 - 1e-6;
+
+/// The nodes' roles beside a fluid, into `out`: 1 for a free node all of whose cells with
+/// deformable volume hold the elastic material `m` in at least the share [`PURE`] (its
+/// map is advected with the material's own velocity), 0.5 for another free node of a cell
+/// holding more than a trace of it, 0 for any other free node, -1 for the nodes of rigid
+/// bodies and walls.
+pub fn node_roles<const D: usize>(
+    grid: &Grid<D>,
+    kind: &[u8],
+    fields: &Fields<D>,
+    ndef: usize,
+    m: usize,
+    out: &mut Vec<f64>,
+) {
+    use crate::step::interface::EMPTY;
+    out.resize(grid.nnodes, -1.0);
+    let mut ijk = [0usize; D];
+    for (a, o) in out.iter_mut().enumerate() {
+        if a > 0 {
+            grid.next_node(&mut ijk);
+        }
+        *o = -1.0;
+        if kind[a] != FREE {
+            continue;
+        }
+        let (cells, nc) = grid.node_cells(ijk);
+        let (mut pure, mut touches, mut any) = (true, false, false);
+        for &c in &cells[..nc] {
+            let f = momentum::fractions(fields, ndef, c);
+            let all = f.def[0] + f.def[1];
+            if all <= EMPTY {
+                continue;
+            }
+            any = true;
+            touches |= f.def[m] > EMPTY;
+            pure &= f.def[m] >= PURE * all;
+        }
+        *o = if any && pure {
+            1.0
+        } else if touches {
+            0.5
+        } else {
+            0.0
+        };
+    }
+}
+
+/// Extends the elastic material's map into the fluid next to it. The fluid carries no
+/// strain, and its own advected map holds the fluid's motion (its shear layer, its eddies),
+/// which the upwind stencils of the rubber's nodes would carry into the rubber as strain
+/// it never had. So every free node that is not the material's own (`roles`, from
+/// [`node_roles`]) but has such nodes (sources) within `reach` nodes along every axis
+/// takes a weighted least-squares linear fit of their map, evaluated at the node: u(x) = a
+/// + G (x - x_node), weights 1 / |x - x_node|^2.
+/// - The fit reads the sources within 2 spacings of the nearest one only, so that beside
+///   a thin fluid layer (the hydro bush's track is 3 cells wide at 64 cells) it reads one
+///   side of it, not both, whose motions differ: fitted across the track, the values were
+///   wild enough to fold the map where the track later closed.
+/// - Its moment matrix gets a ridge of 1e-3 (in units of the largest spacing squared), so
+///   that where the sources lie on one line the gradient across it is taken as zero, not
+///   guessed.
+/// - Each fit reads sources only, never another fitted node.
+///
+/// No cell's B from the map reads a node while it is fitted (beside a fluid, [`set_b`]
+/// sets B only in cells whose free nodes are all the material's own): a stress that read a
+/// node whose map is not the integral of its own velocity would not restore it (an
+/// earlier version that did went unstable within a hundred steps at a fluid pocket's
+/// corner). A fitted node that the material later covers starts from its fit. Nodes of
+/// cells with more than a trace of the material and no source within reach keep their
+/// advected map and are counted in the return value. `ghosts` is scratch.
+pub fn fill_fluid<const D: usize>(
+    grid: &Grid<D>,
+    roles: &[f64],
+    u: &mut [Vec<f64>; D],
+    reach: usize,
+    ghosts: &mut Vec<(usize, [f64; D])>,
+) -> u64 {
+    const RIDGE: f64 = 1e-3;
+    const CLUSTER: f64 = 2.0;
+    let hmax = grid.h.iter().fold(0.0f64, |a, &b| a.max(b));
+    ghosts.clear();
+    let mut fallbacks = 0;
+    let mut ijk = [0usize; D];
+    for a in 0..grid.nnodes {
+        if a > 0 {
+            grid.next_node(&mut ijk);
+        }
+        let role = roles[a];
+        if !(0.0..1.0).contains(&role) {
+            continue;
+        }
+        // the sources in the box of radius `rad` nodes around the node, with their offsets
+        // in units of the largest spacing
+        let visit = |rad: usize, f: &mut dyn FnMut(usize, [f64; D])| {
+            let span = 2 * rad + 1;
+            'box_: for o in 0..span.pow(D as u32) {
+                let mut b = [0usize; D];
+                let mut d = [0.0; D];
+                let mut rem = o;
+                for k in 0..D {
+                    let off = (rem % span) as isize - rad as isize;
+                    rem /= span;
+                    let i = ijk[k] as isize + off;
+                    let nk = grid.nn[k] as isize;
+                    b[k] = if (0..nk).contains(&i) {
+                        i as usize
+                    } else if grid.periodic[k] {
+                        i.rem_euclid(nk) as usize
+                    } else {
+                        continue 'box_;
+                    };
+                    d[k] = off as f64 * grid.h[k] / hmax;
+                }
+                let bi = grid.node_index(b);
+                if roles[bi] >= 1.0 {
+                    f(bi, d);
+                }
+            }
+        };
+        // the nearest source within reach (the first of equals in the box's order) ...
+        let mut near: Option<(f64, [f64; D])> = None;
+        visit(reach, &mut |_, d| {
+            let d2: f64 = d.iter().map(|x| x * x).sum();
+            if near.is_none_or(|(n2, _)| d2 < n2) {
+                near = Some((d2, d));
+            }
+        });
+        // ... and the sources within CLUSTER of it, so that a fit beside a thin fluid
+        // layer reads one side of it, not both (whose motions differ)
+        let (mut sw, mut sd, mut sdd) = (0.0, [0.0; D], [[0.0; D]; D]);
+        let (mut su, mut sud) = ([0.0; D], [[0.0; D]; D]);
+        if let Some((_, d0)) = near {
+            visit(reach + CLUSTER as usize, &mut |bi, d| {
+                let e2: f64 = (0..D).map(|k| (d[k] - d0[k]).powi(2)).sum();
+                if e2 > CLUSTER * CLUSTER {
+                    return;
+                }
+                let d2: f64 = d.iter().map(|x| x * x).sum();
+                let w = 1.0 / d2;
+                sw += w;
+                for i in 0..D {
+                    sd[i] += w * d[i];
+                    su[i] += w * u[i][bi];
+                    for j in 0..D {
+                        sdd[i][j] += w * d[i] * d[j];
+                        sud[i][j] += w * u[i][bi] * d[j];
+                    }
+                }
+            });
+        }
+        if sw == 0.0 {
+            if role > 0.0 {
+                fallbacks += 1;
+            }
+            continue;
+        }
+        // centred moments: cov G_i = cross_i, a_i = mean u_i - G_i . mean d
+        let md: [f64; D] = std::array::from_fn(|i| sd[i] / sw);
+        let mu: [f64; D] = std::array::from_fn(|i| su[i] / sw);
+        let mut cov = [[0.0; D]; D];
+        for i in 0..D {
+            for j in 0..D {
+                cov[i][j] = sdd[i][j] / sw - md[i] * md[j] + if i == j { RIDGE } else { 0.0 };
+            }
+        }
+        let mut adj = [0.0; 6];
+        adjugate_sym::<D>(&cov, &mut adj);
+        let adj = crate::material::sym_to_full::<D>(&adj[..Grid::<D>::SYM]);
+        let det = crate::material::det::<D>(&cov);
+        let mut g = [0.0; D];
+        for i in 0..D {
+            let cross: [f64; D] = std::array::from_fn(|j| sud[i][j] / sw - mu[i] * md[j]);
+            let grad: f64 = (0..D)
+                .map(|j| (0..D).map(|l| adj[j][l] * cross[l]).sum::<f64>() * md[j])
+                .sum::<f64>()
+                / det;
+            g[i] = mu[i] - grad;
+        }
+        ghosts.push((a, g));
+    }
+    for &(a, g) in ghosts.iter() {
         for k in 0..D {
             u[k][a] = g[k];
         }
@@ -218,11 +424,19 @@ fn cell_at<const D: usize>(
     ))
 }
 
-/// B of the elastic material (the scene's only deformable one) at every Gauss point of the
-/// cells that hold it, from the reference map (B = I in the others). Returns the number of
-/// Gauss points where grad xi has no positive determinant (a fold of the map, which no
-/// deformation makes): their B is left as it was, and the caller counts them.
-pub fn set_b<const D: usize>(grid: &Grid<D>, mats: &[Material], fields: &mut Fields<D>) -> u64 {
+/// B of the elastic material (the scene's only elastic one) at every Gauss point of the
+/// cells that hold it, from the reference map. Without a fluid (`roles` None) every other
+/// cell takes B = I. Beside a fluid (`roles` from [`node_roles`]) only the cells whose free
+/// nodes are all the material's own take B from the map; the others keep the B their
+/// transport gave them. Returns the number of Gauss points where grad xi has no positive
+/// determinant (a fold of the map, which no deformation makes): their B is left as it
+/// was, and the caller counts them.
+pub fn set_b<const D: usize>(
+    grid: &Grid<D>,
+    mats: &[Material],
+    fields: &mut Fields<D>,
+    roles: Option<&[f64]>,
+) -> u64 {
     let folds = std::sync::atomic::AtomicU64::new(0);
     let (ng, nsym, ndef) = (Grid::<D>::GPS, Grid::<D>::SYM, mats.len());
     let Some(m) = mats.iter().position(|m| m.is_elastic()) else {
@@ -241,13 +455,24 @@ pub fn set_b<const D: usize>(grid: &Grid<D>, mats: &[Material], fields: &mut Fie
             // a cell without the rubber (round-off traces of it count as none, as in the
             // transport of B) has no strain: B = I, so that the trace's full stress weight
             // under the concentrated rule carries no stress from the extension inside a body
-            if momentum::fractions(fr, ndef, c).def[m] <= crate::step::interface::EMPTY {
+            let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            if let Some(r) = roles {
+                // beside a fluid: only where every free node is the material's own, the
+                // others keep the B their transport gave them
+                let own = nodes[..Grid::<D>::NODES]
+                    .iter()
+                    .all(|&a| r[a] != 0.0 && r[a] != 0.5);
+                if !own || momentum::fractions(fr, ndef, c).def[m] <= crate::step::interface::EMPTY
+                {
+                    continue;
+                }
+            } else if momentum::fractions(fr, ndef, c).def[m] <= crate::step::interface::EMPTY {
                 for blk in bc.chunks_mut(nsym) {
                     crate::material::set_identity::<D>(blk);
                 }
                 continue;
             }
-            let uv = grid.cell_velocities(u, &grid.cell_nodes(grid.cell_ijk(c)));
+            let uv = grid.cell_velocities(u, &nodes);
             for (g, dn) in grid.dn_gp.iter().enumerate().take(ng) {
                 // H = grad xi = I - grad u
                 let mut h = crate::step::walls::gradient(dn, &uv);
@@ -344,7 +569,10 @@ mod tests {
                 u[k][a_] = if inside { 7.0 } else { s[k] };
             }
         }
-        assert_eq!(fill_rigid(&grid, &kind, &mut u, &[bond], band, 1e-12), 0);
+        assert_eq!(
+            fill_rigid(&grid, &kind, &mut u, &[bond], band, 1e-12, None),
+            0
+        );
         for a_ in 0..grid.nnodes {
             for k in 0..2 {
                 assert!((u[k][a_] - s[k]).abs() < 1e-15, "{a_} {k}");
@@ -368,7 +596,10 @@ mod tests {
             u[1][a_] = e[1];
         }
         let before = u.clone();
-        assert_eq!(fill_rigid(&grid, &kind, &mut u, &[bond], band, 1e-12), 0);
+        assert_eq!(
+            fill_rigid(&grid, &kind, &mut u, &[bond], band, 1e-12, None),
+            0
+        );
         let (mut worst, mut ghosts) = (0.0f64, 0);
         for a_ in 0..grid.nnodes {
             let x = grid.node_pos(grid.node_ijk(a_));
@@ -432,7 +663,10 @@ mod tests {
         }
         let band = 2.0 * h;
         // every node within the band of the bore has rubber 2 cells inward: no fallback
-        assert_eq!(fill_rigid(&grid, &kind, &mut u, &[bond], band, 1e-12), 0);
+        assert_eq!(
+            fill_rigid(&grid, &kind, &mut u, &[bond], band, 1e-12, None),
+            0
+        );
         let mut worst = 0.0f64;
         for a_ in 0..grid.nnodes {
             let x = grid.node_pos(grid.node_ijk(a_));
@@ -449,6 +683,107 @@ mod tests {
             worst = worst.max(err / (s[0].hypot(s[1]) * d / l).max(1e-3 * h));
         }
         assert!(worst < 0.02, "worst error {worst}");
+    }
+
+    /// The continuation into a fluid: sources (role 1) left of a vertical interface carry a
+    /// linear map; the free nodes within 2 nodes right of it take it back within the
+    /// ridge's bias (measured 0.5 % of what a constant continuation would be off by), a
+    /// translation exactly, and nodes farther out keep theirs. Beside a fluid layer 3 nodes
+    /// wide between two rubber bodies translated apart, each node takes the nearer side's
+    /// translation exactly: the fit reads one side.
+    #[test]
+    fn continuation_into_a_fluid() {
+        let n = 32;
+        let h = 1e-3;
+        let grid = Grid::<2>::new([n, n], [h, h], [0.0, 0.0], [false, false]);
+        let i_of = |a: usize| grid.node_ijk(a)[0];
+        let roles: Vec<f64> = (0..grid.nnodes)
+            .map(|a| match i_of(a) {
+                0..=15 => 1.0,
+                16 => 0.5,
+                _ => 0.0,
+            })
+            .collect();
+        let mut ghosts = vec![];
+        // a linear map
+        let g = [[2e-2, -1e-2], [3e-2, 1.5e-2]];
+        let lin = |x: [f64; 2]| {
+            let f = |k: usize| 1e-4 + g[k][0] * x[0] + g[k][1] * x[1];
+            [f(0), f(1)]
+        };
+        let mut u = identity(&grid);
+        for a in 0..grid.nnodes {
+            let e = if i_of(a) <= 15 {
+                lin(grid.node_pos(grid.node_ijk(a)))
+            } else {
+                [7.0, 7.0]
+            };
+            u[0][a] = e[0];
+            u[1][a] = e[1];
+        }
+        assert_eq!(fill_fluid(&grid, &roles, &mut u, 2, &mut ghosts), 0);
+        let mut worst = 0.0f64;
+        for a in 0..grid.nnodes {
+            let ijk = grid.node_ijk(a);
+            if ijk[0] <= 15 {
+                continue;
+            }
+            if ijk[0] > 17 {
+                assert_eq!([u[0][a], u[1][a]], [7.0, 7.0]);
+                continue;
+            }
+            let x = grid.node_pos(ijk);
+            let e = lin(x);
+            let err = (u[0][a] - e[0]).hypot(u[1][a] - e[1]);
+            // a constant continuation from the interface is off by |G| d
+            let d = x[0] - 15.0 * h;
+            let constant = (g[0][0].hypot(g[1][0])) * d;
+            worst = worst.max(err / constant);
+        }
+        eprintln!("worst error {worst} of a constant continuation's");
+        assert!(
+            worst < 0.01,
+            "worst error {worst} of a constant continuation's"
+        );
+        // a translation
+        for a in 0..grid.nnodes {
+            let t = if i_of(a) <= 15 {
+                [1e-3, -2e-3]
+            } else {
+                [7.0, 7.0]
+            };
+            u[0][a] = t[0];
+            u[1][a] = t[1];
+        }
+        fill_fluid(&grid, &roles, &mut u, 2, &mut ghosts);
+        for a in 0..grid.nnodes {
+            if i_of(a) <= 17 {
+                assert!((u[0][a] - 1e-3).abs() < 1e-17 && (u[1][a] + 2e-3).abs() < 1e-17);
+            }
+        }
+        // a fluid layer of nodes 14..=16 between two bodies translated apart
+        let roles: Vec<f64> = (0..grid.nnodes)
+            .map(|a| {
+                if (14..=16).contains(&i_of(a)) {
+                    0.0
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        for a in 0..grid.nnodes {
+            let t = if i_of(a) < 15 { 1e-3 } else { -1e-3 };
+            u[0][a] = t;
+            u[1][a] = 0.0;
+        }
+        fill_fluid(&grid, &roles, &mut u, 2, &mut ghosts);
+        for a in 0..grid.nnodes {
+            match i_of(a) {
+                14 => assert!((u[0][a] - 1e-3).abs() < 1e-17, "{}", u[0][a]),
+                16 => assert!((u[0][a] + 1e-3).abs() < 1e-17, "{}", u[0][a]),
+                _ => {}
+            }
+        }
     }
 
     /// The adjugate of a symmetric positive definite matrix times the matrix is det I.
