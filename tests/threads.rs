@@ -112,4 +112,11 @@ fn reference_map_gives_the_same_bits() {
     let b = run_with("annulus-elastic", &sets, 3);
     assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3);
     assert!(a.3[0] != 0.0);
+    // beside a fluid (B carried in the interface band, the map continued into the fluid)
+    let mut sets = vec![format!("grid.cells={CELLS}")];
+    sets.extend(eulerbush::verify::map_sets());
+    let a = run_with("rubber-pocket", &sets, 1);
+    let b = run_with("rubber-pocket", &sets, 3);
+    assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.4 == b.4);
+    assert!(a.3[0] != 0.0);
 }

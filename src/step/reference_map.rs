@@ -199,8 +199,11 @@ pub fn fill_rigid<const D: usize>(
 
 /// A node counts as the elastic material's own (a source of [`fill_fluid`]'s fits, and a
 /// node a cell's B from the map may read beside a fluid) where every cell around it holds
-/// the material in at least this share of its deformable volume.
-pub const PURE: f64 = 1.0 - 1e-6;
+/// the material in at least this share of its deformable volume. Not 1 - 1e-6: the
+/// direction-split fluxes leave fluid wisps of 1e-5 and more in rubber cells next to the
+/// interface, and with that bound the fluid pocket's inner wall had nodes with no node of
+/// their own within two (9255 fallbacks in 10063 steps, against 1084 with 0.99).
+pub const PURE: f64 = 0.99;
 
 /// The nodes' roles beside a fluid, into `out`: 1 for a free node all of whose cells with
 /// deformable volume hold the elastic material `m` in at least the share [`PURE`] (its
