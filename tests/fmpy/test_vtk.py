@@ -75,3 +75,44 @@ def test_vtk_series_reads_back_in_vtk(tmp_path):
         assert np.all(np.isfinite(vm)) and np.all(vm >= 0)
         if t > 0:
             assert vm.max() > 0
+
+
+def test_vtk_map_displacement(tmp_path):
+    """With a reference map the series carries the map's displacement u = x - xi at the
+    points: deep in the shaft (more than the extension's band of two cells) it is the
+    shaft's displacement since the start, A sin(w t) along x, deep in the housing 0, and
+    without a map the array is absent."""
+    amp, freq, end, n = 5e-3, 200.0, 6e-4, 32
+    h = 0.064 / n
+    p = subprocess.run([EXE, "run", "annulus-elastic", "--set", f"grid.cells={n}", "--set", f"time.end={end}",
+                        "--set", "drive.ramp_periods=0", "--set", f"drive.amplitude={amp}",
+                        "--set", 'solver.strain="reference-map"', "--vtk", "100", "--quiet",
+                        "--out", str(tmp_path)], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    sets = ET.parse(tmp_path / "vtk" / "annulus-elastic.pvd").getroot().findall("./Collection/DataSet")
+    assert len(sets) >= 3
+    for d in sets:
+        t = float(d.get("timestep"))
+        r = vtk.vtkXMLImageDataReader()
+        r.SetFileName(str(tmp_path / "vtk" / d.get("file")))
+        r.Update()
+        img = r.GetOutput()
+        u = vtk_to_numpy(img.GetPointData().GetArray("map_displacement"))
+        ox, oy, _ = img.GetOrigin()
+        ii, jj = np.meshgrid(np.arange(n + 1), np.arange(n + 1))
+        x, y = ox + h * ii.ravel(), oy + h * jj.ravel()
+        xs = amp * np.sin(2 * np.pi * freq * t)
+        deep_shaft = np.hypot(x - xs, y) < 0.010 - 2.5 * h
+        deep_housing = np.hypot(x, y) > 0.030 + 2.5 * h
+        assert deep_shaft.sum() > 5 and deep_housing.sum() > 50
+        assert np.allclose(u[deep_shaft, 0], xs, rtol=0, atol=1e-15)
+        assert np.all(u[deep_shaft, 1:] == 0.0)
+        assert np.all(u[deep_housing] == 0.0)
+    p = subprocess.run([EXE, "run", "annulus-elastic", "--set", f"grid.cells={n}", "--set", "time.end=1e-5",
+                        "--vtk", "100", "--quiet", "--out", str(tmp_path / "b")], capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    r = vtk.vtkXMLImageDataReader()
+    last = ET.parse(tmp_path / "b" / "vtk" / "annulus-elastic.pvd").getroot().findall("./Collection/DataSet")[-1]
+    r.SetFileName(str(tmp_path / "b" / "vtk" / last.get("file")))
+    r.Update()
+    assert r.GetOutput().GetPointData().GetArray("map_displacement") is None
