@@ -91,8 +91,9 @@ pub struct RunStats {
     /// Rigid nodes near a surface where the reference map could not be extended across it
     /// (no rubber 2 to 4 cells out along the normal) and took the body's own map.
     pub map_extension_fallbacks: u64,
-    /// Free nodes beside a fluid, of cells holding the rubber, with no rubber node within 2
-    /// nodes to continue the map from: they kept their advected map (node-steps).
+    /// Free nodes beside a fluid, of cells holding the rubber, with no node of the rubber's
+    /// own within 2 nodes to continue the map from: they kept their advected map
+    /// (node-steps; no stress reads them while they are not the rubber's own).
     pub map_fluid_fallbacks: u64,
     /// Pressure solves that ended above their tolerance (iteration cap or CG breakdown).
     pub poisson_unconverged: u64,
@@ -1025,15 +1026,11 @@ impl<const D: usize> Sim<D> {
             // budget books what that changes as transport
             let t_s = Instant::now();
             let before = on.then(|| energy::elastic(&self.grid, &self.mats, rule, &self.fields));
-            let m = self
-                .mats
-                .iter()
-                .position(|m| m.is_elastic())
-                .expect("an elastic material");
-            let (g, kind) = (&self.grid, &self.work.kind);
-            let roles = &mut self.work.map_share;
-            reference_map::node_roles(g, kind, &self.fields, self.mats.len(), m, roles);
-            let folds = reference_map::set_b(g, &self.mats, &mut self.fields, Some(&roles[..]));
+            // the roles the map was advected and continued with (a node fitted then is not
+            // read now, whatever the shaft's move did to its cells; each cell's own purity
+            // is tested with the fractions of t1)
+            let roles = &self.work.map_share[..];
+            let folds = reference_map::set_b(&self.grid, &self.mats, &mut self.fields, Some(roles));
             self.stats.map_folds += folds;
             if let Some(before) = before {
                 ee[2] += energy::elastic(&self.grid, &self.mats, rule, &self.fields) - before;

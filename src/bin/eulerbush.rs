@@ -264,7 +264,7 @@ fn command(cmd: Cmd) -> Result<(), Error> {
             }
             if o.stats.map_fluid_fallbacks > 0 {
                 eprintln!(
-                    "warning: the reference map could not be continued into the fluid at {} node-steps (nodes of cells holding rubber with no node of pure rubber within 2 nodes: a rubber wall or fragment thinner than the grid resolves; reference_map_fluid_fallbacks in summary.json): those nodes kept their advected map, which the rubber's stencils then read",
+                    "note: the reference map could not be continued into the fluid at {} node-steps (nodes of cells holding rubber with no node of the rubber's own within 2 nodes: a rubber wall or fragment thinner than the grid resolves; reference_map_fluid_fallbacks in summary.json). No stress and no stencil of the rubber's nodes reads them while they are not the rubber's own; they keep their advected map, which a node starts from if the rubber covers it",
                     o.stats.map_fluid_fallbacks
                 );
             }

@@ -876,7 +876,7 @@ impl Instance {
         let backup = sim.clone();
         let defects0 = {
             let st = sim.stats();
-            st.map_folds + st.map_extension_fallbacks + st.map_fluid_fallbacks
+            st.map_folds + st.map_extension_fallbacks
         };
         sim.set_motion(motion);
         let t0 = self.dy.time;
@@ -947,7 +947,9 @@ impl Instance {
         self.dy.coupling.deriv_axes = [false; 2];
         let rep = sim.last();
         let st = sim.stats();
-        let defects = st.map_folds + st.map_extension_fallbacks + st.map_fluid_fallbacks - defects0;
+        // (the fluid side's fallbacks are in the run's statistics, not a warning: no
+        // stress reads those nodes while they are not the rubber's own)
+        let defects = st.map_folds + st.map_extension_fallbacks - defects0;
         self.dy.dt = rep.dt;
         self.dy.div_max = rep.div_max;
         self.dy.substeps = n;
@@ -957,7 +959,7 @@ impl Instance {
                 Status::Warning,
                 "logStatusWarning",
                 format!(
-                    "fmi2DoStep from t = {t0} with h = {h}: the reference map folded or could not be extended at {defects} places (see reference_map_folds, reference_map_extension_fallbacks and reference_map_fluid_fallbacks of a run: the grid is too coarse for the strain at the rigid surfaces or for a rubber wall beside the fluid)"
+                    "fmi2DoStep from t = {t0} with h = {h}: the reference map folded or could not be extended across a rigid surface at {defects} places (B kept from the step before at a fold, the body's own map at an extension's fallback; the grid is too coarse for the strain at the rigid surfaces)"
                 ),
             );
         }

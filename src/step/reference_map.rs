@@ -103,9 +103,10 @@ impl Bond {
 /// is the secant (u(q) - u(p)) / delta to q = p + delta n in the rubber (n the normal into
 /// the rubber; delta the first of 2, 3 or 4 cells whose interpolation cell holds no rigid
 /// node; u(q) bilinear), and a node at depth d below p takes u(p) - d (u(q) - u(p)) /
-/// delta. Beside a fluid (`roles` from [`node_roles`]) the interpolation cell's nodes must
-/// also be the material's own (role 1), whose map is the rubber's: a q in the fluid would
-/// make the cut cells' stress read a map that no node's motion restores. Where no such
+/// delta. Beside a fluid (`roles` from [`node_roles`], after [`fill_fluid`]) the
+/// interpolation cell's nodes must also be the material's own or fitted from its own: a q
+/// on a node that kept the fluid's advected map would carry the fluid's motion into the
+/// cut cells' stress. Where no such
 /// q exists (another rigid body, a fluid or the grid's edge within 4 cells) the node takes
 /// the body's own map, and is counted in the return value. Fixed nodes of
 /// walls take u = 0; free nodes and those of moving walls keep theirs.
@@ -163,7 +164,7 @@ pub fn fill_rigid<const D: usize>(
             if let Some((nodes, w)) = cell_at(grid, q, ijk) {
                 let clear = nodes.iter().all(|&c| {
                     let xc = grid.node_pos(grid.node_ijk(c));
-                    !rigid_at([xc[0], xc[1]]) && roles.is_none_or(|r| r[c] >= 0.5)
+                    !rigid_at([xc[0], xc[1]]) && roles.is_none_or(|r| r[c] >= FITTED)
                 });
                 if clear {
                     found = Some((delta, nodes, w));
@@ -204,6 +205,9 @@ pub fn fill_rigid<const D: usize>(
 /// interface, and with that bound the fluid pocket's inner wall had nodes with no node of
 /// their own within two (9255 fallbacks in 10063 steps, against 1084 with 0.99).
 pub const PURE: f64 = 0.99;
+
+/// The role [`fill_fluid`] gives the nodes it fitted.
+pub const FITTED: f64 = 0.75;
 
 /// The nodes' roles beside a fluid, into `out`: 1 for a free node all of whose cells with
 /// deformable volume hold the elastic material `m` in at least the share [`PURE`] (its
@@ -269,14 +273,19 @@ pub fn node_roles<const D: usize>(
 ///
 /// No cell's B from the map reads a node while it is fitted (beside a fluid, [`set_b`]
 /// sets B only in cells whose free nodes are all the material's own): a stress that read a
-/// node whose map is not the integral of its own velocity would not restore it (an
+/// free node whose map is not the integral of its own velocity would not restore it (an
 /// earlier version that did went unstable within a hundred steps at a fluid pocket's
-/// corner). A fitted node that the material later covers starts from its fit. Nodes of
-/// cells with more than a trace of the material and no source within reach keep their
-/// advected map and are counted in the return value. `ghosts` is scratch.
+/// corner). The rigid surfaces' extension may take its secant point on fitted nodes
+/// ([`fill_rigid`]): their values are fresh fits of the material's own every step, and the
+/// ghost nodes it sets move with their body. A fitted node that the material later covers
+/// starts from its fit. The fitted nodes are marked [`FITTED`] in `roles`. Nodes of cells
+/// with more than a trace of the material and no source within reach keep their advected
+/// map and are counted in the return value; no stencil of a source reaches them (the
+/// stencils reach 2 nodes along each axis, `reach` is 2) and no stress reads them while
+/// they are not the material's own. `ghosts` is scratch.
 pub fn fill_fluid<const D: usize>(
     grid: &Grid<D>,
-    roles: &[f64],
+    roles: &mut [f64],
     u: &mut [Vec<f64>; D],
     reach: usize,
     ghosts: &mut Vec<(usize, [f64; D])>,
@@ -284,6 +293,9 @@ pub fn fill_fluid<const D: usize>(
     const RIDGE: f64 = 1e-3;
     const CLUSTER: f64 = 2.0;
     let hmax = grid.h.iter().fold(0.0f64, |a, &b| a.max(b));
+    let hmin = grid.h.iter().fold(f64::INFINITY, |a, &b| a.min(b));
+    // the cluster's radius in nodes along the finest axis
+    let cluster_nodes = (CLUSTER * hmax / hmin - 1e-9).ceil() as usize;
     ghosts.clear();
     let mut fallbacks = 0;
     let mut ijk = [0usize; D];
@@ -336,7 +348,7 @@ pub fn fill_fluid<const D: usize>(
         let (mut sw, mut sd, mut sdd) = (0.0, [0.0; D], [[0.0; D]; D]);
         let (mut su, mut sud) = ([0.0; D], [[0.0; D]; D]);
         if let Some((_, d0)) = near {
-            visit(reach + CLUSTER as usize, &mut |bi, d| {
+            visit(reach + cluster_nodes, &mut |bi, d| {
                 let e2: f64 = (0..D).map(|k| (d[k] - d0[k]).powi(2)).sum();
                 if e2 > CLUSTER * CLUSTER {
                     return;
@@ -388,6 +400,7 @@ pub fn fill_fluid<const D: usize>(
         for k in 0..D {
             u[k][a] = g[k];
         }
+        roles[a] = FITTED;
     }
     fallbacks
 }
@@ -460,13 +473,16 @@ pub fn set_b<const D: usize>(
             // under the concentrated rule carries no stress from the extension inside a body
             let nodes = grid.cell_nodes(grid.cell_ijk(c));
             if let Some(r) = roles {
-                // beside a fluid: only where every free node is the material's own, the
-                // others keep the B their transport gave them
+                // beside a fluid: only a cell that is itself the material's (at PURE) and
+                // whose free nodes are all its own (rigid nodes, -1, carry the extension
+                // across the surface); the others keep the B their transport gave them
+                let f = momentum::fractions(fr, ndef, c);
+                let pure = f.def[m] > crate::step::interface::EMPTY
+                    && f.def[m] >= PURE * (f.def[0] + f.def[1]);
                 let own = nodes[..Grid::<D>::NODES]
                     .iter()
-                    .all(|&a| r[a] != 0.0 && r[a] != 0.5);
-                if !own || momentum::fractions(fr, ndef, c).def[m] <= crate::step::interface::EMPTY
-                {
+                    .all(|&a| r[a] == 1.0 || r[a] == -1.0);
+                if !(pure && own) {
                     continue;
                 }
             } else if momentum::fractions(fr, ndef, c).def[m] <= crate::step::interface::EMPTY {
@@ -691,16 +707,17 @@ mod tests {
     /// The continuation into a fluid: sources (role 1) left of a vertical interface carry a
     /// linear map; the free nodes within 2 nodes right of it take it back within the
     /// ridge's bias (measured 0.5 % of what a constant continuation would be off by), a
-    /// translation exactly, and nodes farther out keep theirs. Beside a fluid layer 3 nodes
-    /// wide between two rubber bodies translated apart, each node takes the nearer side's
-    /// translation exactly: the fit reads one side.
+    /// translation exactly, and nodes farther out keep theirs; the fitted nodes are marked
+    /// [`FITTED`]. Beside a fluid layer 3 nodes wide between two rubber bodies translated
+    /// apart, each node next to a side takes that side's translation: the fit reads one
+    /// side.
     #[test]
     fn continuation_into_a_fluid() {
         let n = 32;
         let h = 1e-3;
         let grid = Grid::<2>::new([n, n], [h, h], [0.0, 0.0], [false, false]);
         let i_of = |a: usize| grid.node_ijk(a)[0];
-        let roles: Vec<f64> = (0..grid.nnodes)
+        let mut roles: Vec<f64> = (0..grid.nnodes)
             .map(|a| match i_of(a) {
                 0..=15 => 1.0,
                 16 => 0.5,
@@ -724,7 +741,18 @@ mod tests {
             u[0][a] = e[0];
             u[1][a] = e[1];
         }
-        assert_eq!(fill_fluid(&grid, &roles, &mut u, 2, &mut ghosts), 0);
+        let before = roles.clone();
+        assert_eq!(fill_fluid(&grid, &mut roles, &mut u, 2, &mut ghosts), 0);
+        // the fitted nodes are marked so
+        for a in 0..grid.nnodes {
+            let want = if (16..=17).contains(&i_of(a)) {
+                FITTED
+            } else {
+                before[a]
+            };
+            assert_eq!(roles[a], want);
+        }
+        roles.copy_from_slice(&before);
         let mut worst = 0.0f64;
         for a in 0..grid.nnodes {
             let ijk = grid.node_ijk(a);
@@ -758,14 +786,14 @@ mod tests {
             u[0][a] = t[0];
             u[1][a] = t[1];
         }
-        fill_fluid(&grid, &roles, &mut u, 2, &mut ghosts);
+        fill_fluid(&grid, &mut roles, &mut u, 2, &mut ghosts);
         for a in 0..grid.nnodes {
             if i_of(a) <= 17 {
                 assert!((u[0][a] - 1e-3).abs() < 1e-17 && (u[1][a] + 2e-3).abs() < 1e-17);
             }
         }
         // a fluid layer of nodes 14..=16 between two bodies translated apart
-        let roles: Vec<f64> = (0..grid.nnodes)
+        let mut roles: Vec<f64> = (0..grid.nnodes)
             .map(|a| {
                 if (14..=16).contains(&i_of(a)) {
                     0.0
@@ -775,11 +803,15 @@ mod tests {
             })
             .collect();
         for a in 0..grid.nnodes {
-            let t = if i_of(a) < 15 { 1e-3 } else { -1e-3 };
+            let t = match i_of(a) {
+                0..=13 => 1e-3,
+                14..=16 => 7.0,
+                _ => -1e-3,
+            };
             u[0][a] = t;
             u[1][a] = 0.0;
         }
-        fill_fluid(&grid, &roles, &mut u, 2, &mut ghosts);
+        fill_fluid(&grid, &mut roles, &mut u, 2, &mut ghosts);
         for a in 0..grid.nnodes {
             match i_of(a) {
                 14 => assert!((u[0][a] - 1e-3).abs() < 1e-17, "{}", u[0][a]),
