@@ -144,8 +144,8 @@ pub struct Work<const D: usize> {
     pub fcell: Vec<f64>,
     /// Per cell: bit 0 it holds deformable material, bit 1 it touches the shaft.
     pub cell_flag: Vec<u8>,
-    /// Per node, the elastic material's share of the deformable volume around it (a
-    /// reference map beside a fluid only; empty otherwise).
+    /// Per node, its role for a reference map beside a fluid (the rubber's own, fitted,
+    /// and so on: [`crate::step::reference_map::node_roles`]); empty otherwise.
     pub map_share: Vec<f64>,
     /// The reference map's fitted values before they are written (scratch of
     /// [`crate::step::reference_map::fill_fluid`]).
