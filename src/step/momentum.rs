@@ -175,8 +175,12 @@ pub fn cut_cell_step<const D: usize>(
     let moduli_of = |c: usize| {
         let fr = fractions(fields, ndef, c);
         let [g, mu, rho] = cell_moduli(&rule, mats, &fr, 0.0);
-        let rigid_share = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
-        let mix = cell_moduli(&rule, mats, &fr, rigid_share)[2];
+        // the mixture density, summed in cell_moduli's order from the rigid share (the
+        // same bits as cell_moduli with rho0 = that share, without its weights again)
+        let mut mix = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
+        for (m, mat) in mats.iter().enumerate() {
+            mix += fr.def[m] * mat.density;
+        }
         // the edge rule's scales multiply the stiffness of the scaled edges' terms
         let s2 = edges.max_scale(c).powi(2);
         [g * s2, mu * s2, if rigid.on_free { mix } else { rho }, mix]
