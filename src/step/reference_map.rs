@@ -821,6 +821,64 @@ mod tests {
         }
     }
 
+    /// The continuation in a 3D slab periodic in z, 2 cells thick (the box wraps across the
+    /// seam and meets each source more than once): a map linear in x and y with no z
+    /// dependence is continued within 1 % of a constant continuation's error, with the same
+    /// value on both z layers, and u_z stays 0.
+    #[test]
+    fn continuation_in_a_periodic_slab() {
+        let (n, h) = (16, 1e-3);
+        let grid = Grid::<3>::new([n, n, 2], [h, h, h], [0.0; 3], [false, false, true]);
+        let i_of = |a: usize| grid.node_ijk(a)[0];
+        let mut roles: Vec<f64> = (0..grid.nnodes)
+            .map(|a| match i_of(a) {
+                0..=7 => 1.0,
+                8 => 0.5,
+                _ => 0.0,
+            })
+            .collect();
+        let g = [[2e-2, -1e-2], [3e-2, 1.5e-2]];
+        let lin = |x: [f64; 3]| {
+            let f = |k: usize| 1e-4 + g[k][0] * x[0] + g[k][1] * x[1];
+            [f(0), f(1), 0.0]
+        };
+        let mut u: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.nnodes]);
+        for a in 0..grid.nnodes {
+            let e = if i_of(a) <= 7 {
+                lin(grid.node_pos(grid.node_ijk(a)))
+            } else {
+                [7.0; 3]
+            };
+            for k in 0..3 {
+                u[k][a] = e[k];
+            }
+        }
+        let mut ghosts = vec![];
+        assert_eq!(fill_fluid(&grid, &mut roles, &mut u, 2, &mut ghosts), 0);
+        let mut worst = 0.0f64;
+        for a in 0..grid.nnodes {
+            let ijk = grid.node_ijk(a);
+            if !(8..=9).contains(&ijk[0]) {
+                continue;
+            }
+            let x = grid.node_pos(ijk);
+            let e = lin(x);
+            assert!(u[2][a].abs() < 1e-18, "u_z {}", u[2][a]);
+            let err = (u[0][a] - e[0]).hypot(u[1][a] - e[1]);
+            let constant = g[0][0].hypot(g[1][0]) * (x[0] - 7.0 * h);
+            worst = worst.max(err / constant);
+            let mut other = ijk;
+            other[2] = 1 - ijk[2];
+            let b = grid.node_index(other);
+            assert!((u[0][a] - u[0][b]).abs() < 1e-18 && (u[1][a] - u[1][b]).abs() < 1e-18);
+        }
+        eprintln!("3D: worst error {worst} of a constant continuation's");
+        assert!(
+            worst < 0.01,
+            "worst error {worst} of a constant continuation's"
+        );
+    }
+
     /// The adjugate of a symmetric positive definite matrix times the matrix is det I.
     #[test]
     fn adjugate_is_det_times_inverse() {
