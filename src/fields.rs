@@ -146,7 +146,7 @@ pub struct Work<const D: usize> {
     pub cell_flag: Vec<u8>,
     /// Per node, its role for a reference map beside a fluid (the rubber's own, fitted,
     /// and so on: [`crate::step::reference_map::node_roles`]); empty otherwise.
-    pub map_share: Vec<f64>,
+    pub map_roles: Vec<crate::step::reference_map::Role>,
     /// The reference map's fitted values before they are written (scratch of
     /// [`crate::step::reference_map::fill_fluid`]).
     pub map_ghosts: Vec<(usize, [f64; D])>,
@@ -167,7 +167,7 @@ impl<const D: usize> Work<D> {
             // sized by the parallel assembly when it first runs
             fcell: vec![],
             cell_flag: vec![],
-            map_share: vec![],
+            map_roles: vec![],
             map_ghosts: vec![],
         }
     }
@@ -182,9 +182,9 @@ impl<const D: usize> Work<D> {
         8 * (self.mass.len() * (1 + 2 * D)
             + 2 * self.rho.len()
             + self.qtmp.len()
-            + self.fcell.len()
-            + self.map_share.len())
+            + self.fcell.len())
             + self.kind.len() * 2
             + self.cell_flag.len()
+            + self.map_roles.len()
     }
 }

@@ -436,15 +436,15 @@ impl<const D: usize> Sim<D> {
             // reads it
             let m = self.mats.iter().position(|m| m.is_elastic());
             let m = m.expect("a reference map has an elastic material");
-            let share = &mut self.work.map_share;
-            reference_map::node_roles(g, &self.work.kind, &self.fields, self.mats.len(), m, share);
+            let roles = &mut self.work.map_roles;
+            reference_map::node_roles(g, &self.work.kind, &self.fields, self.mats.len(), m, roles);
             let u = self.fields.map_u.as_mut().expect("checked above");
             // the third-order stencils of the sources reach two nodes upstream
             self.stats.map_fluid_fallbacks +=
-                reference_map::fill_fluid(g, share, u, 2, &mut self.work.map_ghosts);
+                reference_map::fill_fluid(g, roles, u, 2, &mut self.work.map_ghosts);
         }
         let u = self.fields.map_u.as_mut().expect("checked above");
-        let roles = (!self.fields.phi.is_empty()).then_some(&self.work.map_share[..]);
+        let roles = (!self.fields.phi.is_empty()).then_some(&self.work.map_roles[..]);
         self.stats.map_extension_fallbacks +=
             reference_map::fill_rigid(g, &self.work.kind, u, &bonds, band, snap, roles);
         courant
@@ -1029,23 +1029,26 @@ impl<const D: usize> Sim<D> {
             // the roles the map was advected and continued with (a node fitted then is not
             // read now, whatever the shaft's move did to its cells; each cell's own purity
             // is tested with the fractions of t1)
-            let roles = &self.work.map_share[..];
+            let roles = &self.work.map_roles[..];
             let folds = reference_map::set_b(&self.grid, &self.mats, &mut self.fields, Some(roles));
             self.stats.map_folds += folds;
             if let Some(before) = before {
-                ee[2] += energy::elastic(&self.grid, &self.mats, rule, &self.fields) - before;
+                let after = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
+                ee[2] += after - before;
+                ee[3] = after;
             }
             t_map = t_s.elapsed().as_secs_f64();
         }
         self.refresh_cut_cell_dt();
         if on {
             ek[3] = self.kinetic_energy();
-            // (with a map, B and the fractions are those ee[2] was measured with)
-            ee[3] = if mapped {
-                ee[2]
-            } else {
-                energy::elastic(&self.grid, &self.mats, rule, &self.fields)
-            };
+            // (with a map, B and the fractions are those ee[2] was measured with; beside a
+            // fluid, ee[3] was measured after B from the map, above)
+            if mapped {
+                ee[3] = ee[2];
+            } else if !hybrid {
+                ee[3] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
+            }
             // the shaft's displacement over the step, by the velocity at t0 where the
             // reaction force is, as the fit pairs them (the left-point x1 - x0 would add
             // -K dt / 2 to the work's C: at 0.1 mm and 64 cells -2310 N s/m, against a

@@ -117,7 +117,7 @@ pub fn fill_rigid<const D: usize>(
     bonds: &[Bond],
     band: f64,
     snap: f64,
-    roles: Option<&[f64]>,
+    roles: Option<&[Role]>,
 ) -> u64 {
     let hmax = grid.h[0].max(grid.h[1]);
     let rigid_at = |x: [f64; 2]| bonds.iter().any(|b| b.depth(x) > -snap);
@@ -164,7 +164,8 @@ pub fn fill_rigid<const D: usize>(
             if let Some((nodes, w)) = cell_at(grid, q, ijk) {
                 let clear = nodes.iter().all(|&c| {
                     let xc = grid.node_pos(grid.node_ijk(c));
-                    !rigid_at([xc[0], xc[1]]) && roles.is_none_or(|r| r[c] >= FITTED)
+                    !rigid_at([xc[0], xc[1]])
+                        && roles.is_none_or(|r| matches!(r[c], Role::Own | Role::Fitted))
                 });
                 if clear {
                     found = Some((delta, nodes, w));
@@ -206,30 +207,40 @@ pub fn fill_rigid<const D: usize>(
 /// their own within two (9255 fallbacks in 10063 steps, against 1084 with 0.99).
 pub const PURE: f64 = 0.99;
 
-/// The role [`fill_fluid`] gives the nodes it fitted.
-pub const FITTED: f64 = 0.75;
+/// What a node is to the reference map beside a fluid ([`node_roles`], [`fill_fluid`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Role {
+    /// A node of a rigid body or a wall (its map is set by [`fill_rigid`] or fixed).
+    Rigid,
+    /// A free node of no cell holding more than a trace of the elastic material.
+    Fluid,
+    /// A free node of a cell holding more than a trace of it, but not its own.
+    Trace,
+    /// A node that [`fill_fluid`] took from the fit of the material's own nodes.
+    Fitted,
+    /// A free node all of whose cells with deformable volume hold the elastic material in
+    /// at least the share [`PURE`]: its map is advected with the material's own velocity.
+    Own,
+}
 
-/// The nodes' roles beside a fluid, into `out`: 1 for a free node all of whose cells with
-/// deformable volume hold the elastic material `m` in at least the share [`PURE`] (its
-/// map is advected with the material's own velocity), 0.5 for another free node of a cell
-/// holding more than a trace of it, 0 for any other free node, -1 for the nodes of rigid
-/// bodies and walls.
+/// The nodes' roles beside a fluid, into `out` (see [`Role`]; `m` the elastic material):
+/// [`Role::Own`], [`Role::Trace`], [`Role::Fluid`] or [`Role::Rigid`].
 pub fn node_roles<const D: usize>(
     grid: &Grid<D>,
     kind: &[u8],
     fields: &Fields<D>,
     ndef: usize,
     m: usize,
-    out: &mut Vec<f64>,
+    out: &mut Vec<Role>,
 ) {
     use crate::step::interface::EMPTY;
-    out.resize(grid.nnodes, -1.0);
+    out.resize(grid.nnodes, Role::Rigid);
     let mut ijk = [0usize; D];
     for (a, o) in out.iter_mut().enumerate() {
         if a > 0 {
             grid.next_node(&mut ijk);
         }
-        *o = -1.0;
+        *o = Role::Rigid;
         if kind[a] != FREE {
             continue;
         }
@@ -246,11 +257,11 @@ pub fn node_roles<const D: usize>(
             pure &= f.def[m] >= PURE * all;
         }
         *o = if any && pure {
-            1.0
+            Role::Own
         } else if touches {
-            0.5
+            Role::Trace
         } else {
-            0.0
+            Role::Fluid
         };
     }
 }
@@ -278,14 +289,14 @@ pub fn node_roles<const D: usize>(
 /// corner). The rigid surfaces' extension may take its secant point on fitted nodes
 /// ([`fill_rigid`]): their values are fresh fits of the material's own every step, and the
 /// ghost nodes it sets move with their body. A fitted node that the material later covers
-/// starts from its fit. The fitted nodes are marked [`FITTED`] in `roles`. Nodes of cells
+/// starts from its fit. The fitted nodes are marked [`Role::Fitted`] in `roles`. Nodes of cells
 /// with more than a trace of the material and no source within reach keep their advected
 /// map and are counted in the return value; no stencil of a source reaches them (the
 /// stencils reach 2 nodes along each axis, `reach` is 2) and no stress reads them while
 /// they are not the material's own. `ghosts` is scratch.
 pub fn fill_fluid<const D: usize>(
     grid: &Grid<D>,
-    roles: &mut [f64],
+    roles: &mut [Role],
     u: &mut [Vec<f64>; D],
     reach: usize,
     ghosts: &mut Vec<(usize, [f64; D])>,
@@ -304,7 +315,7 @@ pub fn fill_fluid<const D: usize>(
             grid.next_node(&mut ijk);
         }
         let role = roles[a];
-        if !(0.0..1.0).contains(&role) {
+        if !matches!(role, Role::Fluid | Role::Trace) {
             continue;
         }
         // the sources in the box of radius `rad` nodes around the node, with their offsets
@@ -330,7 +341,7 @@ pub fn fill_fluid<const D: usize>(
                     d[k] = off as f64 * grid.h[k] / hmax;
                 }
                 let bi = grid.node_index(b);
-                if roles[bi] >= 1.0 {
+                if roles[bi] == Role::Own {
                     f(bi, d);
                 }
             }
@@ -367,7 +378,7 @@ pub fn fill_fluid<const D: usize>(
             });
         }
         if sw == 0.0 {
-            if role > 0.0 {
+            if role == Role::Trace {
                 fallbacks += 1;
             }
             continue;
@@ -400,7 +411,7 @@ pub fn fill_fluid<const D: usize>(
         for k in 0..D {
             u[k][a] = g[k];
         }
-        roles[a] = FITTED;
+        roles[a] = Role::Fitted;
     }
     fallbacks
 }
@@ -451,7 +462,7 @@ pub fn set_b<const D: usize>(
     grid: &Grid<D>,
     mats: &[Material],
     fields: &mut Fields<D>,
-    roles: Option<&[f64]>,
+    roles: Option<&[Role]>,
 ) -> u64 {
     let folds = std::sync::atomic::AtomicU64::new(0);
     let (ng, nsym, ndef) = (Grid::<D>::GPS, Grid::<D>::SYM, mats.len());
@@ -474,14 +485,14 @@ pub fn set_b<const D: usize>(
             let nodes = grid.cell_nodes(grid.cell_ijk(c));
             if let Some(r) = roles {
                 // beside a fluid: only a cell that is itself the material's (at PURE) and
-                // whose free nodes are all its own (rigid nodes, -1, carry the extension
+                // whose free nodes are all its own (rigid nodes carry the extension
                 // across the surface); the others keep the B their transport gave them
                 let f = momentum::fractions(fr, ndef, c);
                 let pure = f.def[m] > crate::step::interface::EMPTY
                     && f.def[m] >= PURE * (f.def[0] + f.def[1]);
                 let own = nodes[..Grid::<D>::NODES]
                     .iter()
-                    .all(|&a| r[a] == 1.0 || r[a] == -1.0);
+                    .all(|&a| matches!(r[a], Role::Own | Role::Rigid));
                 if !(pure && own) {
                     continue;
                 }
@@ -704,11 +715,11 @@ mod tests {
         assert!(worst < 0.02, "worst error {worst}");
     }
 
-    /// The continuation into a fluid: sources (role 1) left of a vertical interface carry a
+    /// The continuation into a fluid: sources (their own nodes) left of a vertical interface carry a
     /// linear map; the free nodes within 2 nodes right of it take it back within the
     /// ridge's bias (measured 0.5 % of what a constant continuation would be off by), a
     /// translation exactly, and nodes farther out keep theirs; the fitted nodes are marked
-    /// [`FITTED`]. Beside a fluid layer 3 nodes wide between two rubber bodies translated
+    /// [`Role::Fitted`]. Beside a fluid layer 3 nodes wide between two rubber bodies translated
     /// apart, each node next to a side takes that side's translation: the fit reads one
     /// side.
     #[test]
@@ -717,11 +728,11 @@ mod tests {
         let h = 1e-3;
         let grid = Grid::<2>::new([n, n], [h, h], [0.0, 0.0], [false, false]);
         let i_of = |a: usize| grid.node_ijk(a)[0];
-        let mut roles: Vec<f64> = (0..grid.nnodes)
+        let mut roles: Vec<Role> = (0..grid.nnodes)
             .map(|a| match i_of(a) {
-                0..=15 => 1.0,
-                16 => 0.5,
-                _ => 0.0,
+                0..=15 => Role::Own,
+                16 => Role::Trace,
+                _ => Role::Fluid,
             })
             .collect();
         let mut ghosts = vec![];
@@ -746,7 +757,7 @@ mod tests {
         // the fitted nodes are marked so
         for a in 0..grid.nnodes {
             let want = if (16..=17).contains(&i_of(a)) {
-                FITTED
+                Role::Fitted
             } else {
                 before[a]
             };
@@ -793,12 +804,12 @@ mod tests {
             }
         }
         // a fluid layer of nodes 14..=16 between two bodies translated apart
-        let mut roles: Vec<f64> = (0..grid.nnodes)
+        let mut roles: Vec<Role> = (0..grid.nnodes)
             .map(|a| {
                 if (14..=16).contains(&i_of(a)) {
-                    0.0
+                    Role::Fluid
                 } else {
-                    1.0
+                    Role::Own
                 }
             })
             .collect();
@@ -830,11 +841,11 @@ mod tests {
         let (n, h) = (16, 1e-3);
         let grid = Grid::<3>::new([n, n, 2], [h, h, h], [0.0; 3], [false, false, true]);
         let i_of = |a: usize| grid.node_ijk(a)[0];
-        let mut roles: Vec<f64> = (0..grid.nnodes)
+        let mut roles: Vec<Role> = (0..grid.nnodes)
             .map(|a| match i_of(a) {
-                0..=7 => 1.0,
-                8 => 0.5,
-                _ => 0.0,
+                0..=7 => Role::Own,
+                8 => Role::Trace,
+                _ => Role::Fluid,
             })
             .collect();
         let g = [[2e-2, -1e-2], [3e-2, 1.5e-2]];
