@@ -40,9 +40,12 @@ struct Level<const D: usize> {
     /// the coarse cell), so that the face's conductance goes into the coarse one.
     face_out: Vec<u8>,
     diag: Vec<f64>,
-    x: Vec<f64>,
-    b: Vec<f64>,
-    r: Vec<f64>,
+    /// Iterate, right-hand side and residual of up to two problems that a V-cycle solves
+    /// side by side on the same coefficients (the second ones empty unless
+    /// [`Level::pair`] was called).
+    x: [Vec<f64>; 2],
+    b: [Vec<f64>; 2],
+    r: [Vec<f64>; 2],
     /// Coarsening ratio to the next level, per axis.
     ratio: [usize; D],
     ncells: usize,
@@ -91,9 +94,9 @@ impl<const D: usize> Level<D> {
             parent: vec![],
             face_out: vec![],
             diag: vec![0.0; ncells],
-            x: vec![0.0; ncells],
-            b: vec![0.0; ncells],
-            r: vec![0.0; ncells],
+            x: [vec![0.0; ncells], vec![]],
+            b: [vec![0.0; ncells], vec![]],
+            r: [vec![0.0; ncells], vec![]],
             ratio: [1; D],
             ncells,
         }
@@ -159,17 +162,25 @@ impl<const D: usize> Level<D> {
         s
     }
 
-    /// Calls `f(c, sum_n c_cn x_n)` for the cells `range` (whole lines along axis 0, in
-    /// order): interior cells of inner lines by strides, the rest through the tables (the
-    /// same sums either way).
+    /// Allocates the second problem's vectors.
+    fn pair(&mut self) {
+        for v in [&mut self.x[1], &mut self.b[1], &mut self.r[1]] {
+            v.resize(self.ncells, 0.0);
+        }
+    }
+
+    /// Calls `f(c, [sum_n c_cn x_n for each x of xs])` for the cells `range` (whole lines
+    /// along axis 0, in order): interior cells of inner lines by strides, the rest through
+    /// the tables (the same sums either way).
     #[inline(always)]
-    fn offdiag_lines(
+    fn offdiag_lines<const M: usize>(
         &self,
-        x: &[f64],
+        xs: [&[f64]; M],
         range: std::ops::Range<usize>,
-        mut f: impl FnMut(usize, f64),
+        mut f: impl FnMut(usize, [f64; M]),
     ) {
         let n0 = self.n[0];
+        let tabulated = |c: usize| -> [f64; M] { std::array::from_fn(|m| self.offdiag(xs[m], c)) };
         for l in range.start / n0..range.end / n0 {
             let c0 = l * n0;
             let mut inner = n0 >= 3;
@@ -181,20 +192,23 @@ impl<const D: usize> Level<D> {
             }
             if !inner {
                 for c in c0..c0 + n0 {
-                    f(c, self.offdiag(x, c));
+                    f(c, tabulated(c));
                 }
                 continue;
             }
-            f(c0, self.offdiag(x, c0));
+            f(c0, tabulated(c0));
             for c in c0 + 1..c0 + n0 - 1 {
-                let mut s = 0.0;
+                let mut s = [0.0; M];
                 for k in 0..D {
                     let st = self.stride[k];
-                    s += self.cond[k][c] * x[c + st] + self.cond[k][c - st] * x[c - st];
+                    let (cp, cm) = (self.cond[k][c], self.cond[k][c - st]);
+                    for m in 0..M {
+                        s[m] += cp * xs[m][c + st] + cm * xs[m][c - st];
+                    }
                 }
                 f(c, s);
             }
-            f(c0 + n0 - 1, self.offdiag(x, c0 + n0 - 1));
+            f(c0 + n0 - 1, tabulated(c0 + n0 - 1));
         }
     }
 
@@ -207,22 +221,23 @@ impl<const D: usize> Level<D> {
         let chunk = self.line_chunk();
         par::for_each_chunk_of(y, chunk, |ci, ys| {
             let c0 = ci * chunk;
-            self.offdiag_lines(x, c0..c0 + ys.len(), |c, s| {
+            self.offdiag_lines([x], c0..c0 + ys.len(), |c, [s]| {
                 ys[c - c0] = self.diag[c] * x[c] - s;
             });
         });
     }
 
-    /// One red-black Gauss-Seidel sweep, colours in the given order; each colour in
-    /// parallel when the colouring is valid.
+    /// One red-black Gauss-Seidel sweep, colours in the given order, of the first `M`
+    /// problems at once; each colour in parallel when the colouring is valid.
     ///
     /// The cells are visited line by line along axis 0. On a line whose cells are all
     /// away from the faces of the other axes, the interior cells find their neighbours
     /// by strides (no index tables, so the loads are contiguous); the ends of such lines,
     /// and lines on a face, use the tabulated neighbours (walls, periodic wraps). The
-    /// arithmetic is the same either way, so the result does not depend on the path.
-    fn smooth(&mut self, order: [usize; 2]) {
-        let xp = SharedMut(self.x.as_mut_ptr());
+    /// arithmetic is the same either way, and for each problem the same as when it is
+    /// swept alone, so the result depends neither on the path nor on `M`.
+    fn smooth<const M: usize>(&mut self, order: [usize; 2]) {
+        let xp: [SharedMut; M] = std::array::from_fn(|m| SharedMut(self.x[m].as_mut_ptr()));
         let this = &*self;
         let n0 = this.n[0];
         let lines = this.ncells / n0;
@@ -230,11 +245,14 @@ impl<const D: usize> Level<D> {
             let generic = |c: usize| {
                 let d = this.diag[c];
                 if d != 0.0 {
-                    // SAFETY: within one colour no cell is another's neighbour (rb_valid),
-                    // so every read is of the other colour and every write is distinct
-                    unsafe {
-                        let s = this.offdiag_ptr(xp, c);
-                        xp.write(c, (this.b[c] + s) / d);
+                    for m in 0..M {
+                        // SAFETY: within one colour no cell is another's neighbour
+                        // (rb_valid), so every read is of the other colour and every
+                        // write is distinct
+                        unsafe {
+                            let s = this.offdiag_ptr(xp[m], c);
+                            xp[m].write(c, (this.b[m][c] + s) / d);
+                        }
                     }
                 }
             };
@@ -267,16 +285,20 @@ impl<const D: usize> Level<D> {
                     let c = c0 + i;
                     let d = this.diag[c];
                     if d != 0.0 {
-                        let mut s = 0.0;
+                        let mut s = [0.0; M];
                         // SAFETY: as above; the neighbours are c +- stride[k], inside
                         // the grid on an inner line away from its ends
                         unsafe {
                             for k in 0..D {
                                 let st = this.stride[k];
-                                s += this.cond[k][c] * xp.read(c + st)
-                                    + this.cond[k][c - st] * xp.read(c - st);
+                                let (cp, cm) = (this.cond[k][c], this.cond[k][c - st]);
+                                for m in 0..M {
+                                    s[m] += cp * xp[m].read(c + st) + cm * xp[m].read(c - st);
+                                }
                             }
-                            xp.write(c, (this.b[c] + s) / d);
+                            for m in 0..M {
+                                xp[m].write(c, (this.b[m][c] + s[m]) / d);
+                            }
                         }
                     }
                     i += 2;
@@ -298,21 +320,32 @@ impl<const D: usize> Level<D> {
         }
     }
 
-    fn residual(&mut self) {
-        let mut r = std::mem::take(&mut self.r);
+    /// The residuals b - A x of the first `M` problems (1 or 2).
+    fn residual<const M: usize>(&mut self) {
+        let mut r0 = std::mem::take(&mut self.r[0]);
+        let r1 = SharedMut(self.r[1].as_mut_ptr());
         let this = &*self;
         let chunk = this.line_chunk();
-        par::for_each_chunk_of(&mut r, chunk, |ci, rs| {
+        let xs: [&[f64]; M] = std::array::from_fn(|m| this.x[m].as_slice());
+        par::for_each_chunk_of(&mut r0, chunk, |ci, rs| {
             let c0 = ci * chunk;
-            this.offdiag_lines(&this.x, c0..c0 + rs.len(), |c, s| {
-                rs[c - c0] = if this.diag[c] == 0.0 {
-                    0.0
-                } else {
-                    this.b[c] - this.diag[c] * this.x[c] + s
+            this.offdiag_lines(xs, c0..c0 + rs.len(), |c, s| {
+                let active = this.diag[c] != 0.0;
+                let res = |m: usize| {
+                    if active {
+                        this.b[m][c] - this.diag[c] * this.x[m][c] + s[m]
+                    } else {
+                        0.0
+                    }
                 };
+                rs[c - c0] = res(0);
+                if M == 2 {
+                    // SAFETY: each chunk writes only its own cells of the second residual
+                    unsafe { r1.write(c, res(1)) };
+                }
             });
         });
-        self.r = r;
+        self.r[0] = r0;
     }
 }
 
@@ -449,7 +482,8 @@ impl<const D: usize> Poisson<D> {
 
     /// Bytes held by the solver.
     pub fn bytes(&self) -> usize {
-        // per level: conductances, diagonal, x, b, r (f64); neighbour tables and parents
+        // per level: conductances, diagonal, x, b, r (f64; x, b, r twice once the
+        // consistent operator has paired them); neighbour tables and parents
         // (u32); the colour lists where the smoother reads them (no valid red-black
         // colouring by lines)
         let lv: usize = self
@@ -457,7 +491,13 @@ impl<const D: usize> Poisson<D> {
             .iter()
             .map(|l| {
                 let colours = if l.rb_valid { 0 } else { l.ncells };
-                8 * l.ncells * (D + 4) + 4 * (l.ncells * 2 * D + colours + l.parent.len())
+                let vectors: usize = [&l.x, &l.b, &l.r]
+                    .iter()
+                    .flat_map(|v| v.iter())
+                    .map(Vec::len)
+                    .sum();
+                8 * (l.ncells * (D + 1) + vectors)
+                    + 4 * (l.ncells * 2 * D + colours + l.parent.len())
             })
             .sum();
         lv + 8 * (5 * self.r.len())
@@ -541,57 +581,64 @@ impl<const D: usize> Poisson<D> {
         }
     }
 
-    fn vcycle(&mut self, l: usize) {
+    /// One V-cycle from level `l` down, for the first `M` problems at once (each one with
+    /// the same arithmetic as when it is cycled alone).
+    fn vcycle<const M: usize>(&mut self, l: usize) {
         let nl = self.levels.len();
         if l + 1 == nl {
             let lv = &mut self.levels[l];
             for _ in 0..20 {
-                lv.smooth([0, 1]);
-                lv.smooth([1, 0]);
+                lv.smooth::<M>([0, 1]);
+                lv.smooth::<M>([1, 0]);
             }
             return;
         }
         for _ in 0..self.sweeps {
-            self.levels[l].smooth([0, 1]);
+            self.levels[l].smooth::<M>([0, 1]);
         }
-        self.levels[l].residual();
+        self.levels[l].residual::<M>();
         {
             let (lo, hi) = self.levels.split_at_mut(l + 1);
             let f = &lo[l];
             let c = &mut hi[0];
-            c.b.fill(0.0);
-            c.x.fill(0.0);
-            for fc in 0..f.ncells {
-                c.b[f.parent[fc] as usize] += f.r[fc];
+            for m in 0..M {
+                c.b[m].fill(0.0);
+                c.x[m].fill(0.0);
+                for fc in 0..f.ncells {
+                    c.b[m][f.parent[fc] as usize] += f.r[m][fc];
+                }
             }
         }
-        self.vcycle(l + 1);
+        self.vcycle::<M>(l + 1);
         {
             let (lo, hi) = self.levels.split_at_mut(l + 1);
             let f = &mut lo[l];
             let c = &hi[0];
-            let (fx, fdiag, fparent) = (&mut f.x, &f.diag, &f.parent);
-            par::for_each_chunk(fx, |ci, xs| {
-                for (j, xv) in xs.iter_mut().enumerate() {
-                    let fc = ci * CHUNK + j;
-                    if fdiag[fc] != 0.0 {
-                        *xv += c.x[fparent[fc] as usize];
+            let (fdiag, fparent) = (&f.diag, &f.parent);
+            for m in 0..M {
+                let cx = &c.x[m];
+                par::for_each_chunk(&mut f.x[m], |ci, xs| {
+                    for (j, xv) in xs.iter_mut().enumerate() {
+                        let fc = ci * CHUNK + j;
+                        if fdiag[fc] != 0.0 {
+                            *xv += cx[fparent[fc] as usize];
+                        }
                     }
-                }
-            });
+                });
+            }
         }
         for _ in 0..self.sweeps {
-            self.levels[l].smooth([1, 0]);
+            self.levels[l].smooth::<M>([1, 0]);
         }
     }
 
     /// z = M^-1 r by one V-cycle from zero.
     fn precondition(&mut self) {
         let fine = &mut self.levels[0];
-        fine.b.copy_from_slice(&self.r);
-        fine.x.fill(0.0);
-        self.vcycle(0);
-        self.z.copy_from_slice(&self.levels[0].x);
+        fine.b[0].copy_from_slice(&self.r);
+        fine.x[0].fill(0.0);
+        self.vcycle::<1>(0);
+        self.z.copy_from_slice(&self.levels[0].x[0]);
     }
 
     /// Finds which spurious modes (restricted to the active cells) the consistent operator
@@ -648,24 +695,50 @@ impl<const D: usize> Poisson<D> {
     /// Laplacian's is largest; the modulated solves supply the inverse there, and the
     /// preconditioned symbol lies in [1, 2] in 2D.
     fn precondition_consistent(&mut self) {
-        self.precondition();
         if self.modes.is_empty() || !self.modulated {
+            self.precondition();
             return;
         }
-        self.acc.copy_from_slice(&self.z);
+        if self.levels[0].x[1].is_empty() {
+            // the second problem's vectors, on the first use of the consistent operator
+            // (the compact projection never needs them)
+            self.levels.iter_mut().for_each(Level::pair);
+        }
         let mask = std::mem::take(&mut self.mask);
         let modes = std::mem::take(&mut self.modes);
-        for s in &modes {
+        // the compact solve and the first modulated one side by side in one V-cycle, the
+        // further modes (3D) one by one; the sum is taken in the same order either way
+        {
             let fine = &mut self.levels[0];
-            for ((b, &r), &sg) in fine.b.iter_mut().zip(&self.r).zip(s) {
+            fine.b[0].copy_from_slice(&self.r);
+            fine.x[0].fill(0.0);
+            let s = &modes[0];
+            for ((b, &r), &sg) in fine.b[1].iter_mut().zip(&self.r).zip(s) {
                 *b = sg * r;
             }
-            remove_masked_mean(&mut fine.b, &mask);
-            fine.x.fill(0.0);
-            self.vcycle(0);
+            remove_masked_mean(&mut fine.b[1], &mask);
+            fine.x[1].fill(0.0);
+        }
+        self.vcycle::<2>(0);
+        {
             let fine = &mut self.levels[0];
-            remove_masked_mean(&mut fine.x, &mask);
-            for ((a, &x), &sg) in self.acc.iter_mut().zip(&fine.x).zip(s) {
+            self.acc.copy_from_slice(&fine.x[0]);
+            remove_masked_mean(&mut fine.x[1], &mask);
+            for ((a, &x), &sg) in self.acc.iter_mut().zip(&fine.x[1]).zip(&modes[0]) {
+                *a += sg * x;
+            }
+        }
+        for s in &modes[1..] {
+            let fine = &mut self.levels[0];
+            for ((b, &r), &sg) in fine.b[0].iter_mut().zip(&self.r).zip(s) {
+                *b = sg * r;
+            }
+            remove_masked_mean(&mut fine.b[0], &mask);
+            fine.x[0].fill(0.0);
+            self.vcycle::<1>(0);
+            let fine = &mut self.levels[0];
+            remove_masked_mean(&mut fine.x[0], &mask);
+            for ((a, &x), &sg) in self.acc.iter_mut().zip(&fine.x[0]).zip(s) {
                 *a += sg * x;
             }
         }
@@ -1178,6 +1251,57 @@ mod tests {
     /// V-cycle alone, which does not see the checkerboard end of the spectrum, needs several
     /// times as many and more with every refinement (measured: 25, 26, 26 against 197, 368,
     /// 742 at N = 32, 64, 128).
+    /// The paired V-cycle (two problems on the same coefficients at once, as the consistent
+    /// operator's preconditioner runs its compact and modulated solves) gives each problem
+    /// exactly the bits of a V-cycle of its own, on a grid with walls, a periodic axis, an
+    /// odd count and a 1000:1 contrast (the strided and the tabulated paths both).
+    #[test]
+    fn paired_vcycle_matches_two_single_ones() {
+        let (nx, ny) = (37usize, 24usize);
+        let grid = Grid::<2>::new(
+            [nx, ny],
+            [1.0 / 37.0, 1.0 / 24.0],
+            [0.0, 0.0],
+            [false, true],
+        );
+        let rho: Vec<f64> = (0..grid.ncells)
+            .map(|c| {
+                let x = grid.cell_centre(grid.cell_ijk(c));
+                if (x[0] - 0.4).powi(2) + (x[1] - 0.5).powi(2) < 0.09 {
+                    1000.0
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        let work = Work::<2>::new(&grid);
+        let mut ps = Poisson::new(&grid);
+        ps.set_coefficients(&grid, &rho, &work.kind);
+        let rhs = |k: f64| -> Vec<f64> {
+            (0..grid.ncells)
+                .map(|c| ((c as f64) * k).sin() + 0.3 * ((c * c) as f64 * 1e-3).cos())
+                .collect()
+        };
+        let (b0, b1) = (rhs(0.37), rhs(1.91));
+        let single = |ps: &mut Poisson<2>, b: &[f64]| {
+            ps.levels[0].b[0].copy_from_slice(b);
+            ps.levels[0].x[0].fill(0.0);
+            ps.vcycle::<1>(0);
+            ps.levels[0].x[0].clone()
+        };
+        let (x0, x1) = (single(&mut ps, &b0), single(&mut ps, &b1));
+        ps.levels.iter_mut().for_each(Level::pair);
+        ps.levels[0].b[0].copy_from_slice(&b0);
+        ps.levels[0].b[1].copy_from_slice(&b1);
+        ps.levels[0].x[0].fill(0.0);
+        ps.levels[0].x[1].fill(0.0);
+        ps.vcycle::<2>(0);
+        assert!(x0.iter().any(|&v| v != 0.0));
+        let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits());
+        assert!(same(&ps.levels[0].x[0], &x0), "first problem");
+        assert!(same(&ps.levels[0].x[1], &x1), "second problem");
+    }
+
     #[test]
     fn consistent_operator_preconditioned_by_modulated_vcycles() {
         use crate::fields::FIXED;
