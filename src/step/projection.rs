@@ -989,24 +989,59 @@ fn stencil_offsets<const D: usize>(grid: &Grid<D>) -> ([usize; MAX_NODES], [usiz
 /// Volume-integrated Q1 divergence of the nodal velocity in every cell, into `div`.
 pub fn divergence<const D: usize>(grid: &Grid<D>, v: &[Vec<f64>; D], div: &mut [f64]) {
     let (noff, _) = stencil_offsets(grid);
+    let n0 = grid.n[0];
+    // sum over the cell's nodes a and axes k of v_k(a) dN_a/dx_k at the centre, times V
+    let cell = |nodes: &[usize; MAX_NODES]| {
+        let mut s = 0.0;
+        for a in 0..Grid::<D>::NODES {
+            for k in 0..D {
+                s += v[k][nodes[a]] * grid.dn_c[a][k];
+            }
+        }
+        s * grid.vol
+    };
     par::for_each_chunk(div, |ci, ds| {
-        let mut ijk = grid.cell_ijk(ci * CHUNK);
-        for d in ds.iter_mut() {
-            let wraps = (0..D).any(|k| grid.periodic[k] && ijk[k] + 1 == grid.nn[k]);
-            let nodes = if wraps {
-                grid.cell_nodes(ijk)
+        let start = ci * CHUNK;
+        let end = start + ds.len();
+        let mut c = start;
+        // runs of cells along one line of axis 0: those whose nodes do not wrap across a
+        // periodic face lie at fixed offsets from the first node, in contiguous loads;
+        // the others take their nodes from the grid. Same sum in the same order either way.
+        while c < end {
+            let ijk = grid.cell_ijk(c);
+            let line_end = c - ijk[0] + n0;
+            let run_end = line_end.min(end);
+            let wraps = (1..D).any(|k| grid.periodic[k] && ijk[k] + 1 == grid.nn[k]);
+            let fast_end = if wraps {
+                c
+            } else if grid.periodic[0] && run_end == line_end {
+                run_end - 1
             } else {
-                let base = grid.node_index(ijk);
-                std::array::from_fn(|a| base + noff[a])
+                run_end
             };
-            let mut s = 0.0;
-            for a in 0..Grid::<D>::NODES {
-                for k in 0..D {
-                    s += v[k][nodes[a]] * grid.dn_c[a][k];
+            if fast_end > c {
+                let base = grid.node_index(ijk);
+                for (j, d) in ds[c - start..fast_end - start].iter_mut().enumerate() {
+                    let mut s = 0.0;
+                    for a in 0..Grid::<D>::NODES {
+                        for k in 0..D {
+                            // SAFETY: the cell's nodes do not wrap, so base + j + noff[a]
+                            // is a node of the grid
+                            s += unsafe { *v[k].get_unchecked(base + j + noff[a]) }
+                                * grid.dn_c[a][k];
+                        }
+                    }
+                    *d = s * grid.vol;
                 }
             }
-            *d = s * grid.vol;
-            grid.next_cell(&mut ijk);
+            if fast_end < run_end {
+                let mut rest = grid.cell_ijk(fast_end);
+                for d in &mut ds[fast_end - start..run_end - start] {
+                    *d = cell(&grid.cell_nodes(rest));
+                    grid.next_cell(&mut rest);
+                }
+            }
+            c = run_end;
         }
     });
 }
