@@ -1102,40 +1102,83 @@ impl<'a, const D: usize> Consistent<'a, D> {
         let work = self.work;
         let out: [SharedMut; D] = std::array::from_fn(|k| SharedMut(self.g[k].as_mut_ptr()));
         let (_, coff) = stencil_offsets(grid);
+        let nn0 = grid.nn[0];
+        // the pressure force of a free node, gathered from its cells by the grid's tables
+        let tabulated = |a: usize, ijk: [usize; D]| -> [f64; D] {
+            let mut g = [0.0; D];
+            if work.kind[a] == FREE {
+                let (pairs, np) = grid.corner_cells(ijk);
+                for &(c, o) in &pairs[..np] {
+                    let xc = x[c];
+                    for k in 0..D {
+                        g[k] += xc * grid.dn_c[o][k];
+                    }
+                }
+                let s = grid.vol / work.mass[a];
+                for gk in g.iter_mut() {
+                    *gk *= s;
+                }
+            }
+            g
+        };
         par::for_each_range(grid.nnodes, |range| {
-            let mut ijk = grid.node_ijk(range.start);
-            for a in range {
-                let mut g = [0.0; D];
-                if work.kind[a] == FREE {
-                    if (0..D).all(|k| ijk[k] >= 1 && ijk[k] < grid.n[k]) {
-                        // all 2^D cells, none across a periodic wrap: in decreasing corner
-                        // number, increasing cell index, as corner_cells lists them
-                        let base: usize = grid.cell_index(ijk);
-                        for o in (0..Grid::<D>::NODES).rev() {
-                            let xc = x[base - coff[o]];
-                            for k in 0..D {
-                                g[k] += xc * grid.dn_c[o][k];
+            let mut a = range.start;
+            // runs of nodes along a line of axis 0: those with all 2^D cells and none
+            // across a periodic wrap read them at fixed offsets (in decreasing corner
+            // number, increasing cell index, as corner_cells lists them); the others
+            // through the tables. The same sums either way.
+            while a < range.end {
+                let ijk = grid.node_ijk(a);
+                let line_end = (a - ijk[0] + nn0).min(range.end);
+                let inner = (1..D).all(|k| ijk[k] >= 1 && ijk[k] < grid.n[k]);
+                // nodes with 1 <= i < n0 on an inner line
+                let (lo, hi) = if inner {
+                    let first = a - ijk[0];
+                    (
+                        (first + 1).max(a).min(line_end),
+                        (first + grid.n[0]).min(line_end),
+                    )
+                } else {
+                    (line_end, line_end)
+                };
+                let put = |a: usize, g: [f64; D]| {
+                    for k in 0..D {
+                        // SAFETY: each node is written by its own block only
+                        unsafe { out[k].write(a, g[k]) };
+                    }
+                };
+                let mut t = ijk;
+                for b in a..lo {
+                    put(b, tabulated(b, t));
+                    grid.next_node(&mut t);
+                }
+                if lo < hi {
+                    let base0 = grid.cell_index(grid.node_ijk(lo));
+                    for b in lo..hi {
+                        let mut g = [0.0; D];
+                        if work.kind[b] == FREE {
+                            let base = base0 + (b - lo);
+                            for o in (0..Grid::<D>::NODES).rev() {
+                                // SAFETY: all 2^D cells of the node exist and none wraps
+                                let xc = unsafe { *x.get_unchecked(base - coff[o]) };
+                                for k in 0..D {
+                                    g[k] += xc * grid.dn_c[o][k];
+                                }
+                            }
+                            let s = grid.vol / work.mass[b];
+                            for gk in g.iter_mut() {
+                                *gk *= s;
                             }
                         }
-                    } else {
-                        let (pairs, np) = grid.corner_cells(ijk);
-                        for &(c, o) in &pairs[..np] {
-                            let xc = x[c];
-                            for k in 0..D {
-                                g[k] += xc * grid.dn_c[o][k];
-                            }
-                        }
+                        put(b, g);
                     }
-                    let s = grid.vol / work.mass[a];
-                    for gk in g.iter_mut() {
-                        *gk *= s;
-                    }
+                    t = grid.node_ijk(hi.min(grid.nnodes - 1));
                 }
-                for k in 0..D {
-                    // SAFETY: each node is written by its own block only
-                    unsafe { out[k].write(a, g[k]) };
+                for b in hi.max(lo)..line_end {
+                    put(b, tabulated(b, t));
+                    grid.next_node(&mut t);
                 }
-                grid.next_node(&mut ijk);
+                a = line_end;
             }
         });
         let g: &[Vec<f64>; D] = self.g.as_slice().try_into().expect("D nodal arrays");
