@@ -21,9 +21,9 @@ where
 }
 
 /// [`for_each_chunk`] with chunks of `chunk` elements (whole grid lines, say).
-pub fn for_each_chunk_of<F>(out: &mut [f64], chunk: usize, f: F)
+pub fn for_each_chunk_of<T: Send, F>(out: &mut [T], chunk: usize, f: F)
 where
-    F: Fn(usize, &mut [f64]) + Sync + Send,
+    F: Fn(usize, &mut [T]) + Sync + Send,
 {
     if out.len() < PAR_MIN {
         out.chunks_mut(chunk).enumerate().for_each(|(i, c)| f(i, c));

@@ -40,12 +40,15 @@ struct Level<const D: usize> {
     /// the coarse cell), so that the face's conductance goes into the coarse one.
     face_out: Vec<u8>,
     diag: Vec<f64>,
-    /// Iterate, right-hand side and residual of up to two problems that a V-cycle solves
-    /// side by side on the same coefficients (the second ones empty unless
-    /// [`Level::pair`] was called).
-    x: [Vec<f64>; 2],
-    b: [Vec<f64>; 2],
-    r: [Vec<f64>; 2],
+    /// Iterate, right-hand side and residual of one problem.
+    x: Vec<f64>,
+    b: Vec<f64>,
+    r: Vec<f64>,
+    /// The same for two problems that a V-cycle solves side by side on the same
+    /// coefficients, interleaved per cell (empty until [`Level::pair`] is called).
+    x2: Vec<[f64; 2]>,
+    b2: Vec<[f64; 2]>,
+    r2: Vec<[f64; 2]>,
     /// Coarsening ratio to the next level, per axis.
     ratio: [usize; D],
     ncells: usize,
@@ -94,9 +97,12 @@ impl<const D: usize> Level<D> {
             parent: vec![],
             face_out: vec![],
             diag: vec![0.0; ncells],
-            x: [vec![0.0; ncells], vec![]],
-            b: [vec![0.0; ncells], vec![]],
-            r: [vec![0.0; ncells], vec![]],
+            x: vec![0.0; ncells],
+            b: vec![0.0; ncells],
+            r: vec![0.0; ncells],
+            x2: vec![],
+            b2: vec![],
+            r2: vec![],
             ratio: [1; D],
             ncells,
         }
@@ -137,50 +143,47 @@ impl<const D: usize> Level<D> {
         }
     }
 
-    /// Off-diagonal sum: sum_n c_cn x_n.
-    #[inline(always)]
-    fn offdiag(&self, x: &[f64], c: usize) -> f64 {
-        let mut s = 0.0;
-        for k in 0..D {
-            s += self.cond[k][c] * x[self.ip[k][c] as usize]
-                + self.cond_minus(k, c) * x[self.im[k][c] as usize];
-        }
-        s
-    }
-
-    /// The same through a shared pointer (the red-black smoother).
+    /// Off-diagonal sum: sum_n c_cn x_n, through the neighbour tables.
     ///
     /// # Safety
-    /// No other thread may write the neighbours of c meanwhile.
+    /// `x` points at `ncells` values, and no other thread writes the neighbours of c
+    /// meanwhile.
     #[inline(always)]
-    unsafe fn offdiag_ptr(&self, x: SharedMut, c: usize) -> f64 {
-        let mut s = 0.0;
+    unsafe fn offdiag<L: Lanes>(&self, x: *const L, c: usize) -> L {
+        let mut s = L::ZERO;
         for k in 0..D {
-            s += self.cond[k][c] * x.read(self.ip[k][c] as usize)
-                + self.cond_minus(k, c) * x.read(self.im[k][c] as usize);
+            let (xp, xm) = (
+                *x.add(self.ip[k][c] as usize),
+                *x.add(self.im[k][c] as usize),
+            );
+            s = s.add(
+                xp.scale(self.cond[k][c])
+                    .add(xm.scale(self.cond_minus(k, c))),
+            );
         }
         s
     }
 
-    /// Allocates the second problem's vectors.
+    /// Allocates the paired problems' vectors.
     fn pair(&mut self) {
-        for v in [&mut self.x[1], &mut self.b[1], &mut self.r[1]] {
-            v.resize(self.ncells, 0.0);
+        for v in [&mut self.x2, &mut self.b2, &mut self.r2] {
+            v.resize(self.ncells, [0.0; 2]);
         }
     }
 
-    /// Calls `f(c, [sum_n c_cn x_n for each x of xs])` for the cells `range` (whole lines
-    /// along axis 0, in order): interior cells of inner lines by strides, the rest through
-    /// the tables (the same sums either way).
+    /// Calls `f(c, sum_n c_cn x_n)` for the cells `range` (whole lines along axis 0, in
+    /// order): interior cells of inner lines by strides, the rest through the tables (the
+    /// same sums either way).
     #[inline(always)]
-    fn offdiag_lines<const M: usize>(
+    fn offdiag_lines<L: Lanes>(
         &self,
-        xs: [&[f64]; M],
+        x: &[L],
         range: std::ops::Range<usize>,
-        mut f: impl FnMut(usize, [f64; M]),
+        mut f: impl FnMut(usize, L),
     ) {
         let n0 = self.n[0];
-        let tabulated = |c: usize| -> [f64; M] { std::array::from_fn(|m| self.offdiag(xs[m], c)) };
+        // SAFETY: x holds the level's cells; nothing writes it meanwhile
+        let tabulated = |c: usize| unsafe { self.offdiag(x.as_ptr(), c) };
         for l in range.start / n0..range.end / n0 {
             let c0 = l * n0;
             let mut inner = n0 >= 3;
@@ -198,13 +201,14 @@ impl<const D: usize> Level<D> {
             }
             f(c0, tabulated(c0));
             for c in c0 + 1..c0 + n0 - 1 {
-                let mut s = [0.0; M];
+                let mut s = L::ZERO;
                 for k in 0..D {
                     let st = self.stride[k];
-                    let (cp, cm) = (self.cond[k][c], self.cond[k][c - st]);
-                    for m in 0..M {
-                        s[m] += cp * xs[m][c + st] + cm * xs[m][c - st];
-                    }
+                    s = s.add(
+                        x[c + st]
+                            .scale(self.cond[k][c])
+                            .add(x[c - st].scale(self.cond[k][c - st])),
+                    );
                 }
                 f(c, s);
             }
@@ -221,38 +225,37 @@ impl<const D: usize> Level<D> {
         let chunk = self.line_chunk();
         par::for_each_chunk_of(y, chunk, |ci, ys| {
             let c0 = ci * chunk;
-            self.offdiag_lines([x], c0..c0 + ys.len(), |c, [s]| {
+            self.offdiag_lines(x, c0..c0 + ys.len(), |c, s: f64| {
                 ys[c - c0] = self.diag[c] * x[c] - s;
             });
         });
     }
 
-    /// One red-black Gauss-Seidel sweep, colours in the given order, of the first `M`
-    /// problems at once; each colour in parallel when the colouring is valid.
+    /// One red-black Gauss-Seidel sweep, colours in the given order, of the level's one
+    /// problem (`L = f64`) or of its two paired ones (`L = [f64; 2]`); each colour in
+    /// parallel when the colouring is valid.
     ///
     /// The cells are visited line by line along axis 0. On a line whose cells are all
     /// away from the faces of the other axes, the interior cells find their neighbours
     /// by strides (no index tables, so the loads are contiguous); the ends of such lines,
     /// and lines on a face, use the tabulated neighbours (walls, periodic wraps). The
     /// arithmetic is the same either way, and for each problem the same as when it is
-    /// swept alone, so the result depends neither on the path nor on `M`.
-    fn smooth<const M: usize>(&mut self, order: [usize; 2]) {
-        let xp: [SharedMut; M] = std::array::from_fn(|m| SharedMut(self.x[m].as_mut_ptr()));
+    /// swept alone, so the result depends neither on the path nor on the pairing.
+    fn smooth<L: Lanes>(&mut self, order: [usize; 2]) {
+        let xp = SharedLanes(L::vectors(self).0.as_mut_ptr());
         let this = &*self;
+        let bv = L::b(this);
         let n0 = this.n[0];
         let lines = this.ncells / n0;
         for col in order {
             let generic = |c: usize| {
                 let d = this.diag[c];
                 if d != 0.0 {
-                    for m in 0..M {
-                        // SAFETY: within one colour no cell is another's neighbour
-                        // (rb_valid), so every read is of the other colour and every
-                        // write is distinct
-                        unsafe {
-                            let s = this.offdiag_ptr(xp[m], c);
-                            xp[m].write(c, (this.b[m][c] + s) / d);
-                        }
+                    // SAFETY: within one colour no cell is another's neighbour (rb_valid),
+                    // so every read is of the other colour and every write is distinct
+                    unsafe {
+                        let s = this.offdiag(xp.get() as *const L, c);
+                        *xp.get().add(c) = bv[c].add(s).div(d);
                     }
                 }
             };
@@ -285,20 +288,17 @@ impl<const D: usize> Level<D> {
                     let c = c0 + i;
                     let d = this.diag[c];
                     if d != 0.0 {
-                        let mut s = [0.0; M];
+                        let mut s = L::ZERO;
                         // SAFETY: as above; the neighbours are c +- stride[k], inside
                         // the grid on an inner line away from its ends
                         unsafe {
                             for k in 0..D {
                                 let st = this.stride[k];
                                 let (cp, cm) = (this.cond[k][c], this.cond[k][c - st]);
-                                for m in 0..M {
-                                    s[m] += cp * xp[m].read(c + st) + cm * xp[m].read(c - st);
-                                }
+                                let (xa, xb) = (*xp.get().add(c + st), *xp.get().add(c - st));
+                                s = s.add(xa.scale(cp).add(xb.scale(cm)));
                             }
-                            for m in 0..M {
-                                xp[m].write(c, (this.b[m][c] + s[m]) / d);
-                            }
+                            *xp.get().add(c) = bv[c].add(s).div(d);
                         }
                     }
                     i += 2;
@@ -320,32 +320,125 @@ impl<const D: usize> Level<D> {
         }
     }
 
-    /// The residuals b - A x of the first `M` problems (1 or 2).
-    fn residual<const M: usize>(&mut self) {
-        let mut r0 = std::mem::take(&mut self.r[0]);
-        let r1 = SharedMut(self.r[1].as_mut_ptr());
+    /// The residual b - A x of the level's one problem or of its two paired ones.
+    fn residual<L: Lanes>(&mut self) {
+        let mut r = std::mem::take(L::vectors(self).2);
         let this = &*self;
+        let (x, b) = (L::x(this), L::b(this));
         let chunk = this.line_chunk();
-        let xs: [&[f64]; M] = std::array::from_fn(|m| this.x[m].as_slice());
-        par::for_each_chunk_of(&mut r0, chunk, |ci, rs| {
+        par::for_each_chunk_of(&mut r, chunk, |ci, rs| {
             let c0 = ci * chunk;
-            this.offdiag_lines(xs, c0..c0 + rs.len(), |c, s| {
-                let active = this.diag[c] != 0.0;
-                let res = |m: usize| {
-                    if active {
-                        this.b[m][c] - this.diag[c] * this.x[m][c] + s[m]
-                    } else {
-                        0.0
-                    }
+            this.offdiag_lines(x, c0..c0 + rs.len(), |c, s| {
+                rs[c - c0] = if this.diag[c] == 0.0 {
+                    L::ZERO
+                } else {
+                    b[c].sub(x[c].scale(this.diag[c])).add(s)
                 };
-                rs[c - c0] = res(0);
-                if M == 2 {
-                    // SAFETY: each chunk writes only its own cells of the second residual
-                    unsafe { r1.write(c, res(1)) };
-                }
             });
         });
-        self.r[0] = r0;
+        *L::vectors(self).2 = r;
+    }
+}
+
+/// One value per cell of the level's problem (`f64`), or of two problems solved side
+/// by side (`[f64; 2]`, one per lane: the same operations on each as on a lone `f64`).
+trait Lanes: Copy + Send + Sync + 'static {
+    /// Zero in every lane.
+    const ZERO: Self;
+    /// Lane-wise sum.
+    fn add(self, o: Self) -> Self;
+    /// Lane-wise difference.
+    fn sub(self, o: Self) -> Self;
+    /// Every lane times `s`.
+    fn scale(self, s: f64) -> Self;
+    /// Every lane divided by `d`.
+    fn div(self, d: f64) -> Self;
+    /// The level's iterate, right-hand side and residual of this kind.
+    fn vectors<const D: usize>(
+        l: &mut Level<D>,
+    ) -> (&mut Vec<Self>, &mut Vec<Self>, &mut Vec<Self>);
+    /// The level's iterate of this kind.
+    fn x<const D: usize>(l: &Level<D>) -> &[Self];
+    /// The level's right-hand side of this kind.
+    fn b<const D: usize>(l: &Level<D>) -> &[Self];
+}
+
+impl Lanes for f64 {
+    const ZERO: Self = 0.0;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        self + o
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        self - o
+    }
+    #[inline(always)]
+    fn scale(self, s: f64) -> Self {
+        self * s
+    }
+    #[inline(always)]
+    fn div(self, d: f64) -> Self {
+        self / d
+    }
+    fn vectors<const D: usize>(
+        l: &mut Level<D>,
+    ) -> (&mut Vec<Self>, &mut Vec<Self>, &mut Vec<Self>) {
+        (&mut l.x, &mut l.b, &mut l.r)
+    }
+    fn x<const D: usize>(l: &Level<D>) -> &[Self] {
+        &l.x
+    }
+    fn b<const D: usize>(l: &Level<D>) -> &[Self] {
+        &l.b
+    }
+}
+
+impl Lanes for [f64; 2] {
+    const ZERO: Self = [0.0; 2];
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        [self[0] + o[0], self[1] + o[1]]
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        [self[0] - o[0], self[1] - o[1]]
+    }
+    #[inline(always)]
+    fn scale(self, s: f64) -> Self {
+        [self[0] * s, self[1] * s]
+    }
+    #[inline(always)]
+    fn div(self, d: f64) -> Self {
+        [self[0] / d, self[1] / d]
+    }
+    fn vectors<const D: usize>(
+        l: &mut Level<D>,
+    ) -> (&mut Vec<Self>, &mut Vec<Self>, &mut Vec<Self>) {
+        (&mut l.x2, &mut l.b2, &mut l.r2)
+    }
+    fn x<const D: usize>(l: &Level<D>) -> &[Self] {
+        &l.x2
+    }
+    fn b<const D: usize>(l: &Level<D>) -> &[Self] {
+        &l.b2
+    }
+}
+
+/// A raw pointer to per-cell values that threads share while writing disjoint cells.
+#[derive(Clone, Copy)]
+struct SharedLanes<L>(*mut L);
+
+// SAFETY: the smoother writes each cell from one thread only and reads only cells that
+// no thread writes in the same pass
+unsafe impl<L> Send for SharedLanes<L> {}
+unsafe impl<L> Sync for SharedLanes<L> {}
+
+impl<L> SharedLanes<L> {
+    /// The pointer (a method, so that closures capture the wrapper, not its field).
+    #[inline(always)]
+    fn get(self) -> *mut L {
+        self.0
     }
 }
 
@@ -370,6 +463,8 @@ pub struct Poisson<const D: usize> {
     pub modulated: bool,
     /// Accumulator of the modulated solves.
     acc: Vec<f64>,
+    /// One lane of the paired V-cycle's result (scratch).
+    lane: Vec<f64>,
     /// Orthonormal, mean-free basis of the spurious modes that lie in the null space of
     /// the consistent operator this step (set by [`Poisson::set_null_space`]).
     null: Vec<Vec<f64>>,
@@ -463,6 +558,7 @@ impl<const D: usize> Poisson<D> {
             modes,
             modulated: true,
             acc: vec![0.0; n],
+            lane: vec![0.0; n],
             null: vec![],
             null_count: 0,
             node_scratch: vec![],
@@ -482,8 +578,8 @@ impl<const D: usize> Poisson<D> {
 
     /// Bytes held by the solver.
     pub fn bytes(&self) -> usize {
-        // per level: conductances, diagonal, x, b, r (f64; x, b, r twice once the
-        // consistent operator has paired them); neighbour tables and parents
+        // per level: conductances, diagonal, x, b, r (f64; and x, b, r of two lanes
+        // once the consistent operator has paired them); neighbour tables and parents
         // (u32); the colour lists where the smoother reads them (no valid red-black
         // colouring by lines)
         let lv: usize = self
@@ -491,16 +587,12 @@ impl<const D: usize> Poisson<D> {
             .iter()
             .map(|l| {
                 let colours = if l.rb_valid { 0 } else { l.ncells };
-                let vectors: usize = [&l.x, &l.b, &l.r]
-                    .iter()
-                    .flat_map(|v| v.iter())
-                    .map(Vec::len)
-                    .sum();
+                let vectors = 3 * l.ncells + 2 * (l.x2.len() + l.b2.len() + l.r2.len());
                 8 * (l.ncells * (D + 1) + vectors)
                     + 4 * (l.ncells * 2 * D + colours + l.parent.len())
             })
             .sum();
-        lv + 8 * (5 * self.r.len())
+        lv + 8 * (7 * self.r.len())
     }
 
     /// Sets the fine-level conductances from the cells' density and the node kinds
@@ -581,64 +673,65 @@ impl<const D: usize> Poisson<D> {
         }
     }
 
-    /// One V-cycle from level `l` down, for the first `M` problems at once (each one with
-    /// the same arithmetic as when it is cycled alone).
-    fn vcycle<const M: usize>(&mut self, l: usize) {
+    /// One V-cycle from level `l` down, of the levels' one problem (`L = f64`) or of
+    /// their two paired ones (`L = [f64; 2]`, each with the same arithmetic as when it is
+    /// cycled alone).
+    fn vcycle<L: Lanes>(&mut self, l: usize) {
         let nl = self.levels.len();
         if l + 1 == nl {
             let lv = &mut self.levels[l];
             for _ in 0..20 {
-                lv.smooth::<M>([0, 1]);
-                lv.smooth::<M>([1, 0]);
+                lv.smooth::<L>([0, 1]);
+                lv.smooth::<L>([1, 0]);
             }
             return;
         }
         for _ in 0..self.sweeps {
-            self.levels[l].smooth::<M>([0, 1]);
+            self.levels[l].smooth::<L>([0, 1]);
         }
-        self.levels[l].residual::<M>();
-        {
-            let (lo, hi) = self.levels.split_at_mut(l + 1);
-            let f = &lo[l];
-            let c = &mut hi[0];
-            for m in 0..M {
-                c.b[m].fill(0.0);
-                c.x[m].fill(0.0);
-                for fc in 0..f.ncells {
-                    c.b[m][f.parent[fc] as usize] += f.r[m][fc];
-                }
-            }
-        }
-        self.vcycle::<M>(l + 1);
+        self.levels[l].residual::<L>();
         {
             let (lo, hi) = self.levels.split_at_mut(l + 1);
             let f = &mut lo[l];
-            let c = &hi[0];
-            let (fdiag, fparent) = (&f.diag, &f.parent);
-            for m in 0..M {
-                let cx = &c.x[m];
-                par::for_each_chunk(&mut f.x[m], |ci, xs| {
-                    for (j, xv) in xs.iter_mut().enumerate() {
-                        let fc = ci * CHUNK + j;
-                        if fdiag[fc] != 0.0 {
-                            *xv += cx[fparent[fc] as usize];
-                        }
-                    }
-                });
+            let fr = std::mem::take(L::vectors(f).2);
+            let (cx, cb, _) = L::vectors(&mut hi[0]);
+            cb.fill(L::ZERO);
+            cx.fill(L::ZERO);
+            for (fc, &rv) in fr.iter().enumerate() {
+                let p = f.parent[fc] as usize;
+                cb[p] = cb[p].add(rv);
             }
+            *L::vectors(f).2 = fr;
+        }
+        self.vcycle::<L>(l + 1);
+        {
+            let (lo, hi) = self.levels.split_at_mut(l + 1);
+            let f = &mut lo[l];
+            let cx = L::x(&hi[0]);
+            let mut fx = std::mem::take(L::vectors(f).0);
+            let (fdiag, fparent) = (&f.diag, &f.parent);
+            par::for_each_chunk_of(&mut fx, CHUNK, |ci, xs| {
+                for (j, xv) in xs.iter_mut().enumerate() {
+                    let fc = ci * CHUNK + j;
+                    if fdiag[fc] != 0.0 {
+                        *xv = xv.add(cx[fparent[fc] as usize]);
+                    }
+                }
+            });
+            *L::vectors(f).0 = fx;
         }
         for _ in 0..self.sweeps {
-            self.levels[l].smooth::<M>([1, 0]);
+            self.levels[l].smooth::<L>([1, 0]);
         }
     }
 
     /// z = M^-1 r by one V-cycle from zero.
     fn precondition(&mut self) {
         let fine = &mut self.levels[0];
-        fine.b[0].copy_from_slice(&self.r);
-        fine.x[0].fill(0.0);
-        self.vcycle::<1>(0);
-        self.z.copy_from_slice(&self.levels[0].x[0]);
+        fine.b.copy_from_slice(&self.r);
+        fine.x.fill(0.0);
+        self.vcycle::<f64>(0);
+        self.z.copy_from_slice(&self.levels[0].x);
     }
 
     /// Finds which spurious modes (restricted to the active cells) the consistent operator
@@ -699,9 +792,9 @@ impl<const D: usize> Poisson<D> {
             self.precondition();
             return;
         }
-        if self.levels[0].x[1].is_empty() {
-            // the second problem's vectors, on the first use of the consistent operator
-            // (the compact projection never needs them)
+        if self.levels[0].x2.is_empty() {
+            // the paired vectors, on the first use of the consistent operator (the compact
+            // projection never needs them)
             self.levels.iter_mut().for_each(Level::pair);
         }
         let mask = std::mem::take(&mut self.mask);
@@ -709,36 +802,45 @@ impl<const D: usize> Poisson<D> {
         // the compact solve and the first modulated one side by side in one V-cycle, the
         // further modes (3D) one by one; the sum is taken in the same order either way
         {
-            let fine = &mut self.levels[0];
-            fine.b[0].copy_from_slice(&self.r);
-            fine.x[0].fill(0.0);
             let s = &modes[0];
-            for ((b, &r), &sg) in fine.b[1].iter_mut().zip(&self.r).zip(s) {
-                *b = sg * r;
+            for ((a, &r), &sg) in self.acc.iter_mut().zip(&self.r).zip(s) {
+                *a = sg * r;
             }
-            remove_masked_mean(&mut fine.b[1], &mask);
-            fine.x[1].fill(0.0);
-        }
-        self.vcycle::<2>(0);
-        {
+            remove_masked_mean(&mut self.acc, &mask);
             let fine = &mut self.levels[0];
-            self.acc.copy_from_slice(&fine.x[0]);
-            remove_masked_mean(&mut fine.x[1], &mask);
-            for ((a, &x), &sg) in self.acc.iter_mut().zip(&fine.x[1]).zip(&modes[0]) {
-                *a += sg * x;
+            for ((b, &r), &a) in fine.b2.iter_mut().zip(&self.r).zip(&self.acc) {
+                *b = [r, a];
+            }
+            fine.x2.fill([0.0; 2]);
+        }
+        self.vcycle::<[f64; 2]>(0);
+        {
+            let fine = &self.levels[0];
+            for (a, x) in self.lane.iter_mut().zip(&fine.x2) {
+                *a = x[1];
+            }
+            remove_masked_mean(&mut self.lane, &mask);
+            for (((a, x), &y), &sg) in self
+                .acc
+                .iter_mut()
+                .zip(&fine.x2)
+                .zip(&self.lane)
+                .zip(&modes[0])
+            {
+                *a = x[0] + sg * y;
             }
         }
         for s in &modes[1..] {
             let fine = &mut self.levels[0];
-            for ((b, &r), &sg) in fine.b[0].iter_mut().zip(&self.r).zip(s) {
+            for ((b, &r), &sg) in fine.b.iter_mut().zip(&self.r).zip(s) {
                 *b = sg * r;
             }
-            remove_masked_mean(&mut fine.b[0], &mask);
-            fine.x[0].fill(0.0);
-            self.vcycle::<1>(0);
+            remove_masked_mean(&mut fine.b, &mask);
+            fine.x.fill(0.0);
+            self.vcycle::<f64>(0);
             let fine = &mut self.levels[0];
-            remove_masked_mean(&mut fine.x[0], &mask);
-            for ((a, &x), &sg) in self.acc.iter_mut().zip(&fine.x[0]).zip(s) {
+            remove_masked_mean(&mut fine.x, &mask);
+            for ((a, &x), &sg) in self.acc.iter_mut().zip(&fine.x).zip(s) {
                 *a += sg * x;
             }
         }
@@ -1329,9 +1431,9 @@ mod tests {
     /// V-cycle alone, which does not see the checkerboard end of the spectrum, needs several
     /// times as many and more with every refinement (measured: 25, 26, 26 against 197, 368,
     /// 742 at N = 32, 64, 128).
-    /// The paired V-cycle (two problems on the same coefficients at once, as the consistent
-    /// operator's preconditioner runs its compact and modulated solves) gives each problem
-    /// exactly the bits of a V-cycle of its own, on a grid with walls, a periodic axis, an
+    /// The paired V-cycle (two problems on the same coefficients at once, interleaved per
+    /// cell, as the consistent operator's preconditioner runs its compact and modulated
+    /// solves) gives each problem exactly the bits of a V-cycle of its own, on a grid with walls, a periodic axis, an
     /// odd count and a 1000:1 contrast (the strided and the tabulated paths both).
     #[test]
     fn paired_vcycle_matches_two_single_ones() {
@@ -1362,22 +1464,23 @@ mod tests {
         };
         let (b0, b1) = (rhs(0.37), rhs(1.91));
         let single = |ps: &mut Poisson<2>, b: &[f64]| {
-            ps.levels[0].b[0].copy_from_slice(b);
-            ps.levels[0].x[0].fill(0.0);
-            ps.vcycle::<1>(0);
-            ps.levels[0].x[0].clone()
+            ps.levels[0].b.copy_from_slice(b);
+            ps.levels[0].x.fill(0.0);
+            ps.vcycle::<f64>(0);
+            ps.levels[0].x.clone()
         };
         let (x0, x1) = (single(&mut ps, &b0), single(&mut ps, &b1));
         ps.levels.iter_mut().for_each(Level::pair);
-        ps.levels[0].b[0].copy_from_slice(&b0);
-        ps.levels[0].b[1].copy_from_slice(&b1);
-        ps.levels[0].x[0].fill(0.0);
-        ps.levels[0].x[1].fill(0.0);
-        ps.vcycle::<2>(0);
+        for (p, (&u, &v)) in ps.levels[0].b2.iter_mut().zip(b0.iter().zip(&b1)) {
+            *p = [u, v];
+        }
+        ps.levels[0].x2.fill([0.0; 2]);
+        ps.vcycle::<[f64; 2]>(0);
         assert!(x0.iter().any(|&v| v != 0.0));
+        let lane = |m: usize| -> Vec<f64> { ps.levels[0].x2.iter().map(|p| p[m]).collect() };
         let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits());
-        assert!(same(&ps.levels[0].x[0], &x0), "first problem");
-        assert!(same(&ps.levels[0].x[1], &x1), "second problem");
+        assert!(same(&lane(0), &x0), "first problem");
+        assert!(same(&lane(1), &x1), "second problem");
     }
 
     #[test]
