@@ -182,7 +182,8 @@ impl<const D: usize> Level<D> {
         mut f: impl FnMut(usize, L),
     ) {
         let n0 = self.n[0];
-        // SAFETY: x holds the level's cells; nothing writes it meanwhile
+        assert_eq!(x.len(), self.ncells, "one value per cell of the level");
+        // SAFETY: x holds the level's cells (checked above); nothing writes it meanwhile
         let tabulated = |c: usize| unsafe { self.offdiag(x.as_ptr(), c) };
         for l in range.start / n0..range.end / n0 {
             let c0 = l * n0;
@@ -242,9 +243,14 @@ impl<const D: usize> Level<D> {
     /// arithmetic is the same either way, and for each problem the same as when it is
     /// swept alone, so the result depends neither on the path nor on the pairing.
     fn smooth<L: Lanes>(&mut self, order: [usize; 2]) {
-        let xp = SharedLanes(L::vectors(self).0.as_mut_ptr());
+        let n = self.ncells;
+        let xv = L::vectors(self).0;
+        // the paired vectors exist only after Level::pair
+        assert_eq!(xv.len(), n, "the smoother's vectors are allocated");
+        let xp = SharedLanes(xv.as_mut_ptr());
         let this = &*self;
         let bv = L::b(this);
+        assert_eq!(bv.len(), this.ncells);
         let n0 = this.n[0];
         let lines = this.ncells / n0;
         for col in order {
@@ -463,8 +469,6 @@ pub struct Poisson<const D: usize> {
     pub modulated: bool,
     /// Accumulator of the modulated solves.
     acc: Vec<f64>,
-    /// One lane of the paired V-cycle's result (scratch).
-    lane: Vec<f64>,
     /// Orthonormal, mean-free basis of the spurious modes that lie in the null space of
     /// the consistent operator this step (set by [`Poisson::set_null_space`]).
     null: Vec<Vec<f64>>,
@@ -558,7 +562,6 @@ impl<const D: usize> Poisson<D> {
             modes,
             modulated: true,
             acc: vec![0.0; n],
-            lane: vec![0.0; n],
             null: vec![],
             null_count: 0,
             node_scratch: vec![],
@@ -592,7 +595,8 @@ impl<const D: usize> Poisson<D> {
                     + 4 * (l.ncells * 2 * D + colours + l.parent.len())
             })
             .sum();
-        lv + 8 * (7 * self.r.len())
+        // r, z, p, q, the mask and the modulated solves' accumulator
+        lv + 8 * (6 * self.r.len())
     }
 
     /// Sets the fine-level conductances from the cells' density and the node kinds
@@ -815,16 +819,17 @@ impl<const D: usize> Poisson<D> {
         }
         self.vcycle::<[f64; 2]>(0);
         {
+            // z, overwritten below, holds the second lane meanwhile
             let fine = &self.levels[0];
-            for (a, x) in self.lane.iter_mut().zip(&fine.x2) {
+            for (a, x) in self.z.iter_mut().zip(&fine.x2) {
                 *a = x[1];
             }
-            remove_masked_mean(&mut self.lane, &mask);
+            remove_masked_mean(&mut self.z, &mask);
             for (((a, x), &y), &sg) in self
                 .acc
                 .iter_mut()
                 .zip(&fine.x2)
-                .zip(&self.lane)
+                .zip(&self.z)
                 .zip(&modes[0])
             {
                 *a = x[0] + sg * y;
@@ -1090,6 +1095,10 @@ fn stencil_offsets<const D: usize>(grid: &Grid<D>) -> ([usize; MAX_NODES], [usiz
 
 /// Volume-integrated Q1 divergence of the nodal velocity in every cell, into `div`.
 pub fn divergence<const D: usize>(grid: &Grid<D>, v: &[Vec<f64>; D], div: &mut [f64]) {
+    assert!(
+        v.iter().all(|vk| vk.len() == grid.nnodes) && div.len() == grid.ncells,
+        "divergence: one velocity per node and one value per cell"
+    );
     let (noff, _) = stencil_offsets(grid);
     let n0 = grid.n[0];
     // sum over the cell's nodes a and axes k of v_k(a) dN_a/dx_k at the centre, times V
@@ -1202,6 +1211,10 @@ impl<'a, const D: usize> Consistent<'a, D> {
     pub fn apply(&mut self, x: &[f64], y: &mut [f64]) {
         let grid = self.grid;
         let work = self.work;
+        assert!(
+            x.len() == grid.ncells && y.len() == grid.ncells,
+            "Consistent::apply: one value per cell"
+        );
         let out: [SharedMut; D] = std::array::from_fn(|k| SharedMut(self.g[k].as_mut_ptr()));
         let (_, coff) = stencil_offsets(grid);
         let nn0 = grid.nn[0];
@@ -1425,16 +1438,11 @@ mod tests {
         assert!(its[1] < 40, "{its:?}");
     }
 
-    /// The consistent operator D M^-1 D^T with a rigid disc (density contrast 1000 around
-    /// it) and walls: with the modulated preconditioner CG reaches 1e-10 in a number of
-    /// iterations that does not grow with N, and the solution satisfies A x = b; the compact
-    /// V-cycle alone, which does not see the checkerboard end of the spectrum, needs several
-    /// times as many and more with every refinement (measured: 25, 26, 26 against 197, 368,
-    /// 742 at N = 32, 64, 128).
     /// The paired V-cycle (two problems on the same coefficients at once, interleaved per
     /// cell, as the consistent operator's preconditioner runs its compact and modulated
-    /// solves) gives each problem exactly the bits of a V-cycle of its own, on a grid with walls, a periodic axis, an
-    /// odd count and a 1000:1 contrast (the strided and the tabulated paths both).
+    /// solves) gives each problem exactly the bits of a V-cycle of its own, on a grid with
+    /// walls, a periodic axis, an odd count and a 1000:1 contrast (the strided and the
+    /// tabulated paths both, and the colour lists of the odd periodic coarse levels).
     #[test]
     fn paired_vcycle_matches_two_single_ones() {
         let (nx, ny) = (37usize, 24usize);
@@ -1483,6 +1491,93 @@ mod tests {
         assert!(same(&lane(1), &x1), "second problem");
     }
 
+    /// The divergence and the consistent operator's nodal gather read runs of cells and
+    /// nodes at fixed offsets; they give the bits of the grid's own node and cell lists
+    /// (cell_nodes, corner_cells) for every cell and node, on grids whose chunks of 4096
+    /// split lines (an odd count along a periodic axis 0), in 2D with walls and in a 3D
+    /// slab periodic in z, with constrained nodes scattered over them.
+    #[test]
+    fn divergence_and_gather_by_runs_match_the_tables() {
+        fn check<const D: usize>(grid: Grid<D>) {
+            let mut work = Work::<D>::new(&grid);
+            for a in 0..grid.nnodes {
+                work.mass[a] = 1.0 + (a % 7) as f64 * 0.25;
+                if a % 11 == 3 {
+                    work.kind[a] = crate::fields::FIXED;
+                }
+            }
+            let v: [Vec<f64>; D] = std::array::from_fn(|k| {
+                (0..grid.nnodes)
+                    .map(|a| ((a * (k + 2)) as f64 * 0.37).sin())
+                    .collect()
+            });
+            let reference_div = |v: &[Vec<f64>; D]| -> Vec<f64> {
+                (0..grid.ncells)
+                    .map(|c| {
+                        let nodes = grid.cell_nodes(grid.cell_ijk(c));
+                        let mut s = 0.0;
+                        for a in 0..Grid::<D>::NODES {
+                            for k in 0..D {
+                                s += v[k][nodes[a]] * grid.dn_c[a][k];
+                            }
+                        }
+                        s * grid.vol
+                    })
+                    .collect()
+            };
+            let bits =
+                |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits());
+            let mut div = vec![0.0; grid.ncells];
+            divergence(&grid, &v, &mut div);
+            assert!(bits(&div, &reference_div(&v)), "divergence, {:?}", grid.n);
+            let x: Vec<f64> = (0..grid.ncells)
+                .map(|c| ((c * c) as f64 * 1e-3).cos())
+                .collect();
+            let g: [Vec<f64>; D] = std::array::from_fn(|k| {
+                (0..grid.nnodes)
+                    .map(|a| {
+                        if work.kind[a] != FREE {
+                            return 0.0;
+                        }
+                        let (pairs, np) = grid.corner_cells(grid.node_ijk(a));
+                        let mut s = 0.0;
+                        for &(c, o) in &pairs[..np] {
+                            s += x[c] * grid.dn_c[o][k];
+                        }
+                        s * (grid.vol / work.mass[a])
+                    })
+                    .collect()
+            });
+            let mut y = vec![0.0; grid.ncells];
+            Consistent::new(&grid, &work).apply(&x, &mut y);
+            assert!(bits(&y, &reference_div(&g)), "gather, {:?}", grid.n);
+        }
+        check(Grid::<2>::new(
+            [67, 70],
+            [0.01, 0.012],
+            [0.0, 0.0],
+            [true, false],
+        ));
+        check(Grid::<2>::new(
+            [45, 101],
+            [0.01, 0.01],
+            [0.0, 0.0],
+            [false, false],
+        ));
+        check(Grid::<3>::new(
+            [33, 29, 5],
+            [0.01, 0.01, 0.02],
+            [0.0; 3],
+            [true, false, true],
+        ));
+    }
+
+    /// The consistent operator D M^-1 D^T with a rigid disc (density contrast 1000 around
+    /// it) and walls: with the modulated preconditioner CG reaches 1e-10 in a number of
+    /// iterations that does not grow with N, and the solution satisfies A x = b; the compact
+    /// V-cycle alone, which does not see the checkerboard end of the spectrum, needs several
+    /// times as many and more with every refinement (measured: 25, 26, 26 against 197, 368,
+    /// 742 at N = 32, 64, 128).
     #[test]
     fn consistent_operator_preconditioned_by_modulated_vcycles() {
         use crate::fields::FIXED;
