@@ -803,39 +803,49 @@ impl<const D: usize> Poisson<D> {
         }
         let mask = std::mem::take(&mut self.mask);
         let modes = std::mem::take(&mut self.modes);
-        // the compact solve and the first modulated one side by side in one V-cycle, the
-        // further modes (3D) one by one; the sum is taken in the same order either way
-        {
-            let s = &modes[0];
-            for ((a, &r), &sg) in self.acc.iter_mut().zip(&self.r).zip(s) {
-                *a = sg * r;
-            }
-            remove_masked_mean(&mut self.acc, &mask);
-            let fine = &mut self.levels[0];
-            for ((b, &r), &a) in fine.b2.iter_mut().zip(&self.r).zip(&self.acc) {
-                *b = [r, a];
-            }
-            fine.x2.fill([0.0; 2]);
-        }
-        self.vcycle::<[f64; 2]>(0);
-        {
-            // z, overwritten below, holds the second lane meanwhile
-            let fine = &self.levels[0];
-            for (a, x) in self.z.iter_mut().zip(&fine.x2) {
-                *a = x[1];
-            }
-            remove_masked_mean(&mut self.z, &mask);
-            for (((a, x), &y), &sg) in self
-                .acc
-                .iter_mut()
-                .zip(&fine.x2)
-                .zip(&self.z)
-                .zip(&modes[0])
+        // z and q are free until the end (q is set again from the next search direction)
+        let mut t0 = std::mem::take(&mut self.z);
+        let mut t1 = std::mem::take(&mut self.q);
+        // problem 0 is the compact solve of r, problem j > 0 that of r modulated by mode
+        // j - 1 with its mean over the active cells removed; they run two at a time side
+        // by side, and the sum is taken in the order of the problems either way
+        let problems = modes.len() + 1;
+        let mut j = 0;
+        while j + 1 < problems {
             {
-                *a = x[0] + sg * y;
+                let ra = modulated(&self.r, &modes, j, &mask, &mut t0);
+                let rb = modulated(&self.r, &modes, j + 1, &mask, &mut t1);
+                let fine = &mut self.levels[0];
+                for ((b, &u), &v) in fine.b2.iter_mut().zip(ra).zip(rb) {
+                    *b = [u, v];
+                }
+                fine.x2.fill([0.0; 2]);
             }
+            self.vcycle::<[f64; 2]>(0);
+            let fine = &self.levels[0];
+            for ((a, b), x) in t0.iter_mut().zip(t1.iter_mut()).zip(&fine.x2) {
+                (*a, *b) = (x[0], x[1]);
+            }
+            remove_masked_mean(&mut t1, &mask);
+            let sb = &modes[j];
+            if j == 0 {
+                for (((a, &x), &y), &sg) in self.acc.iter_mut().zip(&t0).zip(&t1).zip(sb) {
+                    *a = x + sg * y;
+                }
+            } else {
+                remove_masked_mean(&mut t0, &mask);
+                let sa = &modes[j - 1];
+                for ((((a, &x), &y), &ga), &gb) in
+                    self.acc.iter_mut().zip(&t0).zip(&t1).zip(sa).zip(sb)
+                {
+                    *a = *a + ga * x + gb * y;
+                }
+            }
+            j += 2;
         }
-        for s in &modes[1..] {
+        if j < problems {
+            // the last mode alone
+            let s = &modes[j - 1];
             let fine = &mut self.levels[0];
             for ((b, &r), &sg) in fine.b.iter_mut().zip(&self.r).zip(s) {
                 *b = sg * r;
@@ -849,6 +859,8 @@ impl<const D: usize> Poisson<D> {
                 *a += sg * x;
             }
         }
+        self.z = t0;
+        self.q = t1;
         self.mask = mask;
         self.modes = modes;
         self.z.copy_from_slice(&self.acc);
@@ -1017,6 +1029,26 @@ impl<const D: usize> Poisson<D> {
 }
 
 /// Removes from `v` its mean over the cells where `mask` > 0 and zeroes it elsewhere.
+/// The right-hand side of the consistent preconditioner's problem `j`: `r` itself for
+/// j = 0, else `r` times the signs of mode j - 1 with its mean over the active cells
+/// removed, written to `scratch`.
+fn modulated<'a>(
+    r: &'a [f64],
+    modes: &[Vec<f64>],
+    j: usize,
+    mask: &[f64],
+    scratch: &'a mut [f64],
+) -> &'a [f64] {
+    if j == 0 {
+        return r;
+    }
+    for ((t, &rv), &sg) in scratch.iter_mut().zip(r).zip(&modes[j - 1]) {
+        *t = sg * rv;
+    }
+    remove_masked_mean(scratch, mask);
+    scratch
+}
+
 fn remove_masked_mean(v: &mut [f64], mask: &[f64]) {
     let (s, n) = par::masked_sum(v, mask);
     let m = s / n.max(1) as f64;
@@ -1489,6 +1521,64 @@ mod tests {
         let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits());
         assert!(same(&lane(0), &x0), "first problem");
         assert!(same(&lane(1), &x1), "second problem");
+    }
+
+    /// The consistent preconditioner, which runs its compact and modulated solves two at a
+    /// time side by side, gives the bits of the same solves one by one summed in order
+    /// (z = V r + sum over the modes S of S (V (S r)), each modulated input and output with
+    /// its mean over the active cells removed): in 2D (one mode, one pair) and in 3D (four
+    /// modes: two pairs and one alone).
+    #[test]
+    fn consistent_preconditioner_matches_its_solves_one_by_one() {
+        fn check<const D: usize>(grid: Grid<D>) {
+            let rho: Vec<f64> = (0..grid.ncells)
+                .map(|c| if c % 13 < 4 { 1000.0 } else { 1.0 })
+                .collect();
+            let mut work = Work::<D>::new(&grid);
+            for a in (0..grid.nnodes).step_by(17) {
+                work.kind[a] = crate::fields::FIXED;
+            }
+            let mut ps = Poisson::new(&grid);
+            ps.set_coefficients(&grid, &rho, &work.kind);
+            let r: Vec<f64> = (0..grid.ncells)
+                .map(|c| ((c * 7) as f64 * 0.11).sin())
+                .collect();
+            ps.r.copy_from_slice(&r);
+            ps.precondition_consistent();
+            let z = ps.z.clone();
+            let mask = ps.mask.clone();
+            let solve = |ps: &mut Poisson<D>, b: &[f64]| {
+                ps.levels[0].b.copy_from_slice(b);
+                ps.levels[0].x.fill(0.0);
+                ps.vcycle::<f64>(0);
+                ps.levels[0].x.clone()
+            };
+            let mut acc = solve(&mut ps, &r);
+            for s in ps.modes.clone() {
+                let mut b: Vec<f64> = r.iter().zip(&s).map(|(a, g)| g * a).collect();
+                remove_masked_mean(&mut b, &mask);
+                let mut x = solve(&mut ps, &b);
+                remove_masked_mean(&mut x, &mask);
+                for ((a, &x), &g) in acc.iter_mut().zip(&x).zip(&s) {
+                    *a += g * x;
+                }
+            }
+            assert!(z.iter().any(|&v| v != 0.0));
+            let same = z.iter().zip(&acc).all(|(p, q)| p.to_bits() == q.to_bits());
+            assert!(same, "{D}D, {} modes", ps.modes.len());
+        }
+        check(Grid::<2>::new(
+            [30, 26],
+            [0.01, 0.01],
+            [0.0, 0.0],
+            [false, false],
+        ));
+        check(Grid::<3>::new(
+            [12, 10, 8],
+            [0.01, 0.01, 0.01],
+            [0.0; 3],
+            [false, false, true],
+        ));
     }
 
     /// The divergence and the consistent operator's nodal gather read runs of cells and
