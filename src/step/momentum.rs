@@ -175,12 +175,12 @@ pub fn cut_cell_step<const D: usize>(
     let moduli_of = |c: usize| {
         let fr = fractions(fields, ndef, c);
         let [g, mu, rho] = cell_moduli(&rule, mats, &fr, 0.0);
-        // the mixture density, summed in cell_moduli's order from the rigid share (the
-        // same bits as cell_moduli with rho0 = that share, without its weights again)
-        let mut mix = fr.shaft * rigid.shaft + fr.housing * rigid.housing;
-        for (m, mat) in mats.iter().enumerate() {
-            mix += fr.def[m] * mat.density;
-        }
+        // the mixture density: the rigid share plus the deformable materials'
+        let mix = cell_density(
+            mats,
+            &fr,
+            fr.shaft * rigid.shaft + fr.housing * rigid.housing,
+        );
         // the edge rule's scales multiply the stiffness of the scaled edges' terms
         let s2 = edges.max_scale(c).powi(2);
         [g * s2, mu * s2, if rigid.on_free { mix } else { rho }, mix]
@@ -273,13 +273,23 @@ pub fn cell_viscosity<const D: usize>(
 fn cell_moduli(rule: &CutCellRule, mats: &[Material], fr: &CellFractions, rho0: f64) -> [f64; 3] {
     let wt = stress_weights(rule, fr);
     let (wel, rate) = elastic_weights(rule, fr);
-    let (mut g, mut mu, mut rho) = (0.0, 0.0, rho0);
+    let (mut g, mut mu) = (0.0, 0.0);
     for (m, mat) in mats.iter().enumerate() {
-        rho += fr.def[m] * mat.density;
         g += wel[m] * rate * mat.shear_modulus();
         mu += wt[m] * mat.viscosity();
     }
-    [g, mu, rho]
+    [g, mu, cell_density(mats, fr, rho0)]
+}
+
+/// A cell's density: `rho0` plus the deformable materials' fractions times their
+/// densities, summed in material order.
+#[inline]
+fn cell_density(mats: &[Material], fr: &CellFractions, rho0: f64) -> f64 {
+    let mut rho = rho0;
+    for (m, mat) in mats.iter().enumerate() {
+        rho += fr.def[m] * mat.density;
+    }
+    rho
 }
 
 /// Sums over the shaft's nodes gathered while assembling forces.

@@ -1250,23 +1250,28 @@ impl<'a, const D: usize> Consistent<'a, D> {
         let out: [SharedMut; D] = std::array::from_fn(|k| SharedMut(self.g[k].as_mut_ptr()));
         let (_, coff) = stencil_offsets(grid);
         let nn0 = grid.nn[0];
-        // the pressure force of a free node, gathered from its cells by the grid's tables
-        let tabulated = |a: usize, ijk: [usize; D]| -> [f64; D] {
-            let mut g = [0.0; D];
-            if work.kind[a] == FREE {
-                let (pairs, np) = grid.corner_cells(ijk);
-                for &(c, o) in &pairs[..np] {
-                    let xc = x[c];
-                    for k in 0..D {
-                        g[k] += xc * grid.dn_c[o][k];
-                    }
-                }
-                let s = grid.vol / work.mass[a];
-                for gk in g.iter_mut() {
-                    *gk *= s;
-                }
+        // the pressure force gathered at node a, over its mass
+        let per_mass = |a: usize, mut g: [f64; D]| -> [f64; D] {
+            let s = grid.vol / work.mass[a];
+            for gk in g.iter_mut() {
+                *gk *= s;
             }
             g
+        };
+        // the same for a free node through the grid's tables (0 on a constrained one)
+        let tabulated = |a: usize, ijk: [usize; D]| -> [f64; D] {
+            let mut g = [0.0; D];
+            if work.kind[a] != FREE {
+                return g;
+            }
+            let (pairs, np) = grid.corner_cells(ijk);
+            for &(c, o) in &pairs[..np] {
+                let xc = x[c];
+                for k in 0..D {
+                    g[k] += xc * grid.dn_c[o][k];
+                }
+            }
+            per_mass(a, g)
         };
         par::for_each_range(grid.nnodes, |range| {
             let mut a = range.start;
@@ -1312,18 +1317,18 @@ impl<'a, const D: usize> Consistent<'a, D> {
                                     g[k] += xc * grid.dn_c[o][k];
                                 }
                             }
-                            let s = grid.vol / work.mass[b];
-                            for gk in g.iter_mut() {
-                                *gk *= s;
-                            }
+                            g = per_mass(b, g);
                         }
                         put(b, g);
                     }
-                    t = grid.node_ijk(hi.min(grid.nnodes - 1));
                 }
-                for b in hi.max(lo)..line_end {
-                    put(b, tabulated(b, t));
-                    grid.next_node(&mut t);
+                let rest = hi.max(lo);
+                if rest < line_end {
+                    let mut t = grid.node_ijk(rest);
+                    for b in rest..line_end {
+                        put(b, tabulated(b, t));
+                        grid.next_node(&mut t);
+                    }
                 }
                 a = line_end;
             }
