@@ -25,12 +25,23 @@ pub fn for_each_chunk_of<T: Send, F>(out: &mut [T], chunk: usize, f: F)
 where
     F: Fn(usize, &mut [T]) + Sync + Send,
 {
-    if out.len() < PAR_MIN {
-        out.chunks_mut(chunk).enumerate().for_each(|(i, c)| f(i, c));
-    } else {
+    let parallel = out.len() >= PAR_MIN;
+    for_each_chunk_when(out, chunk, parallel, f);
+}
+
+/// [`for_each_chunk_of`], in parallel when `parallel` says so (for kernels whose work is
+/// set by another array than the one they write: a restriction writes a coarse level but
+/// reads the fine one).
+pub fn for_each_chunk_when<T: Send, F>(out: &mut [T], chunk: usize, parallel: bool, f: F)
+where
+    F: Fn(usize, &mut [T]) + Sync + Send,
+{
+    if parallel {
         out.par_chunks_mut(chunk)
             .enumerate()
             .for_each(|(i, c)| f(i, c));
+    } else {
+        out.chunks_mut(chunk).enumerate().for_each(|(i, c)| f(i, c));
     }
 }
 

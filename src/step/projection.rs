@@ -326,6 +326,63 @@ impl<const D: usize> Level<D> {
         }
     }
 
+    /// Sums the residual of the level's problem (or problems) over each coarse cell into
+    /// `cb`, the coarse level's right-hand side (`n` cells, written in chunks of `chunk`,
+    /// whole lines). Each coarse cell gathers its children in increasing cell index: the
+    /// order in which a scatter from the fine cells adds them, so the same bits.
+    fn restrict<L: Lanes>(&self, n: [usize; D], chunk: usize, cb: &mut [L]) {
+        let fr = L::r(self);
+        assert_eq!(fr.len(), self.ncells, "one residual per cell of the level");
+        assert_eq!(
+            cb.len(),
+            n.iter().product::<usize>(),
+            "one value per coarse cell"
+        );
+        let (ratio, fnn) = (self.ratio, self.n);
+        // the work is the fine level's
+        let parallel = self.ncells >= par::PAR_MIN;
+        par::for_each_chunk_when(cb, chunk, parallel, |ci, out| {
+            let c0 = ci * chunk;
+            for line in c0 / n[0]..(c0 + out.len()) / n[0] {
+                // the fine lines under this coarse line, in increasing index
+                let mut starts = [0usize; 4];
+                let mut count = 1;
+                let mut rest = line;
+                let mut stride = fnn[0];
+                for k in 1..D {
+                    let ck = rest % n[k];
+                    rest /= n[k];
+                    let first = ck * ratio[k];
+                    let last = (first + ratio[k]).min(fnn[k]);
+                    // the slower axes' offsets repeat over this one's
+                    let prev = count;
+                    count = 0;
+                    let mut tmp = [0usize; 4];
+                    for i in first..last {
+                        for &s0 in &starts[..prev] {
+                            tmp[count] = s0 + i * stride;
+                            count += 1;
+                        }
+                    }
+                    starts = tmp;
+                    stride *= fnn[k];
+                }
+                let row = &mut out[line * n[0] - c0..(line + 1) * n[0] - c0];
+                for (i0, v) in row.iter_mut().enumerate() {
+                    let first = i0 * ratio[0];
+                    let last = (first + ratio[0]).min(fnn[0]);
+                    let mut s = L::ZERO;
+                    for &s0 in &starts[..count] {
+                        for i in first..last {
+                            s = s.add(fr[s0 + i]);
+                        }
+                    }
+                    *v = s;
+                }
+            }
+        });
+    }
+
     /// The residual b - A x of the level's one problem or of its two paired ones.
     fn residual<L: Lanes>(&mut self) {
         let mut r = std::mem::take(L::vectors(self).2);
@@ -367,6 +424,8 @@ trait Lanes: Copy + Send + Sync + 'static {
     fn x<const D: usize>(l: &Level<D>) -> &[Self];
     /// The level's right-hand side of this kind.
     fn b<const D: usize>(l: &Level<D>) -> &[Self];
+    /// The level's residual of this kind.
+    fn r<const D: usize>(l: &Level<D>) -> &[Self];
 }
 
 impl Lanes for f64 {
@@ -398,6 +457,9 @@ impl Lanes for f64 {
     fn b<const D: usize>(l: &Level<D>) -> &[Self] {
         &l.b
     }
+    fn r<const D: usize>(l: &Level<D>) -> &[Self] {
+        &l.r
+    }
 }
 
 impl Lanes for [f64; 2] {
@@ -428,6 +490,9 @@ impl Lanes for [f64; 2] {
     }
     fn b<const D: usize>(l: &Level<D>) -> &[Self] {
         &l.b2
+    }
+    fn r<const D: usize>(l: &Level<D>) -> &[Self] {
+        &l.r2
     }
 }
 
@@ -696,16 +761,11 @@ impl<const D: usize> Poisson<D> {
         self.levels[l].residual::<L>();
         {
             let (lo, hi) = self.levels.split_at_mut(l + 1);
-            let f = &mut lo[l];
-            let fr = std::mem::take(L::vectors(f).2);
-            let (cx, cb, _) = L::vectors(&mut hi[0]);
-            cb.fill(L::ZERO);
+            let coarse = &mut hi[0];
+            let (n, chunk) = (coarse.n, coarse.line_chunk());
+            let (cx, cb, _) = L::vectors(coarse);
             cx.fill(L::ZERO);
-            for (fc, &rv) in fr.iter().enumerate() {
-                let p = f.parent[fc] as usize;
-                cb[p] = cb[p].add(rv);
-            }
-            *L::vectors(f).2 = fr;
+            lo[l].restrict::<L>(n, chunk, cb);
         }
         self.vcycle::<L>(l + 1);
         {
@@ -786,11 +846,15 @@ impl<const D: usize> Poisson<D> {
     }
 
     /// z = P^-1 r for the consistent operator D M^-1 D^T: the compact V-cycle plus, for each
-    /// spurious mode S, S V (S r) (each input and output with its mean over the active cells
-    /// removed, so that the sum stays symmetric). On a uniform periodic grid the symbol of
-    /// D M^-1 D^T vanishes at the modes' wave numbers as well as at zero, where the compact
+    /// spurious mode S, S V (S r). On a uniform periodic grid the symbol of D M^-1 D^T
+    /// vanishes at the modes' wave numbers as well as at zero, where the compact
     /// Laplacian's is largest; the modulated solves supply the inverse there, and the
     /// preconditioned symbol lies in [1, 2] in 2D.
+    ///
+    /// The sum is symmetric as it stands (each V-cycle is, and S is diagonal); the solve
+    /// removes z's mean over the active cells afterwards. The modulated inputs and outputs
+    /// keep their own means: removing them as well changed no iteration count (bush-model1
+    /// at 64 cells, 8.896 CG iterations a step either way) and costs two reductions a solve.
     fn precondition_consistent(&mut self) {
         if self.modes.is_empty() || !self.modulated {
             self.precondition();
@@ -801,46 +865,36 @@ impl<const D: usize> Poisson<D> {
             // projection never needs them)
             self.levels.iter_mut().for_each(Level::pair);
         }
-        let mask = std::mem::take(&mut self.mask);
         let modes = std::mem::take(&mut self.modes);
-        // z and q are free until the end (q is set again from the next search direction)
-        let mut t0 = std::mem::take(&mut self.z);
-        let mut t1 = std::mem::take(&mut self.q);
         // problem 0 is the compact solve of r, problem j > 0 that of r modulated by mode
-        // j - 1 with its mean over the active cells removed; they run two at a time side
-        // by side, and the sum is taken in the order of the problems either way
+        // j - 1; they run two at a time side by side, and the sum is taken in the order of
+        // the problems either way
         let problems = modes.len() + 1;
         let mut j = 0;
         while j + 1 < problems {
-            {
-                let ra = modulated(&self.r, &modes, j, &mask, &mut t0);
-                let rb = modulated(&self.r, &modes, j + 1, &mask, &mut t1);
-                let fine = &mut self.levels[0];
-                for ((b, &u), &v) in fine.b2.iter_mut().zip(ra).zip(rb) {
-                    *b = [u, v];
-                }
-                fine.x2.fill([0.0; 2]);
-            }
-            self.vcycle::<[f64; 2]>(0);
-            let fine = &self.levels[0];
-            for ((a, b), x) in t0.iter_mut().zip(t1.iter_mut()).zip(&fine.x2) {
-                (*a, *b) = (x[0], x[1]);
-            }
-            remove_masked_mean(&mut t1, &mask);
+            let r = &self.r;
             let sb = &modes[j];
-            if j == 0 {
-                for (((a, &x), &y), &sg) in self.acc.iter_mut().zip(&t0).zip(&t1).zip(sb) {
-                    *a = x + sg * y;
+            let sa = if j > 0 { Some(&modes[j - 1]) } else { None };
+            let fine = &mut self.levels[0];
+            par::for_each_chunk_of(&mut fine.b2, CHUNK, |ci, out| {
+                for (i, b) in out.iter_mut().enumerate() {
+                    let c = ci * CHUNK + i;
+                    *b = [sa.map_or(r[c], |s| s[c] * r[c]), sb[c] * r[c]];
                 }
-            } else {
-                remove_masked_mean(&mut t0, &mask);
-                let sa = &modes[j - 1];
-                for ((((a, &x), &y), &ga), &gb) in
-                    self.acc.iter_mut().zip(&t0).zip(&t1).zip(sa).zip(sb)
-                {
-                    *a = *a + ga * x + gb * y;
+            });
+            fine.x2.fill([0.0; 2]);
+            self.vcycle::<[f64; 2]>(0);
+            let x2 = &self.levels[0].x2;
+            par::for_each_chunk_of(&mut self.acc, CHUNK, |ci, out| {
+                for (i, a) in out.iter_mut().enumerate() {
+                    let c = ci * CHUNK + i;
+                    let [x, y] = x2[c];
+                    *a = match sa {
+                        None => x + sb[c] * y,
+                        Some(ga) => *a + ga[c] * x + sb[c] * y,
+                    };
                 }
-            }
+            });
             j += 2;
         }
         if j < problems {
@@ -850,20 +904,17 @@ impl<const D: usize> Poisson<D> {
             for ((b, &r), &sg) in fine.b.iter_mut().zip(&self.r).zip(s) {
                 *b = sg * r;
             }
-            remove_masked_mean(&mut fine.b, &mask);
             fine.x.fill(0.0);
             self.vcycle::<f64>(0);
-            let fine = &mut self.levels[0];
-            remove_masked_mean(&mut fine.x, &mask);
+            let fine = &self.levels[0];
             for ((a, &x), &sg) in self.acc.iter_mut().zip(&fine.x).zip(s) {
                 *a += sg * x;
             }
         }
-        self.z = t0;
-        self.q = t1;
-        self.mask = mask;
         self.modes = modes;
-        self.z.copy_from_slice(&self.acc);
+        // acc is written whole by the first pair before it is read, so its old values
+        // (the last z) do not matter
+        std::mem::swap(&mut self.z, &mut self.acc);
     }
 
     /// Solves A x = b (the system is singular with Neumann faces: b's mean over active cells
@@ -1029,26 +1080,6 @@ impl<const D: usize> Poisson<D> {
 }
 
 /// Removes from `v` its mean over the cells where `mask` > 0 and zeroes it elsewhere.
-/// The right-hand side of the consistent preconditioner's problem `j`: `r` itself for
-/// j = 0, else `r` times the signs of mode j - 1 with its mean over the active cells
-/// removed, written to `scratch`.
-fn modulated<'a>(
-    r: &'a [f64],
-    modes: &[Vec<f64>],
-    j: usize,
-    mask: &[f64],
-    scratch: &'a mut [f64],
-) -> &'a [f64] {
-    if j == 0 {
-        return r;
-    }
-    for ((t, &rv), &sg) in scratch.iter_mut().zip(r).zip(&modes[j - 1]) {
-        *t = sg * rv;
-    }
-    remove_masked_mean(scratch, mask);
-    scratch
-}
-
 fn remove_masked_mean(v: &mut [f64], mask: &[f64]) {
     let (s, n) = par::masked_sum(v, mask);
     let m = s / n.max(1) as f64;
@@ -1530,9 +1561,8 @@ mod tests {
 
     /// The consistent preconditioner, which runs its compact and modulated solves two at a
     /// time side by side, gives the bits of the same solves one by one summed in order
-    /// (z = V r + sum over the modes S of S (V (S r)), each modulated input and output with
-    /// its mean over the active cells removed): in 2D (one mode, one pair) and in 3D (four
-    /// modes: two pairs and one alone).
+    /// (z = V r + sum over the modes S of S (V (S r))): in 2D (one mode, one pair) and in
+    /// 3D (four modes: two pairs and one alone).
     #[test]
     fn consistent_preconditioner_matches_its_solves_one_by_one() {
         fn check<const D: usize>(grid: Grid<D>) {
@@ -1551,7 +1581,6 @@ mod tests {
             ps.r.copy_from_slice(&r);
             ps.precondition_consistent();
             let z = ps.z.clone();
-            let mask = ps.mask.clone();
             let solve = |ps: &mut Poisson<D>, b: &[f64]| {
                 ps.levels[0].b.copy_from_slice(b);
                 ps.levels[0].x.fill(0.0);
@@ -1560,10 +1589,8 @@ mod tests {
             };
             let mut acc = solve(&mut ps, &r);
             for s in ps.modes.clone() {
-                let mut b: Vec<f64> = r.iter().zip(&s).map(|(a, g)| g * a).collect();
-                remove_masked_mean(&mut b, &mask);
-                let mut x = solve(&mut ps, &b);
-                remove_masked_mean(&mut x, &mask);
+                let b: Vec<f64> = r.iter().zip(&s).map(|(a, g)| g * a).collect();
+                let x = solve(&mut ps, &b);
                 for ((a, &x), &g) in acc.iter_mut().zip(&x).zip(&s) {
                     *a += g * x;
                 }
