@@ -3,7 +3,7 @@
 
 use crate::fields::{FIXED, FREE, SHAFT};
 use crate::grid::Grid;
-use crate::scene::shapes::disc_rect_area;
+use crate::scene::shapes::disc_rect_fraction;
 
 /// How the shaft moves.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -162,13 +162,12 @@ pub fn disc_fraction<const D: usize>(
 ) {
     let (i0, i1) = cell_range(grid, 0, centre[0] - reach, centre[0] + reach);
     let (j0, j1) = cell_range(grid, 1, centre[1] - reach, centre[1] + reach);
-    let area = grid.h[0] * grid.h[1];
     let nz = if D == 3 { grid.n[2] } else { 1 };
     for j in j0..j1 {
         for i in i0..i1 {
             let x0 = grid.min[0] + i as f64 * grid.h[0] - centre[0];
             let y0 = grid.min[1] + j as f64 * grid.h[1] - centre[1];
-            let f = disc_rect_area(radius, x0, x0 + grid.h[0], y0, y0 + grid.h[1]) / area;
+            let f = disc_rect_fraction(radius, x0, x0 + grid.h[0], y0, y0 + grid.h[1]);
             for kz in 0..nz {
                 let c = i + grid.n[0] * (j + grid.n[1] * kz);
                 phi[c] = f;
@@ -276,4 +275,50 @@ pub fn pressure_force<const D: usize>(
         }
     }
     f
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A cell wholly inside the disc has a shaft fraction of exactly 1, one clear of it
+    /// exactly 0, and the housing's fraction is exactly 0 in the cells wholly inside its
+    /// bore. (Dividing the area by h0 h1 left about 1e-16 in such cells, so that every
+    /// cell of the shaft and of the bore looked cut: at bush-model1's 128 cells, 10573
+    /// cut cells for the stable-step scan and the swept-area fluxes instead of about 700.)
+    #[test]
+    fn whole_cells_have_exact_fractions() {
+        let grid = Grid::<2>::new([40, 36], [0.0031, 0.0029], [-0.062, -0.05], [false; 2]);
+        let (centre, radius) = ([0.0013, -0.0021], 0.0337);
+        let mut phi = vec![0.0; grid.ncells];
+        disc_fraction(&grid, centre, radius, 1.0, &mut phi);
+        let mut ho = vec![0.0; grid.ncells];
+        let mut base = vec![FREE; grid.nnodes];
+        housing(&grid, centre, radius, 0.0, &mut ho, &mut base);
+        let (mut inside, mut outside, mut cut) = (0, 0, 0);
+        for c in 0..grid.ncells {
+            let ijk = grid.cell_ijk(c);
+            let d: Vec<f64> = (0..4)
+                .map(|o| {
+                    let x = grid.node_pos([ijk[0] + (o & 1), ijk[1] + (o >> 1)]);
+                    ((x[0] - centre[0]).powi(2) + (x[1] - centre[1]).powi(2)).sqrt()
+                })
+                .collect();
+            if d.iter().all(|&r| r < radius * (1.0 - 1e-9)) {
+                assert_eq!((phi[c], ho[c]), (1.0, 0.0), "cell {ijk:?} inside");
+                inside += 1;
+            } else if phi[c] > 0.0 && phi[c] < 1.0 {
+                assert!((phi[c] + ho[c] - 1.0).abs() < 1e-14);
+                cut += 1;
+            } else {
+                outside += 1;
+            }
+        }
+        assert!(
+            inside > 300 && cut > 50 && outside > 300,
+            "{inside} {cut} {outside}"
+        );
+        // a cell clear of the circle
+        assert_eq!((phi[0], ho[0]), (0.0, 1.0));
+    }
 }
