@@ -418,4 +418,46 @@ mod tests {
             "assembly's viscous power {q} against {want}"
         );
     }
+
+    /// A cell the shaft has swept over keeps a trace of rubber (about 1e-14 of the cell)
+    /// with the B it had. It holds no material, so it stores no elastic energy and
+    /// carries no stress. With the concentrated rule's floor it used to stand for a
+    /// quarter of the cell: at bush-model1's 64 cells, 10 J in the shaft against 25 J in
+    /// the rubber at the end of 2 periods.
+    #[test]
+    fn a_trace_of_rubber_in_the_shaft_stores_nothing() {
+        let scene = crate::Scene::load("bush-model1", &["grid.cells=32".into()]).unwrap();
+        let mut s = crate::Sim::<2>::new(&scene).unwrap();
+        let gamma = 0.3;
+        for blk in s.fields.b[0].chunks_mut(Grid::<2>::SYM) {
+            blk[0] = 1.0 + gamma * gamma;
+            blk[1] = 1.0;
+            blk[2] = gamma;
+        }
+        let rule = s.rule;
+        assert!(rule.concentrate, "the default rule concentrates");
+        let r = s.mats.iter().position(|m| m.name == "rubber").unwrap();
+        let inside: Vec<usize> = (0..s.grid.ncells)
+            .filter(|&c| s.fields.phi_shaft.as_ref().unwrap()[c] == 1.0)
+            .collect();
+        assert!(inside.len() > 20, "{} cells inside the shaft", inside.len());
+        for &c in &inside {
+            s.fields.phi[r][c] = 0.0;
+            s.fields.phi[1 - r][c] = 0.0;
+        }
+        let clean = elastic(&s.grid, &s.mats, rule, &s.fields);
+        for &c in &inside {
+            s.fields.phi[r][c] = 1e-14;
+        }
+        let traced = elastic(&s.grid, &s.mats, rule, &s.fields);
+        assert!(clean > 0.0);
+        assert!(
+            (traced / clean - 1.0).abs() < 1e-12,
+            "with traces {traced}, without {clean}"
+        );
+        let fr = crate::step::momentum::fractions(&s.fields, s.mats.len(), inside[0]);
+        let w = crate::step::momentum::stress_weights(&rule, &fr);
+        let (we, _) = crate::step::momentum::elastic_weights(&rule, &fr);
+        assert_eq!((w, we), ([0.0; 2], [0.0; 2]));
+    }
 }

@@ -9,6 +9,7 @@ use crate::fields::{Fields, Work, FREE, SHAFT};
 use crate::grid::{Grid, MAX_NODES};
 use crate::material::{neo_hookean_dev, normalise_det, Law, Material};
 use crate::par::CHUNK;
+use crate::step::interface::EMPTY;
 use crate::step::walls::{self, WallEdges};
 
 /// Volume fractions of one cell.
@@ -52,13 +53,18 @@ pub struct RigidDensities {
 }
 
 /// Stress weights of the deformable materials in a cell: Voigt (phi_m) or concentrated
-/// (phi_m / phi_def / max(phi_def, floor)), see [`crate::scene::schema::CutCell`].
+/// (phi_m / phi_def / max(phi_def, floor)), see [`crate::scene::schema::CutCell`]. With
+/// the concentrated rule a cell whose deformable fraction is at most
+/// [`EMPTY`](crate::step::interface::EMPTY) holds no material: its weights are 0, not the
+/// floor's. (A cell the shaft has swept over keeps about 1e-14 of rubber and the B it had;
+/// weighted by the floor, that B stood for a quarter of the cell: about 10 J of elastic
+/// energy in the shaft at the end of bush-model1 at 64 cells, against 25 J in the rubber.)
 #[inline]
 pub fn stress_weights(fr: &CutCellRule, f: &CellFractions) -> [f64; 2] {
     let rest = f.def[0] + f.def[1];
     match fr.concentrate {
         false => f.def,
-        true if rest > 0.0 => {
+        true if rest > EMPTY => {
             let s = 1.0 / (rest * rest.max(fr.floor));
             [f.def[0] * s, f.def[1] * s]
         }
@@ -80,7 +86,7 @@ pub fn elastic_weights(fr: &CutCellRule, f: &CellFractions) -> ([f64; 2], f64) {
     let rest = f.def[0] + f.def[1];
     match fr.concentrate {
         false => (f.def, 1.0),
-        true if rest > 0.0 => ([f.def[0] / rest, f.def[1] / rest], 1.0 / rest.max(fr.floor)),
+        true if rest > EMPTY => ([f.def[0] / rest, f.def[1] / rest], 1.0 / rest.max(fr.floor)),
         true => ([0.0, 0.0], 1.0),
     }
 }
@@ -92,7 +98,7 @@ pub fn elastic_weights(fr: &CutCellRule, f: &CellFractions) -> ([f64; 2], f64) {
 /// source's change of this energy is the stress power of the assembled forces.
 #[inline]
 pub fn elastic_energy_weight(fr: &CutCellRule, own: f64, rest: f64) -> f64 {
-    if fr.concentrate && rest > 0.0 {
+    if fr.concentrate && rest > EMPTY {
         own / rest * rest.max(fr.floor)
     } else {
         own
