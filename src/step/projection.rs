@@ -525,6 +525,13 @@ pub struct Poisson<const D: usize> {
     mask: Vec<f64>,
     /// Multigrid pre- and post-smoothing sweeps.
     pub sweeps: usize,
+    /// The same in the V-cycles of the consistent preconditioner: 1 in 2D, 2 in 3D. In
+    /// 2D one sweep takes more CG iterations but fewer passes (bush-model1 at 64 cells:
+    /// 10.0 against 8.9 iterations a step, projection 314 and 317 against 338 and 354
+    /// ns/cell/step; annulus-elastic 305 against 325 to 339; rubber-pocket at 48 cells
+    /// 480 to 498 against 584 to 781). In 3D the red-black smoother damps less per sweep,
+    /// and one sweep took the 3D slab at 24 cells from 32 to 52 iterations a step.
+    pub consistent_sweeps: usize,
     /// Signs (-1)^(m . ijk) of the fine cells for each spurious pressure mode m of the
     /// Q1-P0 pair (m in {0, 1}^D with at least two axes set): the preconditioner of the
     /// consistent operator adds one compact solve per mode, modulated by these signs.
@@ -624,6 +631,7 @@ impl<const D: usize> Poisson<D> {
             q: vec![0.0; n],
             mask: vec![0.0; n],
             sweeps: 2,
+            consistent_sweeps: if D == 2 { 1 } else { 2 },
             modes,
             modulated: true,
             acc: vec![0.0; n],
@@ -745,7 +753,7 @@ impl<const D: usize> Poisson<D> {
     /// One V-cycle from level `l` down, of the levels' one problem (`L = f64`) or of
     /// their two paired ones (`L = [f64; 2]`, each with the same arithmetic as when it is
     /// cycled alone).
-    fn vcycle<L: Lanes>(&mut self, l: usize) {
+    fn vcycle<L: Lanes>(&mut self, l: usize, sweeps: usize) {
         let nl = self.levels.len();
         if l + 1 == nl {
             let lv = &mut self.levels[l];
@@ -755,7 +763,7 @@ impl<const D: usize> Poisson<D> {
             }
             return;
         }
-        for _ in 0..self.sweeps {
+        for _ in 0..sweeps {
             self.levels[l].smooth::<L>([0, 1]);
         }
         self.levels[l].residual::<L>();
@@ -767,7 +775,7 @@ impl<const D: usize> Poisson<D> {
             cx.fill(L::ZERO);
             lo[l].restrict::<L>(n, chunk, cb);
         }
-        self.vcycle::<L>(l + 1);
+        self.vcycle::<L>(l + 1, sweeps);
         {
             let (lo, hi) = self.levels.split_at_mut(l + 1);
             let f = &mut lo[l];
@@ -784,7 +792,7 @@ impl<const D: usize> Poisson<D> {
             });
             *L::vectors(f).0 = fx;
         }
-        for _ in 0..self.sweeps {
+        for _ in 0..sweeps {
             self.levels[l].smooth::<L>([1, 0]);
         }
     }
@@ -794,7 +802,7 @@ impl<const D: usize> Poisson<D> {
         let fine = &mut self.levels[0];
         fine.b.copy_from_slice(&self.r);
         fine.x.fill(0.0);
-        self.vcycle::<f64>(0);
+        self.vcycle::<f64>(0, self.sweeps);
         self.z.copy_from_slice(&self.levels[0].x);
     }
 
@@ -883,7 +891,7 @@ impl<const D: usize> Poisson<D> {
                 }
             });
             fine.x2.fill([0.0; 2]);
-            self.vcycle::<[f64; 2]>(0);
+            self.vcycle::<[f64; 2]>(0, self.consistent_sweeps);
             let x2 = &self.levels[0].x2;
             par::for_each_chunk_of(&mut self.acc, CHUNK, |ci, out| {
                 for (i, a) in out.iter_mut().enumerate() {
@@ -905,7 +913,7 @@ impl<const D: usize> Poisson<D> {
                 *b = sg * r;
             }
             fine.x.fill(0.0);
-            self.vcycle::<f64>(0);
+            self.vcycle::<f64>(0, self.consistent_sweeps);
             let fine = &self.levels[0];
             for ((a, &x), &sg) in self.acc.iter_mut().zip(&fine.x).zip(s) {
                 *a += sg * x;
@@ -1542,7 +1550,7 @@ mod tests {
         let single = |ps: &mut Poisson<2>, b: &[f64]| {
             ps.levels[0].b.copy_from_slice(b);
             ps.levels[0].x.fill(0.0);
-            ps.vcycle::<f64>(0);
+            ps.vcycle::<f64>(0, ps.sweeps);
             ps.levels[0].x.clone()
         };
         let (x0, x1) = (single(&mut ps, &b0), single(&mut ps, &b1));
@@ -1551,7 +1559,7 @@ mod tests {
             *p = [u, v];
         }
         ps.levels[0].x2.fill([0.0; 2]);
-        ps.vcycle::<[f64; 2]>(0);
+        ps.vcycle::<[f64; 2]>(0, ps.sweeps);
         assert!(x0.iter().any(|&v| v != 0.0));
         let lane = |m: usize| -> Vec<f64> { ps.levels[0].x2.iter().map(|p| p[m]).collect() };
         let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits());
@@ -1584,7 +1592,7 @@ mod tests {
             let solve = |ps: &mut Poisson<D>, b: &[f64]| {
                 ps.levels[0].b.copy_from_slice(b);
                 ps.levels[0].x.fill(0.0);
-                ps.vcycle::<f64>(0);
+                ps.vcycle::<f64>(0, ps.consistent_sweeps);
                 ps.levels[0].x.clone()
             };
             let mut acc = solve(&mut ps, &r);
@@ -1696,16 +1704,17 @@ mod tests {
 
     /// The consistent operator D M^-1 D^T with a rigid disc (density contrast 1000 around
     /// it) and walls: with the modulated preconditioner CG reaches 1e-10 in a number of
-    /// iterations that does not grow with N, and the solution satisfies A x = b; the compact
+    /// iterations that hardly grows with N, and the solution satisfies A x = b; the compact
     /// V-cycle alone, which does not see the checkerboard end of the spectrum, needs several
-    /// times as many and more with every refinement (measured: 25, 26, 26 against 197, 368,
-    /// 742 at N = 32, 64, 128).
+    /// times as many and more with every refinement. Measured with the 2D default of one
+    /// smoothing sweep: 26, 28, 29, 29 at N = 32, 64, 128, 256 (30 at 512), against 197,
+    /// 368, 742 without the modulated solves; with two sweeps 25, 26, 26, 26 (26 at 512).
     #[test]
     fn consistent_operator_preconditioned_by_modulated_vcycles() {
         use crate::fields::FIXED;
         let mut with = vec![];
         let mut without = vec![];
-        for n in [32usize, 64, 128] {
+        for n in [32usize, 64, 128, 256] {
             let h = 1.0 / n as f64;
             let grid = Grid::<2>::new([n, n], [h, h], [0.0, 0.0], [false, false]);
             let inside = |x: [f64; 2], r: f64| (x[0] - 0.45).powi(2) + (x[1] - 0.5).powi(2) < r * r;
@@ -1739,6 +1748,10 @@ mod tests {
                 }
             }
             for modulated in [true, false] {
+                if !modulated && n > 128 {
+                    // (1500 iterations and more)
+                    continue;
+                }
                 let mut ps = Poisson::new(&grid);
                 ps.modulated = modulated;
                 ps.set_coefficients(&grid, &rho, &work.kind);
@@ -1767,8 +1780,8 @@ mod tests {
             }
         }
         eprintln!("with {with:?}, without {without:?}");
-        assert!(with.iter().all(|&i| i <= 30), "{with:?}");
-        assert!(with[2] <= with[0] + 3, "{with:?}");
+        assert!(with.iter().all(|&i| i <= 32), "{with:?}");
+        assert!(with[3] <= with[0] + 4, "{with:?}");
         assert!(without[2] >= 3 * with[2], "{with:?} {without:?}");
         assert!(without[2] > without[0], "{without:?}");
     }
