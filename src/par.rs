@@ -95,7 +95,7 @@ where
 
 /// Dot product, the same bits for any thread count (chunk sums added in order).
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let part = |(x, y): (&[f64], &[f64])| x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>();
+    let part = |(x, y): (&[f64], &[f64])| chunk_dot(x, y);
     if a.len() < PAR_MIN {
         // the same chunk sums added in the same order, without collecting them
         return a.chunks(CHUNK).zip(b.chunks(CHUNK)).map(part).sum();
@@ -106,6 +106,55 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
         .map(part)
         .collect();
     parts.iter().sum()
+}
+
+/// Runs `f(chunk_index, a_chunk, b_chunk)` over `a` and `b` (of equal length) in chunks of
+/// [`CHUNK`], in parallel when they are large enough, and returns the sum of what `f`
+/// returns, the chunks' values added in order: with `f` returning its chunk's part of a
+/// dot product computed as [`dot`] computes it, the same bits as updating first and
+/// calling [`dot`] after, in one pass.
+pub fn update_and_sum<F>(a: &mut [f64], b: &mut [f64], f: F) -> f64
+where
+    F: Fn(usize, &mut [f64], &mut [f64]) -> f64 + Sync + Send,
+{
+    assert_eq!(a.len(), b.len(), "update_and_sum: slices of one length");
+    if a.len() < PAR_MIN {
+        return a
+            .chunks_mut(CHUNK)
+            .zip(b.chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(i, (x, y))| f(i, x, y))
+            .sum();
+    }
+    let parts: Vec<f64> = a
+        .par_chunks_mut(CHUNK)
+        .zip(b.par_chunks_mut(CHUNK))
+        .enumerate()
+        .map(|(i, (x, y))| f(i, x, y))
+        .collect();
+    parts.iter().sum()
+}
+
+/// [`update_and_sum`] over one slice: `f(chunk_index, a_chunk)`.
+pub fn update_and_sum1<F>(a: &mut [f64], f: F) -> f64
+where
+    F: Fn(usize, &mut [f64]) -> f64 + Sync + Send,
+{
+    if a.len() < PAR_MIN {
+        return a.chunks_mut(CHUNK).enumerate().map(|(i, x)| f(i, x)).sum();
+    }
+    let parts: Vec<f64> = a
+        .par_chunks_mut(CHUNK)
+        .enumerate()
+        .map(|(i, x)| f(i, x))
+        .collect();
+    parts.iter().sum()
+}
+
+/// The part of [`dot`] that one chunk contributes (the same operations in the same order).
+#[inline]
+pub fn chunk_dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(p, q)| p * q).sum::<f64>()
 }
 
 /// Sum of `a` where `mask` > 0, and the count of such entries.

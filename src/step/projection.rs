@@ -1013,9 +1013,8 @@ impl<const D: usize> Poisson<D> {
         } else {
             self.precondition();
         }
-        remove_mean(&mut self.z);
+        let mut rz = mean_free_dot(&mut self.z, &self.r, active);
         self.p.copy_from_slice(&self.z);
-        let mut rz: f64 = par::dot(&self.r, &self.z);
         let mut stats = SolveStats {
             iterations: 0,
             relative_residual: 1.0,
@@ -1031,16 +1030,18 @@ impl<const D: usize> Poisson<D> {
                 break;
             }
             let alpha = rz / pq;
-            x.par_chunks_mut(CHUNK)
-                .zip(self.r.par_chunks_mut(CHUNK))
-                .zip(self.p.par_chunks(CHUNK).zip(self.q.par_chunks(CHUNK)))
-                .for_each(|((xs, rs), (ps, qs))| {
-                    for i in 0..xs.len() {
-                        xs[i] += alpha * ps[i];
-                        rs[i] -= alpha * qs[i];
-                    }
-                });
-            let rn = par::dot(&self.r, &self.r).sqrt();
+            // the update of x and r, and r.r, in one pass
+            let (pv, qv) = (&self.p, &self.q);
+            let rn = par::update_and_sum(x, &mut self.r, |ci, xs, rs| {
+                let c0 = ci * CHUNK;
+                let (ps, qs) = (&pv[c0..c0 + xs.len()], &qv[c0..c0 + xs.len()]);
+                for i in 0..xs.len() {
+                    xs[i] += alpha * ps[i];
+                    rs[i] -= alpha * qs[i];
+                }
+                par::chunk_dot(rs, rs)
+            })
+            .sqrt();
             stats = SolveStats {
                 iterations: it,
                 relative_residual: rn / bnorm,
@@ -1056,8 +1057,7 @@ impl<const D: usize> Poisson<D> {
             }
             // the null modes' part of z is not removed: r is orthogonal to them, so it
             // changes neither r.z nor A p, and x is deflated at the end
-            remove_mean(&mut self.z);
-            let rz_new: f64 = par::dot(&self.r, &self.z);
+            let rz_new = mean_free_dot(&mut self.z, &self.r, active);
             let beta = rz_new / rz;
             rz = rz_new;
             self.p
@@ -1085,6 +1085,23 @@ impl<const D: usize> Poisson<D> {
     pub fn face_conductance(&self, k: usize) -> &[f64] {
         &self.levels[0].cond[k]
     }
+}
+
+/// Removes from `z` its mean over the cells where `mask` > 0 (zeroing it elsewhere), and
+/// returns r.z: the bits of [`remove_masked_mean`] then [`par::dot`], with the second
+/// pass over z and the dot in one.
+fn mean_free_dot(z: &mut [f64], r: &[f64], mask: &[f64]) -> f64 {
+    assert!(r.len() == z.len() && mask.len() == z.len());
+    let (s, n) = par::masked_sum(z, mask);
+    let m = s / n.max(1) as f64;
+    par::update_and_sum1(z, |ci, zs| {
+        let c0 = ci * CHUNK;
+        let (am, rs) = (&mask[c0..c0 + zs.len()], &r[c0..c0 + zs.len()]);
+        for (x, &a) in zs.iter_mut().zip(am) {
+            *x = if a > 0.0 { *x - m } else { 0.0 };
+        }
+        par::chunk_dot(rs, zs)
+    })
 }
 
 /// Removes from `v` its mean over the cells where `mask` > 0 and zeroes it elsewhere.
