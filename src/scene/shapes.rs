@@ -64,8 +64,9 @@ fn chord_integral(x: f64, r: f64) -> f64 {
 /// The share of the rectangle [x0, x1] x [y0, y1] that the disc of radius `r` centred at
 /// the origin covers: [`disc_rect_area`] over the rectangle's own area, so exactly 1 for a
 /// rectangle inside the disc and exactly 0 for one clear of it. (Dividing by a cell area
-/// h0 h1 instead leaves about 1e-16 either way, which makes every cell of a rigid body,
-/// and around a housing's bore every cell of the bore, look cut.)
+/// h0 h1 instead leaves 1 +- 1e-16 in a cell inside, since x0 + h - x0 is not h, which
+/// makes every cell of a rigid body, and through the housing's 1 - fraction every cell
+/// of its bore, look cut.)
 pub fn disc_rect_fraction(r: f64, x0: f64, x1: f64, y0: f64, y1: f64) -> f64 {
     let rect = (x1 - x0) * (y1 - y0);
     if rect <= 0.0 {

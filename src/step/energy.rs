@@ -451,10 +451,8 @@ mod tests {
         }
         let traced = elastic(&s.grid, &s.mats, rule, &s.fields);
         assert!(clean > 0.0);
-        assert!(
-            (traced / clean - 1.0).abs() < 1e-12,
-            "with traces {traced}, without {clean}"
-        );
+        // the traces add nothing: the same bits
+        assert_eq!(traced, clean, "with traces {traced}, without {clean}");
         let fr = crate::step::momentum::fractions(&s.fields, s.mats.len(), inside[0]);
         let w = crate::step::momentum::stress_weights(&rule, &fr);
         let (we, _) = crate::step::momentum::elastic_weights(&rule, &fr);

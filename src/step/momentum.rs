@@ -95,13 +95,14 @@ pub fn elastic_weights(fr: &CutCellRule, f: &CellFractions) -> ([f64; 2], f64) {
 /// of the cell's volume, from its fraction `own` and the deformable fraction `rest`: the
 /// stress weight over the rate factor of [`elastic_weights`], `(phi_m / phi_def)
 /// max(phi_def, floor)` with the concentrated rule and `phi_m` with Voigt's, so that the B
-/// source's change of this energy is the stress power of the assembled forces.
+/// source's change of this energy is the stress power of the assembled forces (0 where
+/// the concentrated rule's cell holds no material, as its stress weights are).
 #[inline]
 pub fn elastic_energy_weight(fr: &CutCellRule, own: f64, rest: f64) -> f64 {
-    if fr.concentrate && rest > EMPTY {
-        own / rest * rest.max(fr.floor)
-    } else {
-        own
+    match fr.concentrate {
+        false => own,
+        true if rest > EMPTY => own / rest * rest.max(fr.floor),
+        true => 0.0,
     }
 }
 

@@ -859,8 +859,10 @@ impl<const D: usize> Poisson<D> {
     /// Laplacian's is largest; the modulated solves supply the inverse there, and the
     /// preconditioned symbol lies in [1, 2] in 2D.
     ///
-    /// The sum is symmetric as it stands (each V-cycle is, and S is diagonal); the solve
-    /// removes z's mean over the active cells afterwards. The modulated inputs and outputs
+    /// The sum is symmetric as it stands (S is diagonal, and each V-cycle is symmetric
+    /// where the red-black colouring is valid; on a level with an odd periodic axis the
+    /// colour lists are walked in the same order before and after, a small asymmetry);
+    /// the solve removes z's mean over the active cells afterwards. The modulated inputs and outputs
     /// keep their own means: removing them as well changed no iteration count (bush-model1
     /// at 64 cells, 8.896 CG iterations a step either way) and costs two reductions a solve.
     fn precondition_consistent(&mut self) {
