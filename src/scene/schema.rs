@@ -521,7 +521,8 @@ pub struct SolverSpec {
     #[serde(default = "default_cut_min")]
     pub cut_cell_min_fraction: f64,
     /// A node within this many cells outside a rigid surface counts as on it and moves with
-    /// the rigid body (so that nodes on the surface belong to it, for shaft and housing alike).
+    /// the rigid body (so that nodes on the surface belong to it, for shaft and housing alike;
+    /// 0 to 0.5: beyond half a cell the surface's position within its cells is lost).
     #[serde(default = "default_snap")]
     pub node_snap: f64,
     /// Transport scheme for B.

@@ -400,6 +400,17 @@ pub fn validate(source: &str, s: &Scene) -> Result<()> {
             format!("expected 0 < fraction <= 1, got {f}"),
         ));
     }
+    let snap = s.solver.node_snap;
+    if !(0.0..=0.5).contains(&snap) {
+        return Err(Error::scene(
+            source,
+            "solver.node_snap",
+            format!(
+                "expected 0 <= snap <= 0.5 (cells outside a rigid surface within which a \
+                 node moves with the body), got {snap}"
+            ),
+        ));
+    }
     if s.solver.poisson_max_iterations < 1 {
         return Err(Error::scene(
             source,
