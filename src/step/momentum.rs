@@ -550,11 +550,36 @@ pub fn assemble<const D: usize>(
         let (fcell, flag) = (&work.fcell, &work.cell_flag);
         let mut outs: Vec<&mut [f64]> = vec![&mut work.mass[..]];
         outs.extend(work.f.iter_mut().map(|f| &mut f[..]));
+        // offsets from a node's cell (the one it is corner 0 of) to the cell it is
+        // corner o of
+        let mut coff = [0usize; MAX_NODES];
+        for (o, off) in coff.iter_mut().enumerate().take(Grid::<D>::NODES) {
+            let mut stride = 1;
+            for k in 0..D {
+                if o >> k & 1 == 1 {
+                    *off += stride;
+                }
+                stride *= grid.n[k];
+            }
+        }
         let node_pass = |a0: usize, outs: &mut [&mut [f64]]| {
             let len = outs[0].len();
             let mut ijk = grid.node_ijk(a0);
             for j in 0..len {
-                let (pairs, np) = grid.corner_cells(ijk);
+                // a node with all its cells and none across a periodic wrap finds them at
+                // fixed offsets, in decreasing corner number and increasing cell index, as
+                // corner_cells lists them
+                let inner = (0..D).all(|k| ijk[k] >= 1 && ijk[k] < grid.n[k]);
+                let (pairs, np) = if inner {
+                    let base = grid.cell_index(ijk);
+                    let mut pairs = [(0usize, 0usize); MAX_NODES];
+                    for (q, o) in (0..Grid::<D>::NODES).rev().enumerate() {
+                        pairs[q] = (base - coff[o], o);
+                    }
+                    (pairs, Grid::<D>::NODES)
+                } else {
+                    grid.corner_cells(ijk)
+                };
                 let pairs = &pairs[..np];
                 let mut m = 0.0;
                 let mut f = [0.0; D];
