@@ -275,4 +275,45 @@ mod job_tests {
         assert!(t0.elapsed().as_millis() < 550, "{:?}", t0.elapsed());
         assert_eq!(out, vec![(0, 1), (1, 1), (2, 1), (3, 1)]);
     }
+
+    /// An update fused with a dot product gives the bits of the update followed by
+    /// [`dot`]: on the serial path and on the parallel one, with a short last chunk, on
+    /// two threads.
+    #[test]
+    fn fused_update_and_dot_match_dot() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            for n in [3 * CHUNK + 17, PAR_MIN + 1234] {
+                let x0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
+                let r0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.11).cos()).collect();
+                let p: Vec<f64> = (0..n).map(|i| (i as f64 * 0.05).sin() * 1e-3).collect();
+                let alpha = 0.731;
+                let (mut x1, mut r1) = (x0.clone(), r0.clone());
+                for i in 0..n {
+                    x1[i] += alpha * p[i];
+                    r1[i] -= alpha * x0[i];
+                }
+                let want = dot(&r1, &r1);
+                let (mut x2, mut r2) = (x0.clone(), r0.clone());
+                let got = update_and_sum(&mut x2, &mut r2, |ci, xs, rs| {
+                    let c0 = ci * CHUNK;
+                    for i in 0..xs.len() {
+                        xs[i] += alpha * p[c0 + i];
+                        rs[i] -= alpha * x0[c0 + i];
+                    }
+                    chunk_dot(rs, rs)
+                });
+                assert_eq!(got.to_bits(), want.to_bits(), "{n}");
+                assert_eq!((&x1, &r1), (&x2, &r2));
+                let want1 = dot(&r1, &x1);
+                let got1 = update_and_sum1(&mut x2, |ci, xs| {
+                    chunk_dot(&r1[ci * CHUNK..ci * CHUNK + xs.len()], xs)
+                });
+                assert_eq!(got1.to_bits(), want1.to_bits(), "{n}");
+            }
+        });
+    }
 }

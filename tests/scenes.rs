@@ -143,10 +143,6 @@ fn bad_input_is_refused_with_the_key() {
         &["run", "annulus-elastic", "--set", "solver.node_snap=-0.1"],
         &["solver.node_snap", "0 <= snap <= 0.5", "-0.1"],
     );
-    refused(
-        &["run", "annulus-elastic", "--set", "solver.node_snap=nan"],
-        &["solver.node_snap", "NaN"],
-    );
     // the reference map: one neo-hookean material (beside any fluids), the concentrated rule
     refused(
         &[

@@ -523,12 +523,13 @@ pub struct Poisson<const D: usize> {
     q: Vec<f64>,
     /// Fine-level diagonal (> 0 on active cells), for the null-space projection.
     mask: Vec<f64>,
-    /// Multigrid pre- and post-smoothing sweeps.
+    /// Multigrid pre- and post-smoothing sweeps of the compact solver (and of the
+    /// consistent one when its modulated solves are off).
     pub sweeps: usize,
     /// The same in the V-cycles of the consistent preconditioner: 1 in 2D, 2 in 3D. In
     /// 2D one sweep takes more CG iterations but fewer passes (bush-model1 at 64 cells:
     /// 10.0 against 8.9 iterations a step, projection 314 and 317 against 338 and 354
-    /// ns/cell/step; annulus-elastic 305 against 325 to 339; rubber-pocket at 48 cells
+    /// ns/cell/step; annulus-elastic 304 and 305 against 325 and 339; rubber-pocket at 48 cells
     /// 480 to 498 against 584 to 781). In 3D the red-black smoother damps less per sweep,
     /// and one sweep took the 3D slab at 24 cells from 32 to 52 iterations a step.
     pub consistent_sweeps: usize,
@@ -606,8 +607,8 @@ impl<const D: usize> Poisson<D> {
         let n = grid.ncells;
         let modes = (0..1usize << D)
             // along an odd periodic axis the pattern does not close on itself: it is no
-            // null mode there (set_null_space finds that), but S V S stays symmetric and
-            // positive, and still helps the preconditioner
+            // null mode there (set_null_space finds that), but S V S stays positive and
+            // as symmetric as V (see precondition_consistent), and still helps
             .filter(|m| m.count_ones() >= 2)
             .map(|m| {
                 (0..n)
