@@ -1769,7 +1769,8 @@ mod tests {
             }
             for modulated in [true, false] {
                 if !modulated && n > 128 {
-                    // (1500 iterations and more)
+                    // (the count doubles with each refinement; at N = 512 it stopped at
+                    // a cap of 2000 with the residual at 4e-7)
                     continue;
                 }
                 let mut ps = Poisson::new(&grid);
