@@ -229,6 +229,25 @@ impl<const D: usize> Grid<D> {
         next_index(ijk, &self.nn);
     }
 
+    /// Offsets of a cell's 2^D nodes from its corner-0 node, and of the 2^D cells around a
+    /// node from the cell whose corner 0 it is (corner o is the cell at the node's
+    /// multi-index less o's bits), where no periodic axis wraps: `(nodes, cells)`.
+    pub fn corner_offsets(&self) -> ([usize; MAX_NODES], [usize; MAX_NODES]) {
+        let (mut nodes, mut cells) = ([0; MAX_NODES], [0; MAX_NODES]);
+        for o in 0..Self::NODES {
+            let (mut ns, mut cs) = (1, 1);
+            for k in 0..D {
+                if o >> k & 1 == 1 {
+                    nodes[o] += ns;
+                    cells[o] += cs;
+                }
+                ns *= self.nn[k];
+                cs *= self.n[k];
+            }
+        }
+        (nodes, cells)
+    }
+
     /// Linear index of a cell multi-index.
     #[inline]
     pub fn cell_index(&self, ijk: [usize; D]) -> usize {

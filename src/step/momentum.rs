@@ -552,16 +552,7 @@ pub fn assemble<const D: usize>(
         outs.extend(work.f.iter_mut().map(|f| &mut f[..]));
         // offsets from a node's cell (the one it is corner 0 of) to the cell it is
         // corner o of
-        let mut coff = [0usize; MAX_NODES];
-        for (o, off) in coff.iter_mut().enumerate().take(Grid::<D>::NODES) {
-            let mut stride = 1;
-            for k in 0..D {
-                if o >> k & 1 == 1 {
-                    *off += stride;
-                }
-                stride *= grid.n[k];
-            }
-        }
+        let (_, coff) = grid.corner_offsets();
         let node_pass = |a0: usize, outs: &mut [&mut [f64]]| {
             let len = outs[0].len();
             let mut ijk = grid.node_ijk(a0);

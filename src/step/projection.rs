@@ -1095,29 +1095,35 @@ impl<const D: usize> Poisson<D> {
 /// pass over z and the dot in one.
 fn mean_free_dot(z: &mut [f64], r: &[f64], mask: &[f64]) -> f64 {
     assert!(r.len() == z.len() && mask.len() == z.len());
-    let (s, n) = par::masked_sum(z, mask);
-    let m = s / n.max(1) as f64;
+    let m = masked_mean(z, mask);
     par::update_and_sum1(z, |ci, zs| {
         let c0 = ci * CHUNK;
         let (am, rs) = (&mask[c0..c0 + zs.len()], &r[c0..c0 + zs.len()]);
-        for (x, &a) in zs.iter_mut().zip(am) {
-            *x = if a > 0.0 { *x - m } else { 0.0 };
-        }
+        subtract_masked(zs, am, m);
         par::chunk_dot(rs, zs)
     })
 }
 
+/// The mean of `v` over the cells where `mask` > 0.
+fn masked_mean(v: &[f64], mask: &[f64]) -> f64 {
+    let (s, n) = par::masked_sum(v, mask);
+    s / n.max(1) as f64
+}
+
+/// `xs - m` where `mask` > 0, 0 elsewhere (one chunk).
+#[inline]
+fn subtract_masked(xs: &mut [f64], mask: &[f64], m: f64) {
+    for (x, &a) in xs.iter_mut().zip(mask) {
+        *x = if a > 0.0 { *x - m } else { 0.0 };
+    }
+}
+
 /// Removes from `v` its mean over the cells where `mask` > 0 and zeroes it elsewhere.
 fn remove_masked_mean(v: &mut [f64], mask: &[f64]) {
-    let (s, n) = par::masked_sum(v, mask);
-    let m = s / n.max(1) as f64;
+    let m = masked_mean(v, mask);
     v.par_chunks_mut(CHUNK)
         .zip(mask.par_chunks(CHUNK))
-        .for_each(|(xs, am)| {
-            for (x, &a) in xs.iter_mut().zip(am) {
-                *x = if a > 0.0 { *x - m } else { 0.0 };
-            }
-        });
+        .for_each(|(xs, am)| subtract_masked(xs, am, m));
 }
 
 /// Adds to the face Courant numbers per unit time (`u / h_k` on the + face of each cell)
@@ -1165,32 +1171,13 @@ pub fn add_pressure_force<const D: usize>(grid: &Grid<D>, p: &[f64], f: &mut [Ve
     }
 }
 
-/// Offsets of a cell's 2^D nodes from its corner-0 node, and of the 2^D cells around a
-/// node from the cell whose corner 0 it is (corner o is the cell at the node's multi-index
-/// less o's bits), where no periodic axis wraps.
-fn stencil_offsets<const D: usize>(grid: &Grid<D>) -> ([usize; MAX_NODES], [usize; MAX_NODES]) {
-    let (mut nodes, mut cells) = ([0; MAX_NODES], [0; MAX_NODES]);
-    for o in 0..Grid::<D>::NODES {
-        let (mut ns, mut cs) = (1, 1);
-        for k in 0..D {
-            if o >> k & 1 == 1 {
-                nodes[o] += ns;
-                cells[o] += cs;
-            }
-            ns *= grid.nn[k];
-            cs *= grid.n[k];
-        }
-    }
-    (nodes, cells)
-}
-
 /// Volume-integrated Q1 divergence of the nodal velocity in every cell, into `div`.
 pub fn divergence<const D: usize>(grid: &Grid<D>, v: &[Vec<f64>; D], div: &mut [f64]) {
     assert!(
         v.iter().all(|vk| vk.len() == grid.nnodes) && div.len() == grid.ncells,
         "divergence: one velocity per node and one value per cell"
     );
-    let (noff, _) = stencil_offsets(grid);
+    let (noff, _) = grid.corner_offsets();
     let n0 = grid.n[0];
     // sum over the cell's nodes a and axes k of v_k(a) dN_a/dx_k at the centre, times V
     let cell = |nodes: &[usize; MAX_NODES]| {
@@ -1307,7 +1294,7 @@ impl<'a, const D: usize> Consistent<'a, D> {
             "Consistent::apply: one value per cell"
         );
         let out: [SharedMut; D] = std::array::from_fn(|k| SharedMut(self.g[k].as_mut_ptr()));
-        let (_, coff) = stencil_offsets(grid);
+        let (_, coff) = grid.corner_offsets();
         let nn0 = grid.nn[0];
         // the pressure force gathered at node a, over its mass
         let per_mass = |a: usize, mut g: [f64; D]| -> [f64; D] {
