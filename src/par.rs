@@ -93,6 +93,29 @@ where
     }
 }
 
+/// [`sum_ranges`] for `M` sums at once: `f(range)` returns each sum's part over the block,
+/// and the blocks' parts are added in order, entry by entry (the same bits for any thread
+/// count). For kernels that take several dot products of the same arrays in one pass.
+pub fn sum_ranges_array<const M: usize, F>(n: usize, f: F) -> [f64; M]
+where
+    F: Fn(std::ops::Range<usize>) -> [f64; M] + Sync + Send,
+{
+    let blocks = n.div_ceil(CHUNK);
+    let run = |b: usize| f(b * CHUNK..((b + 1) * CHUNK).min(n));
+    let add = |mut s: [f64; M], p: [f64; M]| {
+        for (x, y) in s.iter_mut().zip(p) {
+            *x += y;
+        }
+        s
+    };
+    if n < PAR_MIN {
+        (0..blocks).map(run).fold([0.0; M], add)
+    } else {
+        let parts: Vec<[f64; M]> = (0..blocks).into_par_iter().map(run).collect();
+        parts.into_iter().fold([0.0; M], add)
+    }
+}
+
 /// Dot product, the same bits for any thread count (chunk sums added in order).
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     let part = |(x, y): (&[f64], &[f64])| chunk_dot(x, y);

@@ -153,8 +153,9 @@ pub struct Sim<const D: usize> {
     poisson: Poisson<D>,
     iwork: interface::InterfaceWork,
     dp: Vec<f64>,
-    /// The last step's pressure correction (the next step's starting guess).
-    dp_last: Vec<f64>,
+    /// The last steps' pressure corrections, the newest first (the next step's starting
+    /// guesses; `solver.poisson_guesses` of them, none without the warm start).
+    dp_history: Vec<Vec<f64>>,
     /// The compact correction of the face fluxes after a consistent projection (scratch).
     flux_dp: Vec<f64>,
     rhs: Vec<f64>,
@@ -366,7 +367,14 @@ impl<const D: usize> Sim<D> {
             poisson,
             iwork: interface::InterfaceWork::default(),
             dp: vec![0.0; ncells],
-            dp_last: vec![0.0; ncells],
+            dp_history: vec![
+                vec![0.0; ncells];
+                if scene.solver.poisson_warm_start {
+                    scene.solver.poisson_guesses as usize
+                } else {
+                    0
+                }
+            ],
             flux_dp: vec![0.0; ncells],
             rhs: vec![0.0; ncells],
             time: 0.0,
@@ -726,10 +734,12 @@ impl<const D: usize> Sim<D> {
             }
             t_b.get_or_insert_with(Instant::now);
             for sweep in 0..solver.projection_sweeps {
-                // the first sweep of an explicit step starts from the last step's correction
-                let warm = solver.poisson_warm_start && sweep == 0 && outer == 1;
-                if warm {
-                    self.dp.copy_from_slice(&self.dp_last);
+                // the first sweep of an explicit step starts from the last steps' corrections
+                let warm = sweep == 0 && outer == 1;
+                let mut guess = [&[][..]; projection::MAX_GUESSES];
+                let n_guess = if warm { self.dp_history.len() } else { 0 };
+                for (g, d) in guess.iter_mut().zip(&self.dp_history[..n_guess]) {
+                    *g = d;
                 }
                 if transport && !consistent {
                     // face velocities of the velocity this sweep projects; its compact
@@ -749,10 +759,12 @@ impl<const D: usize> Sim<D> {
                     solver.poisson_tolerance,
                     solver.poisson_max_iterations,
                     consistent,
-                    warm,
+                    &guess[..n_guess],
                 );
-                if sweep == 0 && outer == 1 {
-                    self.dp_last.copy_from_slice(&self.dp);
+                if warm && !self.dp_history.is_empty() {
+                    // the oldest correction's storage takes the newest
+                    self.dp_history.rotate_right(1);
+                    self.dp_history[0].copy_from_slice(&self.dp);
                 }
                 its += st.iterations;
                 res = st.relative_residual;
@@ -854,7 +866,7 @@ impl<const D: usize> Sim<D> {
                     solver.poisson_tolerance,
                     solver.poisson_max_iterations,
                     None,
-                    false,
+                    &[],
                 );
                 its += st.iterations;
                 // counted like the projection's own solves
@@ -1431,8 +1443,9 @@ impl<const D: usize> Sim<D> {
             .iter()
             .map(|(_, b)| b)
             .sum();
-        // dp, dp_last, flux_dp, rhs, and the transport's scratch
-        let solver = 8 * (self.dp.len() + self.dp_last.len() + self.flux_dp.len() + self.rhs.len())
+        // dp, its history, flux_dp, rhs, and the transport's scratch
+        let history: usize = self.dp_history.iter().map(Vec::len).sum();
+        let solver = 8 * (self.dp.len() + history + self.flux_dp.len() + self.rhs.len())
             + self.iwork.bytes();
         let all = state + self.work.bytes() + self.poisson.bytes() + solver;
         let n = self.grid.ncells as f64;
@@ -1673,8 +1686,9 @@ pub struct Snapshot {
     pub v: Vec<Vec<f64>>,
     /// Pressure.
     pub p: Vec<f64>,
-    /// The last step's pressure correction (the next solve's starting guess).
-    pub dp_last: Vec<f64>,
+    /// The last steps' pressure corrections, the newest first (the next solve's
+    /// starting guesses).
+    pub dp_history: Vec<Vec<f64>>,
     /// B per elastic material.
     pub b: Vec<Vec<f64>>,
     /// Deformable fractions (two or more deformable materials).
@@ -1703,7 +1717,7 @@ impl<const D: usize> Sim<D> {
             stats: self.stats,
             v: self.fields.v.to_vec(),
             p: self.fields.p.clone(),
-            dp_last: self.dp_last.clone(),
+            dp_history: self.dp_history.clone(),
             b: self.fields.b.clone(),
             phi: self.fields.phi.clone(),
             phi_shaft: self.fields.phi_shaft.clone(),
@@ -1722,7 +1736,8 @@ impl<const D: usize> Sim<D> {
             && s.v.len() == D
             && s.v.iter().all(|v| v.len() == self.grid.nnodes)
             && s.p.len() == self.grid.ncells
-            && s.dp_last.len() == self.grid.ncells
+            && s.dp_history.len() == self.dp_history.len()
+            && s.dp_history.iter().all(|d| d.len() == self.grid.ncells)
             && s.b.len() == self.fields.b.len()
             && s.b
                 .iter()
@@ -1761,7 +1776,9 @@ impl<const D: usize> Sim<D> {
             self.fields.v[k].copy_from_slice(&s.v[k]);
         }
         self.fields.p.copy_from_slice(&s.p);
-        self.dp_last.copy_from_slice(&s.dp_last);
+        for (d, src) in self.dp_history.iter_mut().zip(&s.dp_history) {
+            d.copy_from_slice(src);
+        }
         for (dst, src) in self.fields.b.iter_mut().zip(&s.b) {
             dst.copy_from_slice(src);
         }

@@ -102,3 +102,37 @@ fn json_has_the_contract_fields() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown case `nope`"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Mean CG iterations a step over `steps` steps of `scene` with the warm start combining
+/// `guesses` of the last steps' corrections.
+fn iterations_per_step(scene: &str, guesses: u32, steps: usize) -> f64 {
+    let sets = [
+        "grid.cells=24".to_string(),
+        format!("solver.poisson_guesses={guesses}"),
+    ];
+    let sc = eulerbush::Scene::load(scene, &sets).unwrap();
+    let mut sim = eulerbush::Sim::<2>::new(&sc).unwrap();
+    for _ in 0..steps {
+        let dt = sim.stable_dt();
+        sim.step_dt(dt).unwrap();
+    }
+    sim.stats.poisson_iterations as f64 / sim.stats.steps as f64
+}
+
+/// The Galerkin start from the last four corrections saves iterations against the best
+/// multiple of the last one alone, at the same tolerance (what the three extra products
+/// A w a step buy; their cost is in docs/performance.md). Measured over these
+/// 400 steps at 24 cells: annulus-elastic 5.145 -> 2.430 a step, bush-model1 8.393 ->
+/// 6.295; the bounds keep half of each saving.
+#[test]
+fn four_guesses_save_iterations() {
+    for (scene, bound) in [("annulus-elastic", 0.74), ("bush-model1", 0.88)] {
+        let one = iterations_per_step(scene, 1, 400);
+        let four = iterations_per_step(scene, 4, 400);
+        eprintln!("{scene}: {one:.3} -> {four:.3}");
+        assert!(
+            four <= bound * one,
+            "{scene}: {four} iterations a step against {one}"
+        );
+    }
+}

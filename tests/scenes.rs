@@ -143,6 +143,21 @@ fn bad_input_is_refused_with_the_key() {
         &["run", "annulus-elastic", "--set", "solver.node_snap=-0.1"],
         &["solver.node_snap", "0 <= snap <= 0.5", "-0.1"],
     );
+    for g in ["0", "9"] {
+        refused(
+            &[
+                "run",
+                "annulus-elastic",
+                "--set",
+                &format!("solver.poisson_guesses={g}"),
+            ],
+            &[
+                "solver.poisson_guesses",
+                "1 <= guesses <= 8",
+                &format!("got {g}"),
+            ],
+        );
+    }
     // the reference map: one neo-hookean material (beside any fluids), the concentrated rule
     refused(
         &[

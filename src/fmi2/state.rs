@@ -10,7 +10,7 @@ use crate::{Scene, Simulation};
 /// Magic bytes at the start of a serialized state.
 pub const MAGIC: &[u8; 8] = b"EBFMUST\0";
 /// Format version of serialized states.
-pub const VERSION: u32 = 8;
+pub const VERSION: u32 = 9;
 const HEADER: usize = 8 + 4 + 8;
 
 /// A captured FMU state (what fmi2FMUstate points to).

@@ -51,6 +51,10 @@ fn default_sweeps() -> u32 {
     1
 }
 
+fn default_guesses() -> u32 {
+    4
+}
+
 fn default_reconcile() -> u32 {
     0
 }
@@ -563,10 +567,14 @@ pub struct SolverSpec {
     /// SMAC projections per step (each one solves the Poisson equation again on the residual divergence).
     #[serde(default = "default_sweeps")]
     pub projection_sweeps: u32,
-    /// Start each step's pressure correction from the last step's (the correction changes
+    /// Start each step's pressure correction from the last steps' (the correction changes
     /// little from step to step; the tolerance stays relative to the right-hand side).
     #[serde(default = "default_true")]
     pub poisson_warm_start: bool,
+    /// With the warm start, how many of the last steps' corrections the start combines
+    /// (their Galerkin combination, 1 to 8; see `step::projection::Poisson::solve_with`).
+    #[serde(default = "default_guesses")]
+    pub poisson_guesses: u32,
     /// Pressure equation: the compact finite-difference Laplacian (the paper's SMAC) or the
     /// consistent Q1-P0 operator preconditioned by it.
     #[serde(default)]
@@ -603,6 +611,7 @@ impl Default for SolverSpec {
             poisson_fail_residual: default_fail_residual(),
             projection_sweeps: default_sweeps(),
             poisson_warm_start: true,
+            poisson_guesses: default_guesses(),
             projection: Projection::Auto,
             reconcile_passes: default_reconcile(),
         }

@@ -418,6 +418,19 @@ pub fn validate(source: &str, s: &Scene) -> Result<()> {
             "expected >= 1",
         ));
     }
+    let guesses = s.solver.poisson_guesses;
+    if guesses < 1 || guesses as usize > crate::step::projection::MAX_GUESSES {
+        return Err(Error::scene(
+            source,
+            "solver.poisson_guesses",
+            format!(
+                "expected 1 <= guesses <= {} (the last steps' pressure corrections the \
+                 warm start combines; solver.poisson_warm_start = false starts from zero), \
+                 got {guesses}",
+                crate::step::projection::MAX_GUESSES
+            ),
+        ));
+    }
     if s.solver.projection_sweeps < 1 {
         return Err(Error::scene(
             source,

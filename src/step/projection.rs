@@ -549,7 +549,18 @@ pub struct Poisson<const D: usize> {
     null_count: usize,
     /// Nodal scratch of the consistent operator, kept between steps.
     node_scratch: Vec<Vec<f64>>,
+    /// The operator applied to each starting guess (see [`Poisson::solve_with`]), kept
+    /// between steps.
+    guess_products: Vec<Vec<f64>>,
 }
+
+/// The most starting guesses [`Poisson::solve_with`] combines.
+pub const MAX_GUESSES: usize = 8;
+
+/// A guess whose part A-orthogonal to the guesses before it has less than this share of
+/// its own A-norm squared is left out of the starting combination (it adds nothing but
+/// round-off; consecutive corrections are often nearly parallel).
+const GUESS_DROP: f64 = 1e-8;
 
 /// What one solve did.
 #[derive(Debug, Clone, Copy, Default)]
@@ -639,6 +650,7 @@ impl<const D: usize> Poisson<D> {
             null: vec![],
             null_count: 0,
             node_scratch: vec![],
+            guess_products: vec![],
         }
     }
 
@@ -931,13 +943,19 @@ impl<const D: usize> Poisson<D> {
     /// Solves A x = b (the system is singular with Neumann faces: b's mean over active cells
     /// is removed and x is returned with zero mean there). `x` is overwritten.
     pub fn solve(&mut self, b: &mut [f64], x: &mut [f64], tol: f64, max_iter: u32) -> SolveStats {
-        self.solve_with(b, x, tol, max_iter, None, false)
+        self.solve_with(b, x, tol, max_iter, None, &[])
     }
 
     /// As [`Poisson::solve`], but for the operator `op` when given (the compact one is then
-    /// only the preconditioner), and from the guess in `x` when `warm` (its mean over the
-    /// active cells removed; the tolerance stays relative to `||b||`, so a good guess
-    /// saves iterations without loosening the solve).
+    /// only the preconditioner), and from the best combination of the `guesses` (at most
+    /// [`MAX_GUESSES`]; none: from zero). The start is the Galerkin one: the combination
+    /// x0 = sum c_k w_k whose error has the least A-norm, (W^T A W) c = W^T b, solved by
+    /// a Cholesky factorisation that leaves out a guess adding less than [`GUESS_DROP`]
+    /// of its own A-norm squared (zero guesses, repeats). It costs one product A w_k a
+    /// guess; one guess alone is its optimal multiple. The tolerance stays relative to
+    /// `||b||`, so a good start saves iterations without loosening the solve. A guess's
+    /// parts in the null space (constants, spurious modes, inactive cells) change neither
+    /// A w nor w . b, and `x` is deflated at the end, so guesses need no deflation.
     pub fn solve_with(
         &mut self,
         b: &mut [f64],
@@ -945,8 +963,12 @@ impl<const D: usize> Poisson<D> {
         tol: f64,
         max_iter: u32,
         mut op: Option<&mut Consistent<'_, D>>,
-        warm: bool,
+        guesses: &[&[f64]],
     ) -> SolveStats {
+        assert!(
+            guesses.len() <= MAX_GUESSES && guesses.iter().all(|w| w.len() == x.len()),
+            "Poisson::solve_with: at most {MAX_GUESSES} guesses, one value per cell each"
+        );
         let mask = std::mem::take(&mut self.mask);
         let active = &mask;
         let remove_mean = |v: &mut [f64]| remove_masked_mean(v, active);
@@ -982,21 +1004,39 @@ impl<const D: usize> Poisson<D> {
                 null_share,
             };
         }
-        if warm {
-            deflate(x);
-            match op.as_deref_mut() {
-                Some(o) => o.apply(x, &mut self.q),
-                None => self.levels[0].apply(x, &mut self.q),
+        if !guesses.is_empty() {
+            let k = guesses.len();
+            let mut aw = std::mem::take(&mut self.guess_products);
+            aw.resize(k.max(aw.len()), vec![]);
+            for (w, a) in guesses.iter().zip(aw.iter_mut()) {
+                a.resize(x.len(), 0.0);
+                match op.as_deref_mut() {
+                    Some(o) => o.apply(w, a),
+                    None => self.levels[0].apply(w, a),
+                }
             }
-            let (r, q) = (&mut self.r, &self.q);
-            r.par_chunks_mut(CHUNK)
-                .zip(b.par_chunks(CHUNK).zip(q.par_chunks(CHUNK)))
-                .for_each(|(rs, (bs, qs))| {
-                    for i in 0..rs.len() {
-                        rs[i] = bs[i] - qs[i];
+            let c = galerkin_weights(guesses, &aw[..k], b);
+            // x0 = W c and r0 = b - (A W) c, and r0 . r0, in one pass
+            let (r, aws) = (&mut self.r, &aw[..k]);
+            let rr = par::update_and_sum(x, r, |ci, xs, rs| {
+                let c0 = ci * CHUNK;
+                let bs = &b[c0..c0 + xs.len()];
+                xs.fill(0.0);
+                rs.copy_from_slice(bs);
+                for (j, &cj) in c[..k].iter().enumerate() {
+                    if cj == 0.0 {
+                        continue;
                     }
-                });
-            let rn = par::dot(&self.r, &self.r).sqrt();
+                    let (ws, as_) = (&guesses[j][c0..c0 + xs.len()], &aws[j][c0..c0 + xs.len()]);
+                    for i in 0..xs.len() {
+                        xs[i] += cj * ws[i];
+                        rs[i] -= cj * as_[i];
+                    }
+                }
+                par::chunk_dot(rs, rs)
+            });
+            self.guess_products = aw;
+            let rn = rr.sqrt();
             if rn <= tol * bnorm {
                 self.mask = mask;
                 self.null = null;
@@ -1088,6 +1128,83 @@ impl<const D: usize> Poisson<D> {
     pub fn face_conductance(&self, k: usize) -> &[f64] {
         &self.levels[0].cond[k]
     }
+}
+
+/// Entries of [`galerkin_weights`]' one pass: for each guess i, w_i . b and then
+/// w_i . A w_j for j <= i (row i starts at i (i + 3) / 2).
+const GRAM_SUMS: usize = MAX_GUESSES * (MAX_GUESSES + 3) / 2;
+
+/// The weights c of the Galerkin start: (W^T A W) c = W^T b for the guesses `w` and their
+/// products `aw` = A w, by Cholesky in the guesses' order; a guess whose pivot is at most
+/// [`GUESS_DROP`] times its diagonal (or not positive) gets weight 0 and no column.
+fn galerkin_weights(w: &[&[f64]], aw: &[Vec<f64>], b: &[f64]) -> [f64; MAX_GUESSES] {
+    let k = w.len();
+    // w_i . b and the lower triangle of w_i . A w_j, in one pass over the arrays
+    let sums = par::sum_ranges_array::<GRAM_SUMS, _>(b.len(), |range| {
+        let mut s = [0.0; GRAM_SUMS];
+        let bs = &b[range.clone()];
+        for i in 0..k {
+            let wi = &w[i][range.clone()];
+            let row = i * (i + 3) / 2;
+            s[row] = par::chunk_dot(wi, bs);
+            for j in 0..=i {
+                s[row + 1 + j] = par::chunk_dot(wi, &aw[j][range.clone()]);
+            }
+        }
+        s
+    });
+    let mut g = [[0.0; MAX_GUESSES]; MAX_GUESSES];
+    let mut wb = [0.0; MAX_GUESSES];
+    for i in 0..k {
+        let row = i * (i + 3) / 2;
+        wb[i] = sums[row];
+        for j in 0..=i {
+            g[i][j] = sums[row + 1 + j];
+        }
+    }
+    // lower factor l over the kept guesses: l l^T = g on them
+    let mut l = [[0.0; MAX_GUESSES]; MAX_GUESSES];
+    let mut keep = [false; MAX_GUESSES];
+    for j in 0..k {
+        let d = g[j][j]
+            - (0..j)
+                .filter(|&m| keep[m])
+                .map(|m| l[j][m] * l[j][m])
+                .sum::<f64>();
+        // also false for a NaN: such a guess is left out
+        if !(g[j][j] > 0.0 && d > GUESS_DROP * g[j][j]) {
+            continue;
+        }
+        keep[j] = true;
+        l[j][j] = d.sqrt();
+        for i in j + 1..k {
+            let s = g[i][j]
+                - (0..j)
+                    .filter(|&m| keep[m])
+                    .map(|m| l[i][m] * l[j][m])
+                    .sum::<f64>();
+            l[i][j] = s / l[j][j];
+        }
+    }
+    let mut y = [0.0; MAX_GUESSES];
+    for i in (0..k).filter(|&i| keep[i]) {
+        let s = wb[i]
+            - (0..i)
+                .filter(|&m| keep[m])
+                .map(|m| l[i][m] * y[m])
+                .sum::<f64>();
+        y[i] = s / l[i][i];
+    }
+    let mut c = [0.0; MAX_GUESSES];
+    for i in (0..k).rev().filter(|&i| keep[i]) {
+        let s = y[i]
+            - (i + 1..k)
+                .filter(|&m| keep[m])
+                .map(|m| l[m][i] * c[m])
+                .sum::<f64>();
+        c[i] = s / l[i][i];
+    }
+    c
 }
 
 /// Removes from `z` its mean over the cells where `mask` > 0 (zeroing it elsewhere), and
@@ -1391,8 +1508,8 @@ const DEFLATED_ROUND_OFF: f64 = 1e-12;
 /// Relative size below which the discrete divergence is taken as round-off of its terms.
 const ROUND_OFF: f64 = 1e-13;
 
-/// One SMAC projection: solves for the pressure correction (from the guess in `dp` when
-/// `warm`, else from zero), corrects free nodes, adds the correction to `p`. With `consistent`, the equation is the Q1-P0 one (D M^-1 D^T, with the
+/// One SMAC projection: solves for the pressure correction (from the best combination of
+/// `guesses`, see [`Poisson::solve_with`]; none: from zero) into `dp`, corrects free nodes, adds the correction to `p`. With `consistent`, the equation is the Q1-P0 one (D M^-1 D^T, with the
 /// compact Laplacian as preconditioner), so the corrected velocity has no discrete
 /// divergence; otherwise the compact Laplacian itself. Returns the solver statistics.
 #[allow(clippy::too_many_arguments)]
@@ -1408,7 +1525,7 @@ pub fn project<const D: usize>(
     tol: f64,
     max_iter: u32,
     consistent: bool,
-    warm: bool,
+    guesses: &[&[f64]],
 ) -> SolveStats {
     divergence(grid, v, rhs);
     // a divergence at the round-off of its own terms (|v| V / h per cell) has nothing to
@@ -1430,11 +1547,11 @@ pub fn project<const D: usize>(
         let scratch = std::mem::take(&mut poisson.node_scratch);
         let mut op = Consistent::with_scratch(grid, work, scratch);
         poisson.set_null_space(&mut op);
-        let st = poisson.solve_with(rhs, dp, tol, max_iter, Some(&mut op), warm);
+        let st = poisson.solve_with(rhs, dp, tol, max_iter, Some(&mut op), guesses);
         poisson.node_scratch = op.into_scratch();
         st
     } else {
-        poisson.solve_with(rhs, dp, tol, max_iter, None, warm)
+        poisson.solve_with(rhs, dp, tol, max_iter, None, guesses)
     };
     // v_a += dt / m_a * sum_c dp_c V grad N_a(centre): each free node gathers its cells
     // in increasing index (the order of a scatter loop over cells), in parallel
@@ -1471,6 +1588,126 @@ pub fn project<const D: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Deterministic values in [-1, 1) (a linear congruential sequence).
+    fn noise(n: usize, seed: u64) -> Vec<f64> {
+        let mut s = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (0..n)
+            .map(|_| {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            })
+            .collect()
+    }
+
+    /// The Galerkin weights solve (W^T A W) c = W^T b: checked against Gaussian
+    /// elimination of the same small system (A diagonal and positive), with a zero guess
+    /// and a repeated one among the guesses, which get weight 0 and leave the others'
+    /// weights those of the system without them.
+    #[test]
+    fn galerkin_weights_solve_the_small_system() {
+        let n = 3000;
+        let d: Vec<f64> = noise(n, 1).iter().map(|x| 1.5 + x).collect();
+        let w1 = noise(n, 2);
+        let w2 = noise(n, 3);
+        let w3: Vec<f64> = noise(n, 4)
+            .iter()
+            .zip(&w1)
+            .map(|(a, b)| a + 0.5 * b)
+            .collect();
+        let zero = vec![0.0; n];
+        let b = noise(n, 5);
+        let times_a = |w: &[f64]| -> Vec<f64> { w.iter().zip(&d).map(|(x, a)| x * a).collect() };
+        let ws: [&[f64]; 5] = [&w1, &zero, &w2, &w1, &w3];
+        let aw: Vec<Vec<f64>> = ws.iter().map(|w| times_a(w)).collect();
+        let c = galerkin_weights(&ws, &aw, &b);
+        assert_eq!((c[1], c[3]), (0.0, 0.0), "{c:?}");
+        // the 3 x 3 system of w1, w2, w3 by elimination
+        let indep = [&w1, &w2, &w3];
+        let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(a, b)| a * b).sum::<f64>();
+        let mut m = [[0.0; 4]; 3];
+        for i in 0..3 {
+            for j in 0..3 {
+                m[i][j] = dot(indep[i], &times_a(indep[j]));
+            }
+            m[i][3] = dot(indep[i], &b);
+        }
+        for p in 0..3 {
+            for i in p + 1..3 {
+                let f = m[i][p] / m[p][p];
+                for j in p..4 {
+                    m[i][j] -= f * m[p][j];
+                }
+            }
+        }
+        let mut want = [0.0; 3];
+        for i in (0..3).rev() {
+            let s: f64 = (i + 1..3).map(|j| m[i][j] * want[j]).sum();
+            want[i] = (m[i][3] - s) / m[i][i];
+        }
+        for (got, want) in [c[0], c[2], c[4]].iter().zip(want) {
+            assert!(
+                (got - want).abs() < 1e-12 * want.abs().max(1.0),
+                "{c:?} against {want:?}"
+            );
+        }
+    }
+
+    /// A solution in the span of the guesses is found without an iteration (the start
+    /// is the Galerkin one, so it recovers x = w1 - w2 from guesses w1 = x + y and
+    /// w2 = y, which neither guess nor its best multiple is), and a start from the best
+    /// multiple of one poor guess is never worse than from zero.
+    #[test]
+    fn a_solution_in_the_span_of_the_guesses_takes_no_iteration() {
+        let n = 32;
+        let h = 1.0 / n as f64;
+        let grid = Grid::<2>::new([n, n], [h, h], [0.0, 0.0], [false, false]);
+        let rho: Vec<f64> = (0..grid.ncells)
+            .map(|c| if c % 7 < 3 { 1000.0 } else { 1.0 })
+            .collect();
+        let kind = vec![FREE; grid.nnodes];
+        let mut ps = Poisson::new(&grid);
+        ps.set_coefficients(&grid, &rho, &kind);
+        let b0: Vec<f64> = (0..grid.ncells)
+            .map(|c| {
+                let x = grid.cell_centre(grid.cell_ijk(c));
+                (3.0 * x[0]).sin() * (2.0 * x[1]).cos() + x[0]
+            })
+            .collect();
+        let mut b = b0.clone();
+        let mut x = vec![0.0; grid.ncells];
+        let cold = ps.solve(&mut b, &mut x, 1e-12, 200);
+        assert!(
+            cold.relative_residual < 1e-12 && cold.iterations > 3,
+            "{cold:?}"
+        );
+        let y = noise(grid.ncells, 7);
+        let w1: Vec<f64> = x.iter().zip(&y).map(|(a, b)| a + b).collect();
+        let mut b = b0.clone();
+        let mut x2 = vec![0.0; grid.ncells];
+        let st = ps.solve_with(&mut b, &mut x2, 1e-8, 200, None, &[&w1, &y]);
+        assert_eq!(st.iterations, 0, "{st:?}");
+        assert!(st.relative_residual < 1e-8, "{st:?}");
+        let err = x
+            .iter()
+            .zip(&x2)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let xmax = x.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        assert!(err < 1e-8 * xmax, "{err} against {xmax}");
+        // one guess alone: it needs iterations, but no more than from zero
+        let mut b = b0.clone();
+        let mut x3 = vec![0.0; grid.ncells];
+        let one = ps.solve_with(&mut b, &mut x3, 1e-12, 200, None, &[&w1]);
+        assert!(
+            one.iterations > 0 && one.iterations <= cold.iterations,
+            "{one:?} {cold:?}"
+        );
+    }
 
     /// MG-PCG on a variable-coefficient Neumann problem converges to the tolerance in few
     /// iterations, independently of the resolution, and the solution satisfies A x = b.
@@ -1769,7 +2006,7 @@ mod tests {
                 let mut op = Consistent::new(&grid, &work);
                 ps.set_null_space(&mut op);
                 let mut x = vec![0.0; grid.ncells];
-                let st = ps.solve_with(&mut b, &mut x, 1e-10, 2000, Some(&mut op), false);
+                let st = ps.solve_with(&mut b, &mut x, 1e-10, 2000, Some(&mut op), &[]);
                 assert!(st.relative_residual <= 1e-10, "{n} {modulated}: {st:?}");
                 let mut y = vec![0.0; grid.ncells];
                 op.apply(&x, &mut y);
