@@ -167,7 +167,9 @@ except Exception as e:
 s = started()
 st = s.getFMUstate()
 good = bytes(s.serializeFMUstate(st))
-bad = [b"", b"garbage", good[:10], good[:-1], b"XXXXXXX\\0" + good[8:], good[:8] + b"\\x09\\0\\0\\0" + good[12:],
+# a format version other than the one this FMU writes (the header's u32 at byte 8)
+other = (int.from_bytes(good[8:12], "little") + 1).to_bytes(4, "little")
+bad = [b"", b"garbage", good[:10], good[:-1], b"XXXXXXX\\0" + good[8:], good[:8] + other + good[12:],
        good + b"\\0"]
 for b in bad:
     try:
