@@ -156,6 +156,9 @@ pub struct Sim<const D: usize> {
     /// The last steps' pressure corrections, the newest first (the next step's starting
     /// guesses; `solver.poisson_guesses` of them, none without the warm start).
     dp_history: Vec<Vec<f64>>,
+    /// This step's Uzawa passes' corrections, the newest first (the guesses of its later
+    /// passes; implicit viscosity with the warm start only, scratch within a step).
+    dp_passes: Vec<Vec<f64>>,
     /// The compact correction of the face fluxes after a consistent projection (scratch).
     flux_dp: Vec<f64>,
     rhs: Vec<f64>,
@@ -354,6 +357,11 @@ impl<const D: usize> Sim<D> {
             .map_or(0.0, |s| s.radius + 2.0 * grid.h[0].max(grid.h[1]));
         let force_scale = scene.axial_length / grid.thickness();
         let ncells = grid.ncells;
+        let guesses = if scene.solver.poisson_warm_start {
+            scene.solver.poisson_guesses as usize
+        } else {
+            0
+        };
         let poisson = Poisson::new(&grid);
         let mut sim = Sim {
             scene: scene.clone(),
@@ -367,14 +375,8 @@ impl<const D: usize> Sim<D> {
             poisson,
             iwork: interface::InterfaceWork::default(),
             dp: vec![0.0; ncells],
-            dp_history: vec![
-                vec![0.0; ncells];
-                if scene.solver.poisson_warm_start {
-                    scene.solver.poisson_guesses as usize
-                } else {
-                    0
-                }
-            ],
+            dp_history: vec![vec![0.0; ncells]; guesses],
+            dp_passes: vec![vec![0.0; ncells]; if implicit { guesses } else { 0 }],
             flux_dp: vec![0.0; ncells],
             rhs: vec![0.0; ncells],
             time: 0.0,
@@ -717,9 +719,16 @@ impl<const D: usize> Sim<D> {
             1
         };
         let mut t_b = None;
+        // the viscous solves of the Uzawa passes after the first, which run after the
+        // projection's clock started: booked to momentum, with the first pass's
+        let mut later_passes = 0.0;
         for pass in 0..outer {
             if let Some(mut imp) = self.implicit.take() {
+                let t_v = Instant::now();
                 let r = self.viscous_pass(&mut imp, pass, tm, km.v, kick, t0);
+                if pass > 0 {
+                    later_passes += t_v.elapsed().as_secs_f64();
+                }
                 self.implicit = Some(imp);
                 r?;
             } else {
@@ -734,11 +743,18 @@ impl<const D: usize> Sim<D> {
             }
             t_b.get_or_insert_with(Instant::now);
             for sweep in 0..solver.projection_sweeps {
-                // the first sweep of an explicit step starts from the last steps' corrections
-                let warm = sweep == 0 && outer == 1;
+                // the first sweep starts from the last corrections: the last steps' in an
+                // explicit step and in an implicit step's first pass, this step's earlier
+                // passes' in its later ones (the Uzawa passes' corrections shrink, alike)
+                let (from, n_guess) = if sweep > 0 {
+                    (&self.dp_history, 0)
+                } else if pass == 0 {
+                    (&self.dp_history, self.dp_history.len())
+                } else {
+                    (&self.dp_passes, pass.min(self.dp_passes.len()))
+                };
                 let mut guess = [&[][..]; projection::MAX_GUESSES];
-                let n_guess = if warm { self.dp_history.len() } else { 0 };
-                for (g, d) in guess.iter_mut().zip(&self.dp_history[..n_guess]) {
+                for (g, d) in guess.iter_mut().zip(&from[..n_guess]) {
                     *g = d;
                 }
                 if transport && !consistent {
@@ -761,10 +777,21 @@ impl<const D: usize> Sim<D> {
                     consistent,
                     &guess[..n_guess],
                 );
-                if warm && !self.dp_history.is_empty() {
+                if sweep == 0 {
                     // the oldest correction's storage takes the newest
-                    self.dp_history.rotate_right(1);
-                    self.dp_history[0].copy_from_slice(&self.dp);
+                    let ring = if pass == 0 {
+                        &mut self.dp_history
+                    } else {
+                        &mut self.dp_passes
+                    };
+                    if !ring.is_empty() {
+                        ring.rotate_right(1);
+                        ring[0].copy_from_slice(&self.dp);
+                    }
+                    if pass == 0 && outer > 1 && !self.dp_passes.is_empty() {
+                        self.dp_passes.rotate_right(1);
+                        self.dp_passes[0].copy_from_slice(&self.dp);
+                    }
                 }
                 its += st.iterations;
                 res = st.relative_residual;
@@ -1090,8 +1117,8 @@ impl<const D: usize> Sim<D> {
         s.div_max = s.div_max.max(div_max);
         s.div_rms_mean += div_rms * dt;
         let ph = &mut s.phases;
-        ph.momentum += (t_b - t_a).as_secs_f64() - set_coeff;
-        ph.projection += (t_c - t_b).as_secs_f64() + set_coeff;
+        ph.momentum += (t_b - t_a).as_secs_f64() - set_coeff + later_passes;
+        ph.projection += (t_c - t_b).as_secs_f64() + set_coeff - later_passes;
         ph.shaft += (t_d - t_c).as_secs_f64() + (t_h - t_g).as_secs_f64() - t_map;
         ph.b_source += (t_e - t_d).as_secs_f64() + t_map;
         ph.interface += (t_f - t_e).as_secs_f64();

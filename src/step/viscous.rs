@@ -11,7 +11,7 @@
 //! Jacobi-preconditioned conjugate gradients, matrix-free.
 
 use crate::fields::{FREE, SHAFT};
-use crate::grid::Grid;
+use crate::grid::{Grid, MAX_NODES};
 use crate::step::walls::WallEdges;
 
 /// Weight of the viscous term of the pressure update (see [`Implicit::correct_pressure`]).
@@ -61,6 +61,7 @@ pub fn apply<const D: usize>(
     for o in out.iter_mut() {
         o.fill(0.0);
     }
+    let ke = unit_stiffness(grid);
     for c in 0..grid.ncells {
         let m = mu[c];
         if m <= 0.0 {
@@ -73,39 +74,108 @@ pub fn apply<const D: usize>(
                 vel[a][k] = v[k][nodes[a]];
             }
         }
-        let mut fa = [[0.0; D]; 8];
-        let dns = edges.gradients(grid, c);
-        for dn in dns.iter().take(ng) {
-            let mut l = [[0.0; D]; D];
-            for a in 0..nn {
-                for i in 0..D {
-                    for j in 0..D {
-                        l[i][j] += vel[a][i] * dn[a][j];
-                    }
-                }
-            }
-            let mut s = [[0.0; D]; D];
-            for i in 0..D {
-                for j in 0..D {
-                    s[i][j] = w * m * (l[i][j] + l[j][i]);
-                }
-            }
-            for a in 0..nn {
-                for i in 0..D {
-                    let mut t = 0.0;
-                    for j in 0..D {
-                        t += s[i][j] * dn[a][j];
-                    }
-                    fa[a][i] += t;
-                }
-            }
-        }
+        let fa = match edges.scales(c) {
+            // the grid's own gradients: the unit element matrix times the viscosity
+            None => element_forces::<D>(&ke, &vel, m),
+            Some(_) => gauss_point_forces::<D>(&edges.gradients(grid, c)[..], &vel, w * m),
+        };
         for a in 0..nn {
             for i in 0..D {
                 out[i][nodes[a]] += fa[a][i];
             }
         }
     }
+}
+
+/// A cell's nodal forces of [`apply`] from its element matrix at unit viscosity `ke`
+/// ([`unit_stiffness`]), its nodes' velocities and its viscosity `m`.
+fn element_forces<const D: usize>(
+    ke: &[[f64; ELEMENT]; ELEMENT],
+    vel: &[[f64; D]; 8],
+    m: f64,
+) -> [[f64; D]; 8] {
+    let nn = Grid::<D>::NODES;
+    let mut fa = [[0.0; D]; 8];
+    for a in 0..nn {
+        for i in 0..D {
+            let row = &ke[a * D + i];
+            let mut t = 0.0;
+            for b in 0..nn {
+                for k in 0..D {
+                    t += row[b * D + k] * vel[b][k];
+                }
+            }
+            fa[a][i] = m * t;
+        }
+    }
+    fa
+}
+
+/// A cell's nodal forces of [`apply`] summed over its Gauss points, with the
+/// shape-function gradients `dns` (the edge rule's scaled ones in a cut cell) and the
+/// Gauss weight times the viscosity `wm`.
+fn gauss_point_forces<const D: usize>(
+    dns: &[[[f64; D]; MAX_NODES]],
+    vel: &[[f64; D]; 8],
+    wm: f64,
+) -> [[f64; D]; 8] {
+    let nn = Grid::<D>::NODES;
+    let ng = Grid::<D>::GPS;
+    let mut fa = [[0.0; D]; 8];
+    for dn in dns.iter().take(ng) {
+        let mut l = [[0.0; D]; D];
+        for a in 0..nn {
+            for i in 0..D {
+                for j in 0..D {
+                    l[i][j] += vel[a][i] * dn[a][j];
+                }
+            }
+        }
+        let mut s = [[0.0; D]; D];
+        for i in 0..D {
+            for j in 0..D {
+                s[i][j] = wm * (l[i][j] + l[j][i]);
+            }
+        }
+        for a in 0..nn {
+            for i in 0..D {
+                let mut t = 0.0;
+                for j in 0..D {
+                    t += s[i][j] * dn[a][j];
+                }
+                fa[a][i] += t;
+            }
+        }
+    }
+    fa
+}
+
+/// Most entries of an element's velocity vector (8 nodes of 3 components).
+const ELEMENT: usize = 24;
+
+/// The element matrix of [`apply`] at unit viscosity for a cell with the grid's own
+/// gradients: row (a, i), column (b, k) holds w sum_g (delta_ik dN_a . dN_b + dN_b,i
+/// dN_a,k), so that the force at (a, i) is mu times the row against the nodes' velocities
+/// (the Gauss-point sum of 2 mu sym(grad v) : grad N_a written out once per call).
+fn unit_stiffness<const D: usize>(grid: &Grid<D>) -> [[f64; ELEMENT]; ELEMENT] {
+    let nn = Grid::<D>::NODES;
+    let ng = Grid::<D>::GPS;
+    let w = grid.vol / ng as f64;
+    let mut ke = [[0.0; ELEMENT]; ELEMENT];
+    for dn in grid.dn_gp.iter().take(ng) {
+        for a in 0..nn {
+            for b in 0..nn {
+                let ab: f64 = (0..D).map(|j| dn[a][j] * dn[b][j]).sum();
+                for i in 0..D {
+                    for k in 0..D {
+                        let d = if i == k { ab } else { 0.0 };
+                        ke[a * D + i][b * D + k] += w * (d + dn[b][i] * dn[a][k]);
+                    }
+                }
+            }
+        }
+    }
+    ke
 }
 
 fn dot<const D: usize>(a: &[Vec<f64>], b: &[Vec<f64>], kind: &[u8]) -> f64 {
@@ -370,6 +440,57 @@ impl<const D: usize> Implicit<D> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The unit element matrix times the viscosity gives the forces of the Gauss-point
+    /// sum with the grid's own gradients, in 2D and 3D, on stretched cells and for
+    /// velocities with every mode of the element (rigid, shear, hourglass): the element
+    /// path of `apply` is the same operator.
+    #[test]
+    fn element_matrix_matches_the_gauss_points() {
+        fn check<const D: usize>(grid: &Grid<D>) {
+            let nn = Grid::<D>::NODES;
+            let ke = unit_stiffness(grid);
+            let mut vel = [[0.0; D]; 8];
+            let mut s: u64 = 12345;
+            for trial in 0..20 {
+                for a in 0..nn {
+                    for k in 0..D {
+                        s = s
+                            .wrapping_mul(6364136223846793005)
+                            .wrapping_add(1442695040888963407);
+                        vel[a][k] = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                    }
+                }
+                let m = 0.3 + trial as f64;
+                let w = grid.vol / Grid::<D>::GPS as f64;
+                let want = gauss_point_forces::<D>(&grid.dn_gp[..], &vel, w * m);
+                let got = element_forces::<D>(&ke, &vel, m);
+                let scale = want.iter().flatten().fold(0.0f64, |x, y| x.max(y.abs()));
+                for a in 0..nn {
+                    for k in 0..D {
+                        assert!(
+                            (got[a][k] - want[a][k]).abs() <= 1e-13 * scale,
+                            "D = {D}, node {a}, axis {k}: {} against {}",
+                            got[a][k],
+                            want[a][k]
+                        );
+                    }
+                }
+            }
+        }
+        check(&Grid::<2>::new(
+            [3, 2],
+            [0.7, 1.9],
+            [0.0, 0.0],
+            [false, false],
+        ));
+        check(&Grid::<3>::new(
+            [2, 2, 2],
+            [0.5, 1.3, 2.1],
+            [0.0; 3],
+            [false; 3],
+        ));
+    }
 
     /// The passes' stopping test: against the step's change of pressure, and where the
     /// pressure barely changes over the step (an extremum in time), against `tol` times
