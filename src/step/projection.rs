@@ -681,8 +681,10 @@ impl<const D: usize> Poisson<D> {
                     + 4 * (l.ncells * 2 * D + colours + l.parent.len())
             })
             .sum();
-        // r, z, p, q, the mask and the modulated solves' accumulator
-        lv + 8 * (6 * self.r.len())
+        // r, z, p, q, the mask and the modulated solves' accumulator; the guesses'
+        // products
+        let products: usize = self.guess_products.iter().map(Vec::len).sum();
+        lv + 8 * (6 * self.r.len() + products)
     }
 
     /// Sets the fine-level conductances from the cells' density and the node kinds
@@ -955,7 +957,8 @@ impl<const D: usize> Poisson<D> {
     /// guess; one guess alone is its optimal multiple. The tolerance stays relative to
     /// `||b||`, so a good start saves iterations without loosening the solve. A guess's
     /// parts in the null space (constants, spurious modes, inactive cells) change neither
-    /// A w nor w . b, and `x` is deflated at the end, so guesses need no deflation.
+    /// A w nor w . b, and `x` is deflated before it is returned (also where the start
+    /// meets the tolerance), so guesses need no deflation.
     pub fn solve_with(
         &mut self,
         b: &mut [f64],
@@ -1038,6 +1041,10 @@ impl<const D: usize> Poisson<D> {
             self.guess_products = aw;
             let rn = rr.sqrt();
             if rn <= tol * bnorm {
+                // the start is the answer: cleaned as CG's is at the end (its mean and
+                // inactive cells, and spurious modes, where the active cells or the modes
+                // moved since the guesses were solved)
+                deflate(x);
                 self.mask = mask;
                 self.null = null;
                 return SolveStats {
@@ -1658,9 +1665,11 @@ mod tests {
     }
 
     /// A solution in the span of the guesses is found without an iteration (the start
-    /// is the Galerkin one, so it recovers x = w1 - w2 from guesses w1 = x + y and
-    /// w2 = y, which neither guess nor its best multiple is), and a start from the best
-    /// multiple of one poor guess is never worse than from zero.
+    /// is the Galerkin one, so it recovers x = w1 - w2 from guesses w1 = x + y + 5 and
+    /// w2 = y, which neither guess nor its best multiple is), returned with zero mean as
+    /// a solve from zero is (the constant 5 lies in the null space, which the start does
+    /// not see), and a start from the best multiple of one poor guess is never worse
+    /// than from zero.
     #[test]
     fn a_solution_in_the_span_of_the_guesses_takes_no_iteration() {
         let n = 32;
@@ -1686,7 +1695,7 @@ mod tests {
             "{cold:?}"
         );
         let y = noise(grid.ncells, 7);
-        let w1: Vec<f64> = x.iter().zip(&y).map(|(a, b)| a + b).collect();
+        let w1: Vec<f64> = x.iter().zip(&y).map(|(a, b)| a + b + 5.0).collect();
         let mut b = b0.clone();
         let mut x2 = vec![0.0; grid.ncells];
         let st = ps.solve_with(&mut b, &mut x2, 1e-8, 200, None, &[&w1, &y]);
