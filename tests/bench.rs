@@ -110,7 +110,12 @@ fn iterations_per_step(scene: &str, guesses: u32, steps: usize) -> f64 {
         "grid.cells=24".to_string(),
         format!("solver.poisson_guesses={guesses}"),
     ];
-    let sc = eulerbush::Scene::load(scene, &sets).unwrap();
+    iterations_with(scene, &sets, steps)
+}
+
+/// Mean CG iterations a step over `steps` steps of `scene` at 24 cells with `sets`.
+fn iterations_with(scene: &str, sets: &[String], steps: usize) -> f64 {
+    let sc = eulerbush::Scene::load(scene, sets).unwrap();
     let mut sim = eulerbush::Sim::<2>::new(&sc).unwrap();
     for _ in 0..steps {
         let dt = sim.stable_dt();
@@ -135,4 +140,27 @@ fn four_guesses_save_iterations() {
             "{scene}: {four} iterations a step against {one}"
         );
     }
+}
+
+/// With implicit viscosity the Uzawa passes after the first start from this step's
+/// earlier passes' corrections (the first pass from the last steps'); without the warm
+/// start every pass starts from zero, as all of an implicit step's passes did before.
+/// Measured over these 30 steps of the thick fluid annulus at 24 cells: 160.0 -> 120.9
+/// CG iterations a step; the bound keeps half of the saving.
+#[test]
+fn uzawa_passes_start_from_earlier_corrections() {
+    let cold = iterations_with(
+        "annulus-fluid",
+        &[
+            "grid.cells=24".into(),
+            "solver.poisson_warm_start=false".into(),
+        ],
+        30,
+    );
+    let warm = iterations_with("annulus-fluid", &["grid.cells=24".into()], 30);
+    eprintln!("annulus-fluid: {cold:.3} -> {warm:.3}");
+    assert!(
+        warm <= 0.88 * cold,
+        "{warm} iterations a step against {cold}"
+    );
 }
