@@ -347,36 +347,50 @@ impl<const D: usize> Implicit<D> {
         let mut res = dot::<D>(&self.r, &self.r, kind).sqrt() / bnorm;
         while res > tolerance && rep.iterations < max_iterations {
             apply(grid, &self.mu, &self.p, &mut self.q, edges);
+            // q = (M + dt/2 K) p on the free nodes (0 elsewhere) and p . q, in one pass
+            // (the sums in the order of `dot`, so the same bits as a pass for each)
+            let mut pq = 0.0;
             for k in 0..D {
+                let (pk, qk) = (&self.p[k], &mut self.q[k]);
                 for a in 0..n {
-                    self.q[k][a] = if kind[a] == FREE {
-                        mass[a] * self.p[k][a] + th * self.q[k][a]
+                    if kind[a] == FREE {
+                        let qa = mass[a] * pk[a] + th * qk[a];
+                        qk[a] = qa;
+                        pq += pk[a] * qa;
                     } else {
-                        0.0
-                    };
+                        qk[a] = 0.0;
+                    }
                 }
             }
-            let pq = dot::<D>(&self.p, &self.q, kind);
             if pq <= 0.0 || !pq.is_finite() {
                 break;
             }
             let alpha = rz / pq;
+            // the update of v and r, r . r, the preconditioned z and r . z, in one pass
+            let (mut rr, mut rz1) = (0.0, 0.0);
             for k in 0..D {
+                let (pk, qk, dk) = (&self.p[k], &self.q[k], &self.diag[k]);
+                let (vk, rk, zk) = (&mut v[k], &mut self.r[k], &mut self.z[k]);
                 for a in 0..n {
-                    v[k][a] += alpha * self.p[k][a];
-                    self.r[k][a] -= alpha * self.q[k][a];
+                    vk[a] += alpha * pk[a];
+                    rk[a] -= alpha * qk[a];
+                    if kind[a] == FREE {
+                        rr += rk[a] * rk[a];
+                        zk[a] = rk[a] / dk[a];
+                        rz1 += rk[a] * zk[a];
+                    } else {
+                        zk[a] = 0.0;
+                    }
                 }
             }
             rep.iterations += 1;
-            res = dot::<D>(&self.r, &self.r, kind).sqrt() / bnorm;
-
-            precondition(&self.r, &self.diag, &mut self.z);
-            let rz1 = dot::<D>(&self.r, &self.z, kind);
+            res = rr.sqrt() / bnorm;
             let beta = rz1 / rz;
             rz = rz1;
             for k in 0..D {
+                let (pk, zk) = (&mut self.p[k], &self.z[k]);
                 for a in 0..n {
-                    self.p[k][a] = self.z[k][a] + beta * self.p[k][a];
+                    pk[a] = zk[a] + beta * pk[a];
                 }
             }
         }
