@@ -376,7 +376,14 @@ impl<const D: usize> Sim<D> {
             iwork: interface::InterfaceWork::default(),
             dp: vec![0.0; ncells],
             dp_history: vec![vec![0.0; ncells]; guesses],
-            dp_passes: vec![vec![0.0; ncells]; if implicit { guesses } else { 0 }],
+            dp_passes: vec![
+                vec![0.0; ncells];
+                if implicit && scene.solver.viscous_passes > 1 {
+                    guesses
+                } else {
+                    0
+                }
+            ],
             flux_dp: vec![0.0; ncells],
             rhs: vec![0.0; ncells],
             time: 0.0,
@@ -1470,8 +1477,13 @@ impl<const D: usize> Sim<D> {
             .iter()
             .map(|(_, b)| b)
             .sum();
-        // dp, its history, flux_dp, rhs, and the transport's scratch
-        let history: usize = self.dp_history.iter().map(Vec::len).sum();
+        // dp, its history and the Uzawa passes', flux_dp, rhs, and the transport's scratch
+        let history: usize = self
+            .dp_history
+            .iter()
+            .chain(&self.dp_passes)
+            .map(Vec::len)
+            .sum();
         let solver = 8 * (self.dp.len() + history + self.flux_dp.len() + self.rhs.len())
             + self.iwork.bytes();
         let all = state + self.work.bytes() + self.poisson.bytes() + solver;

@@ -375,12 +375,11 @@ fn an_initial_input_is_not_silently_ignored() {
     assert_eq!(j.exit_initialization(), Status::Ok);
 }
 
-/// A snapshot restored into a fresh simulation of the hydro bush continues bit for bit as
-/// the original does: everything the next step reads is in the state, including the
-/// pressure correction the warm-started solve begins from.
-#[test]
-fn restored_snapshot_replays_bit_identically() {
-    let sc = eulerbush::Scene::load("bush-model1", &["grid.cells=24".into()]).unwrap();
+/// Restores a snapshot of `scene` taken after 40 steps into a fresh simulation and into
+/// one that has run 13 steps of its own (its scratch between steps is stale), and asserts
+/// that both continue bit for bit as the original for 20 steps.
+fn replays_bit_identically(scene: &str, sets: &[String]) {
+    let sc = eulerbush::Scene::load(scene, sets).unwrap();
     let mut a = eulerbush::Simulation::new(&sc).unwrap();
     let step = |s: &mut eulerbush::Simulation| {
         let dt = s.stable_dt();
@@ -392,16 +391,44 @@ fn restored_snapshot_replays_bit_identically() {
     let snap = a.snapshot();
     let mut b = eulerbush::Simulation::new(&sc).unwrap();
     b.restore(&snap).unwrap();
+    let mut c = eulerbush::Simulation::new(&sc).unwrap();
+    for _ in 0..13 {
+        step(&mut c);
+    }
+    c.restore(&snap).unwrap();
     for _ in 0..20 {
         step(&mut a);
         step(&mut b);
+        step(&mut c);
     }
-    assert_eq!(a.force(), b.force());
+    assert_eq!(a.force(), b.force(), "{scene}");
+    assert_eq!(a.force(), c.force(), "{scene}");
     // everything but the wall-clock phase timings
-    let (mut sa, mut sb) = (a.snapshot(), b.snapshot());
-    sa.stats.phases = Default::default();
-    sb.stats.phases = Default::default();
-    assert!(sa == sb, "the restored run diverged");
+    let mut snaps = [a.snapshot(), b.snapshot(), c.snapshot()];
+    for s in snaps.iter_mut() {
+        s.stats.phases = Default::default();
+    }
+    assert!(snaps[0] == snaps[1], "{scene}: the restored run diverged");
+    assert!(
+        snaps[0] == snaps[2],
+        "{scene}: the run restored over stale scratch diverged"
+    );
+}
+
+/// A snapshot restored into a fresh simulation of the hydro bush continues bit for bit as
+/// the original does: everything the next step reads is in the state, including the
+/// pressure corrections the warm-started solve begins from.
+#[test]
+fn restored_snapshot_replays_bit_identically() {
+    replays_bit_identically("bush-model1", &["grid.cells=24".into()]);
+}
+
+/// The same with implicit viscosity (the thick fluid annulus): its first Uzawa pass starts
+/// from the last steps' corrections, which are state, and its later passes from this
+/// step's, which are scratch and must not leak from one step into the next.
+#[test]
+fn implicit_steps_replay_bit_identically() {
+    replays_bit_identically("annulus-fluid", &["grid.cells=24".into()]);
 }
 
 /// The same with the rubber's strain carried by a reference map: the map is state (a

@@ -568,11 +568,13 @@ pub struct SolverSpec {
     #[serde(default = "default_sweeps")]
     pub projection_sweeps: u32,
     /// Start each step's pressure correction from the last steps' (the correction changes
-    /// little from step to step; the tolerance stays relative to the right-hand side).
+    /// little from step to step; the tolerance stays relative to the right-hand side);
+    /// with implicit viscosity, the first Uzawa pass from the last steps' and the later
+    /// ones from this step's earlier passes'.
     #[serde(default = "default_true")]
     pub poisson_warm_start: bool,
-    /// With the warm start, how many of the last steps' corrections the start combines
-    /// (their Galerkin combination, 1 to 8; see `step::projection::Poisson::solve_with`).
+    /// With the warm start, how many of those corrections the start combines (their
+    /// Galerkin combination, 1 to 8; see `step::projection::Poisson::solve_with`).
     #[serde(default = "default_guesses")]
     pub poisson_guesses: u32,
     /// Pressure equation: the compact finite-difference Laplacian (the paper's SMAC) or the
