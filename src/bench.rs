@@ -425,7 +425,14 @@ pub fn run_case(spec: &CaseSpec, threads: usize, triad: &Triad) -> Result<CaseRe
 
 /// Deterministic right-hand side in [-1, 1).
 fn rhs(n: usize) -> Vec<f64> {
-    let mut s: u64 = 0x9e37_79b9_7f4a_7c15;
+    lcg_values(n, 0x9e37_79b9_7f4a_7c15)
+}
+
+/// `n` deterministic values in [-1, 1) from a linear congruential sequence started at
+/// `state` (each value from the next state's top 53 bits): reproducible inputs for the
+/// benchmarks and the unit tests.
+pub(crate) fn lcg_values(n: usize, state: u64) -> Vec<f64> {
+    let mut s = state;
     (0..n)
         .map(|_| {
             s = s

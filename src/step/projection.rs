@@ -1596,19 +1596,9 @@ pub fn project<const D: usize>(
 mod tests {
     use super::*;
 
-    /// Deterministic values in [-1, 1) (a linear congruential sequence).
+    /// Deterministic values in [-1, 1).
     fn noise(n: usize, seed: u64) -> Vec<f64> {
-        let mut s = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (0..n)
-            .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (s >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-            })
-            .collect()
+        crate::bench::lcg_values(n, seed)
     }
 
     /// The Galerkin weights solve (W^T A W) c = W^T b: checked against Gaussian

@@ -465,14 +465,11 @@ mod tests {
             let nn = Grid::<D>::NODES;
             let ke = unit_stiffness(grid);
             let mut vel = [[0.0; D]; 8];
-            let mut s: u64 = 12345;
             for trial in 0..20 {
+                let values = crate::bench::lcg_values(nn * D, 12345 + trial as u64);
                 for a in 0..nn {
                     for k in 0..D {
-                        s = s
-                            .wrapping_mul(6364136223846793005)
-                            .wrapping_add(1442695040888963407);
-                        vel[a][k] = (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+                        vel[a][k] = values[a * D + k];
                     }
                 }
                 let m = 0.3 + trial as f64;
