@@ -785,19 +785,12 @@ impl<const D: usize> Sim<D> {
                     &guess[..n_guess],
                 );
                 if sweep == 0 {
-                    // the oldest correction's storage takes the newest
-                    let ring = if pass == 0 {
-                        &mut self.dp_history
-                    } else {
-                        &mut self.dp_passes
-                    };
-                    if !ring.is_empty() {
-                        ring.rotate_right(1);
-                        ring[0].copy_from_slice(&self.dp);
+                    // the first pass's correction starts the later passes' list too
+                    if pass == 0 {
+                        push_newest(&mut self.dp_history, &self.dp);
                     }
-                    if pass == 0 && outer > 1 && !self.dp_passes.is_empty() {
-                        self.dp_passes.rotate_right(1);
-                        self.dp_passes[0].copy_from_slice(&self.dp);
+                    if outer > 1 {
+                        push_newest(&mut self.dp_passes, &self.dp);
                     }
                 }
                 its += st.iterations;
@@ -1685,6 +1678,15 @@ impl<const D: usize> Sim<D> {
 /// gives K and C to nine digits of 1e-10's in 575 CG iterations a step against 782
 /// (1e-6: K to 5e-6, 379; from the step's start velocity with 1e-10: 914).
 const VISCOUS_TOLERANCE: f64 = 1e-8;
+
+/// Puts `v` at the front of a list of corrections kept newest first: the oldest entry's
+/// storage takes it (nothing for an empty list).
+fn push_newest(ring: &mut [Vec<f64>], v: &[f64]) {
+    if !ring.is_empty() {
+        ring.rotate_right(1);
+        ring[0].copy_from_slice(v);
+    }
+}
 /// Iteration cap of the implicit viscous solve.
 const VISCOUS_MAX_ITERATIONS: u32 = 2000;
 /// Above this final residual the implicit viscous step fails.
