@@ -152,6 +152,20 @@ impl Simulation {
         dispatch!(self, s => s.snapshot())
     }
 
+    /// The grid in the cross-section's plane: its lower corner, cell sizes and cell
+    /// counts along x and y.
+    pub fn plane_grid(&self) -> ([f64; 2], [f64; 2], [usize; 2]) {
+        dispatch!(self, s => {
+            let g = &s.grid;
+            ([g.min[0], g.min[1]], [g.h[0], g.h[1]], [g.n[0], g.n[1]])
+        })
+    }
+
+    /// [`Simulation::snapshot`] into `snap`, reusing its arrays.
+    pub fn snapshot_into(&self, snap: &mut simulation::Snapshot) {
+        dispatch!(self, s => s.snapshot_into(snap))
+    }
+
     /// Restores a snapshot of the same scene.
     pub fn restore(&mut self, snap: &simulation::Snapshot) -> Result<()> {
         dispatch!(self, s => s.restore(snap))

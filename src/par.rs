@@ -78,7 +78,8 @@ where
 }
 
 /// Sum of `f(range)` over 0..n in blocks of [`CHUNK`], in parallel when n is large
-/// enough; the block sums are added in order, so the bits do not depend on the threads.
+/// enough. The serial path adds the block sums in order; the parallel one adds them along
+/// [`tree_sum`]'s fixed tree. Either way the bits do not depend on the threads.
 pub fn sum_ranges<F>(n: usize, f: F) -> f64
 where
     F: Fn(std::ops::Range<usize>) -> f64 + Sync + Send,
@@ -88,14 +89,14 @@ where
     if n < PAR_MIN {
         (0..blocks).map(run).sum()
     } else {
-        let parts: Vec<f64> = (0..blocks).into_par_iter().map(run).collect();
-        parts.into_iter().sum()
+        tree_sum(0, blocks, &run, &|a, b| a + b)
     }
 }
 
 /// [`sum_ranges`] for `M` sums at once: `f(range)` returns each sum's part over the block,
-/// and the blocks' parts are added in order, entry by entry (the same bits for any thread
-/// count). For kernels that take several dot products of the same arrays in one pass.
+/// and the blocks' parts are added entry by entry as [`sum_ranges`] adds them (the same
+/// bits for any thread count). For kernels that take several dot products of the same
+/// arrays in one pass.
 pub fn sum_ranges_array<const M: usize, F>(n: usize, f: F) -> [f64; M]
 where
     F: Fn(std::ops::Range<usize>) -> [f64; M] + Sync + Send,
@@ -111,31 +112,79 @@ where
     if n < PAR_MIN {
         (0..blocks).map(run).fold([0.0; M], add)
     } else {
-        let parts: Vec<[f64; M]> = (0..blocks).into_par_iter().map(run).collect();
-        parts.into_iter().fold([0.0; M], add)
+        tree_sum(0, blocks, &run, &add)
     }
 }
 
-/// Dot product, the same bits for any thread count (chunk sums added in order).
-pub fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let part = |(x, y): (&[f64], &[f64])| chunk_dot(x, y);
-    if a.len() < PAR_MIN {
-        // the same chunk sums added in the same order, without collecting them
-        return a.chunks(CHUNK).zip(b.chunks(CHUNK)).map(part).sum();
+/// The sum of `part(b)` over the blocks `lo..hi` (at least one): the range is halved at
+/// its middle block, each half summed the same way (the two in parallel) and the two
+/// sums added. The tree depends only on the number of blocks, so the bits do not depend
+/// on the threads, and no block's part is stored: a parallel reduction allocates nothing.
+pub fn tree_sum<T, P, A>(lo: usize, hi: usize, part: &P, add: &A) -> T
+where
+    T: Send,
+    P: Fn(usize) -> T + Sync,
+    A: Fn(T, T) -> T + Sync,
+{
+    if hi - lo <= 1 {
+        return part(lo);
     }
-    let parts: Vec<f64> = a
-        .par_chunks(CHUNK)
-        .zip(b.par_chunks(CHUNK))
-        .map(part)
-        .collect();
-    parts.iter().sum()
+    let mid = lo + (hi - lo) / 2;
+    let (a, b) = rayon::join(
+        || tree_sum(lo, mid, part, add),
+        || tree_sum(mid, hi, part, add),
+    );
+    add(a, b)
+}
+
+/// [`tree_sum`] over the chunks of [`CHUNK`] of two slices of one length (the first chunk
+/// numbered `first`), with `part(chunk_index, a_chunk, b_chunk)` free to write both.
+fn tree_sum_mut<P>(first: usize, a: &mut [f64], b: &mut [f64], part: &P) -> f64
+where
+    P: Fn(usize, &mut [f64], &mut [f64]) -> f64 + Sync,
+{
+    let blocks = a.len().div_ceil(CHUNK);
+    if blocks <= 1 {
+        return part(first, a, b);
+    }
+    let mid = blocks / 2;
+    let (a0, a1) = a.split_at_mut(mid * CHUNK);
+    let (b0, b1) = if b.is_empty() {
+        (&mut [][..], &mut [][..])
+    } else {
+        b.split_at_mut(mid * CHUNK)
+    };
+    let (x, y) = rayon::join(
+        || tree_sum_mut(first, a0, b0, part),
+        || tree_sum_mut(first + mid, a1, b1, part),
+    );
+    x + y
+}
+
+/// Dot product, the same bits for any thread count (chunk sums added in order, or along
+/// [`tree_sum`]'s tree on large vectors).
+pub fn dot(a: &[f64], b: &[f64]) -> f64 {
+    assert_eq!(a.len(), b.len(), "dot: slices of one length");
+    if a.len() < PAR_MIN {
+        return a
+            .chunks(CHUNK)
+            .zip(b.chunks(CHUNK))
+            .map(|(x, y)| chunk_dot(x, y))
+            .sum();
+    }
+    let n = a.len();
+    let part = |i: usize| {
+        let r = i * CHUNK..((i + 1) * CHUNK).min(n);
+        chunk_dot(&a[r.clone()], &b[r])
+    };
+    tree_sum(0, n.div_ceil(CHUNK), &part, &|x, y| x + y)
 }
 
 /// Runs `f(chunk_index, a_chunk, b_chunk)` over `a` and `b` (of equal length) in chunks of
 /// [`CHUNK`], in parallel when they are large enough, and returns the sum of what `f`
-/// returns, the chunks' values added in order: with `f` returning its chunk's part of a
-/// dot product computed as [`dot`] computes it, the same bits as updating first and
-/// calling [`dot`] after, in one pass.
+/// returns, the chunks' values added as [`dot`] adds them: with `f` returning its chunk's
+/// part of a dot product computed as [`dot`] computes it, the same bits as updating first
+/// and calling [`dot`] after, in one pass.
 pub fn update_and_sum<F>(a: &mut [f64], b: &mut [f64], f: F) -> f64
 where
     F: Fn(usize, &mut [f64], &mut [f64]) -> f64 + Sync + Send,
@@ -149,13 +198,7 @@ where
             .map(|(i, (x, y))| f(i, x, y))
             .sum();
     }
-    let parts: Vec<f64> = a
-        .par_chunks_mut(CHUNK)
-        .zip(b.par_chunks_mut(CHUNK))
-        .enumerate()
-        .map(|(i, (x, y))| f(i, x, y))
-        .collect();
-    parts.iter().sum()
+    tree_sum_mut(0, a, b, &f)
 }
 
 /// [`update_and_sum`] over one slice: `f(chunk_index, a_chunk)`.
@@ -166,12 +209,7 @@ where
     if a.len() < PAR_MIN {
         return a.chunks_mut(CHUNK).enumerate().map(|(i, x)| f(i, x)).sum();
     }
-    let parts: Vec<f64> = a
-        .par_chunks_mut(CHUNK)
-        .enumerate()
-        .map(|(i, x)| f(i, x))
-        .collect();
-    parts.iter().sum()
+    tree_sum_mut(0, a, &mut [], &|i, x, _| f(i, x))
 }
 
 /// The part of [`dot`] that one chunk contributes (the same operations in the same order).
@@ -194,6 +232,7 @@ pub fn masked_sum(a: &[f64], mask: &[f64]) -> (f64, usize) {
         (s, n)
     };
     let add = |(s, n): (f64, usize), (a, b): (f64, usize)| (s + a, n + b);
+    assert_eq!(a.len(), mask.len(), "masked_sum: slices of one length");
     if a.len() < PAR_MIN {
         return a
             .chunks(CHUNK)
@@ -201,12 +240,12 @@ pub fn masked_sum(a: &[f64], mask: &[f64]) -> (f64, usize) {
             .map(part)
             .fold((0.0, 0), add);
     }
-    let parts: Vec<(f64, usize)> = a
-        .par_chunks(CHUNK)
-        .zip(mask.par_chunks(CHUNK))
-        .map(part)
-        .collect();
-    parts.into_iter().fold((0.0, 0), add)
+    let n = a.len();
+    let block = |i: usize| {
+        let r = i * CHUNK..((i + 1) * CHUNK).min(n);
+        part((&a[r.clone()], &mask[r]))
+    };
+    tree_sum(0, n.div_ceil(CHUNK), &block, &add)
 }
 
 /// A raw pointer that may be shared between threads that write disjoint elements.
@@ -233,6 +272,68 @@ impl SharedMut {
     #[inline(always)]
     pub unsafe fn read(self, i: usize) -> f64 {
         *self.0.add(i)
+    }
+}
+
+/// Up to `N` arrays of `per` values an item (cell or node), which the blocks of a
+/// parallel kernel share out: each block takes its own items' part of each
+/// ([`Split::block`]). It holds the arrays' addresses, not a list of the parts, so that
+/// sharing them out allocates nothing.
+pub struct Split<'a, T, const N: usize> {
+    ptr: [Ptr<T>; N],
+    len: [usize; N],
+    n: usize,
+    per: usize,
+    arrays: std::marker::PhantomData<&'a mut [T]>,
+}
+
+/// An array's address, shared by the threads of a [`Split`].
+struct Ptr<T>(*mut T);
+impl<T> Clone for Ptr<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for Ptr<T> {}
+// SAFETY: the blocks of a Split touch disjoint items (Split::block's contract)
+unsafe impl<T: Send> Send for Ptr<T> {}
+unsafe impl<T: Send> Sync for Ptr<T> {}
+
+impl<'a, T, const N: usize> Split<'a, T, N> {
+    /// The arrays (at most `N`), of `per` values an item.
+    pub fn new(arrays: impl Iterator<Item = &'a mut [T]>, per: usize) -> Self {
+        let mut s = Split {
+            ptr: [Ptr(std::ptr::null_mut()); N],
+            len: [0; N],
+            n: 0,
+            per,
+            arrays: std::marker::PhantomData,
+        };
+        for a in arrays {
+            assert!(s.n < N, "Split: at most {N} arrays");
+            s.ptr[s.n] = Ptr(a.as_mut_ptr());
+            s.len[s.n] = a.len();
+            s.n += 1;
+        }
+        s
+    }
+
+    /// Items `first..first + items` of each array, and empty slices past the arrays held.
+    ///
+    /// # Safety
+    /// While the parts live, nothing else may read or write those items of the arrays
+    /// (each block is taken by one caller at a time).
+    pub unsafe fn block(&self, first: usize, items: usize) -> [&'a mut [T]; N] {
+        let (lo, hi) = (first * self.per, (first + items) * self.per);
+        std::array::from_fn(|i| {
+            if i < self.n {
+                assert!(hi <= self.len[i], "Split::block: items past the array");
+                // SAFETY: in bounds (checked), and the caller's promise keeps it unaliased
+                unsafe { std::slice::from_raw_parts_mut(self.ptr[i].0.add(lo), hi - lo) }
+            } else {
+                &mut []
+            }
+        })
     }
 }
 

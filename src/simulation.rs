@@ -6,7 +6,7 @@ use crate::fields::{Fields, Work, FIXED, FREE, MOVING, SHAFT};
 use crate::grid::{Boundaries, Grid, Side};
 use crate::identify::{Fit, FitSums};
 use crate::material::Material;
-use crate::scene::schema::ViscousIntegration;
+use crate::scene::schema::{Projection, ViscousIntegration};
 use crate::scene::validate::resolve_grid;
 use crate::scene::Scene;
 use crate::step::energy::{self, EnergyBudget};
@@ -362,7 +362,9 @@ impl<const D: usize> Sim<D> {
         } else {
             0
         };
-        let poisson = Poisson::new(&grid);
+        let mut poisson = Poisson::new(&grid);
+        let consistent = scene.solver.projection.resolve(D) == Projection::Consistent;
+        poisson.reserve(&grid, consistent, guesses);
         let mut sim = Sim {
             scene: scene.clone(),
             grid,
@@ -437,7 +439,7 @@ impl<const D: usize> Sim<D> {
         t1: f64,
         scheme: crate::scene::schema::Scheme,
     ) -> f64 {
-        let bonds = self.bonds(t1);
+        let (bonds, nbonds) = self.bonds(t1);
         let Some(u) = self.fields.map_u.as_mut() else {
             return 0.0;
         };
@@ -462,33 +464,51 @@ impl<const D: usize> Sim<D> {
         }
         let u = self.fields.map_u.as_mut().expect("checked above");
         let roles = (!self.fields.phi.is_empty()).then_some(&self.work.map_roles[..]);
-        self.stats.map_extension_fallbacks +=
-            reference_map::fill_rigid(g, &self.work.kind, u, &bonds, band, snap, roles);
+        self.stats.map_extension_fallbacks += reference_map::fill_rigid(
+            g,
+            &self.work.kind,
+            u,
+            &bonds[..nbonds],
+            band,
+            snap,
+            roles,
+            &mut self.work.map_ghosts,
+        );
         courant
     }
 
     /// The bonded rigid surfaces at `t` for the reference map: the shaft, with its
-    /// displacement since the simulation was built, and the housing.
-    fn bonds(&self, t: f64) -> Vec<reference_map::Bond> {
-        let mut out = vec![];
+    /// displacement since the simulation was built, and the housing: the first of the
+    /// two returned (as an array, so that a step allocates nothing).
+    fn bonds(&self, t: f64) -> ([reference_map::Bond; 2], usize) {
+        let none = reference_map::Bond {
+            centre: [0.0; 2],
+            radius: 0.0,
+            inside: false,
+            shift: [0.0; 2],
+        };
+        let mut out = [none; 2];
+        let mut n = 0;
         if let Some(s) = &self.shaft {
             let x = self.kinematics(t).x;
-            out.push(reference_map::Bond {
+            out[n] = reference_map::Bond {
                 centre: s.centre(x),
                 radius: s.radius,
                 inside: true,
                 shift: [x[0] - self.shaft_origin[0], x[1] - self.shaft_origin[1]],
-            });
+            };
+            n += 1;
         }
         if let Some(h) = &self.scene.housing {
-            out.push(reference_map::Bond {
+            out[n] = reference_map::Bond {
                 centre: h.centre,
                 radius: h.radius,
                 inside: false,
                 shift: [0.0; 2],
-            });
+            };
+            n += 1;
         }
-        out
+        (out, n)
     }
 
     /// Shaft kinematics at time t (zero without a shaft).
@@ -1297,23 +1317,38 @@ impl<const D: usize> Sim<D> {
         let rf = std::mem::take(&mut self.iwork.vol);
         // one deformable material: its fraction is what the rigid bodies leave
         let mut single = std::mem::take(&mut self.work.qtmp);
-        let mut al: Vec<&mut [f64]> = if self.fields.phi.is_empty() {
+        // at most two deformable materials (one fraction each) and a B for each elastic
+        // one, in arrays rather than lists: a step allocates nothing
+        let nphi = self.fields.phi.len();
+        assert!(nphi <= 2, "at most two deformable materials");
+        let mut al: [&mut [f64]; 2] = [&mut [], &mut []];
+        let nm = if nphi == 0 {
             single.resize(self.grid.ncells, 0.0);
             for c in 0..self.grid.ncells {
                 single[c] = if has_rigid { 1.0 - rf[c] } else { 1.0 };
             }
-            vec![&mut single[..]]
+            al[0] = &mut single[..];
+            1
         } else {
-            self.fields.phi.iter_mut().map(|v| &mut v[..]).collect()
+            for (slot, v) in al.iter_mut().zip(self.fields.phi.iter_mut()) {
+                *slot = &mut v[..];
+            }
+            nphi
         };
-        let mut carried: Vec<interface::Carried> = Vec::new();
+        let mut carried: [interface::Carried; 2] = std::array::from_fn(|_| interface::Carried {
+            material: 0,
+            b: &mut [],
+        });
+        let mut ncar = 0;
         let mut bs = self.fields.b.iter_mut();
         for (m, mat) in self.mats.iter().enumerate() {
             if mat.is_elastic() {
-                carried.push(interface::Carried {
+                assert!(ncar < 2, "at most two elastic materials");
+                carried[ncar] = interface::Carried {
                     material: m,
                     b: &mut bs.next().expect("one B per elastic material")[..],
-                });
+                };
+                ncar += 1;
             }
         }
         let tr = interface::Transport {
@@ -1323,8 +1358,7 @@ impl<const D: usize> Sim<D> {
             rigid,
             reverse: self.stats.steps % 2 == 1,
         };
-        let rep = tr.run(&mut al, &mut carried, &mut self.iwork);
-        drop(al);
+        let rep = tr.run(&mut al[..nm], &mut carried[..ncar], &mut self.iwork);
         // B of the cells that hold the material has det 1; a cell without it carries
         // nothing, and a B it kept that is not positive definite is reset to I
         let bad = std::sync::atomic::AtomicU64::new(0);
@@ -1745,26 +1779,65 @@ pub struct Snapshot {
 impl<const D: usize> Sim<D> {
     /// Copies the changing state out.
     pub fn snapshot(&self) -> Snapshot {
-        Snapshot {
+        let mut s = Snapshot {
             dim: D as u32,
-            ncells: self.grid.ncells as u64,
-            nnodes: self.grid.nnodes as u64,
-            time: self.time,
-            kin: self.kin,
-            motion: self.shaft.as_ref().map(|s| s.motion.clone()),
-            raw_force: self.raw_force.to_vec(),
-            dt_prev: self.dt_prev,
-            last: self.last,
-            stats: self.stats,
-            v: self.fields.v.to_vec(),
-            p: self.fields.p.clone(),
-            dp_history: self.dp_history.clone(),
-            b: self.fields.b.clone(),
-            phi: self.fields.phi.clone(),
-            phi_shaft: self.fields.phi_shaft.clone(),
-            map_u: self.fields.map_u.as_ref().map(|x| x.to_vec()),
-            kind: self.work.kind.clone(),
+            ncells: 0,
+            nnodes: 0,
+            time: 0.0,
+            kin: Kinematics::default(),
+            motion: None,
+            raw_force: vec![],
+            dt_prev: 0.0,
+            last: StepReport::default(),
+            stats: RunStats::default(),
+            v: vec![],
+            p: vec![],
+            dp_history: vec![],
+            b: vec![],
+            phi: vec![],
+            phi_shaft: None,
+            map_u: None,
+            kind: vec![],
+        };
+        self.snapshot_into(&mut s);
+        s
+    }
+
+    /// [`Sim::snapshot`] into `s`, reusing its arrays: a snapshot taken into the same one
+    /// every communication step (the FMU's rollback copy) allocates nothing after the
+    /// first.
+    pub fn snapshot_into(&self, s: &mut Snapshot) {
+        s.dim = D as u32;
+        s.ncells = self.grid.ncells as u64;
+        s.nnodes = self.grid.nnodes as u64;
+        s.time = self.time;
+        s.kin = self.kin;
+        s.motion = self.shaft.as_ref().map(|sh| sh.motion.clone());
+        s.raw_force.clear();
+        s.raw_force.extend_from_slice(&self.raw_force);
+        s.dt_prev = self.dt_prev;
+        s.last = self.last;
+        s.stats = self.stats;
+        s.v.resize_with(D, Vec::new);
+        for (d, src) in s.v.iter_mut().zip(&self.fields.v) {
+            d.clone_from(src);
         }
+        s.p.clone_from(&self.fields.p);
+        s.dp_history.clone_from(&self.dp_history);
+        s.b.clone_from(&self.fields.b);
+        s.phi.clone_from(&self.fields.phi);
+        s.phi_shaft.clone_from(&self.fields.phi_shaft);
+        match (&self.fields.map_u, &mut s.map_u) {
+            (None, m) => *m = None,
+            (Some(u), Some(d)) => {
+                d.resize_with(D, Vec::new);
+                for (d, src) in d.iter_mut().zip(u) {
+                    d.clone_from(src);
+                }
+            }
+            (Some(u), m) => *m = Some(u.to_vec()),
+        }
+        s.kind.clone_from(&self.work.kind);
     }
 
     /// Restores a snapshot taken from a simulation of the same scene; refuses one whose

@@ -395,6 +395,11 @@ fn replays_bit_identically(scene: &str, sets: &[String]) {
     for _ in 0..13 {
         step(&mut c);
     }
+    // a snapshot taken into one that holds another state (the FMU's rollback copy is
+    // reused so from step to step) is the fresh one
+    let mut reused = c.snapshot();
+    a.snapshot_into(&mut reused);
+    assert!(reused == snap, "{scene}: snapshot_into left stale state");
     c.restore(&snap).unwrap();
     for _ in 0..20 {
         step(&mut a);
@@ -464,6 +469,13 @@ fn reference_map_is_in_the_state() {
     assert!(sa == sb, "the restored run diverged");
     // a B-only snapshot does not fit a simulation that carries a map
     let plain = eulerbush::Scene::load("annulus-elastic", &sets[..2]).unwrap();
-    let snap_b = eulerbush::Simulation::new(&plain).unwrap().snapshot();
+    let plain_sim = eulerbush::Simulation::new(&plain).unwrap();
+    let snap_b = plain_sim.snapshot();
     assert!(b.restore(&snap_b).is_err());
+    // snapshot_into gains and loses the map as the simulation has it
+    let mut reused = snap_b.clone();
+    b.snapshot_into(&mut reused);
+    assert!(reused == b.snapshot(), "snapshot_into without the map");
+    plain_sim.snapshot_into(&mut reused);
+    assert!(reused == snap_b, "snapshot_into kept the map");
 }

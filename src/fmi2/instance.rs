@@ -164,6 +164,10 @@ pub struct Instance {
     pub dy: Dynamic,
     /// Messages for the logger.
     pub log: Vec<Message>,
+    /// The simulation's state at the start of the running fmi2DoStep, restored if the
+    /// step fails; kept from one call to the next so that its arrays are reused (a
+    /// communication step allocates nothing after the first). Scratch, not state.
+    rollback: Option<crate::simulation::Snapshot>,
 }
 
 /// A thread pool whose drop waits until its worker threads have left the pool's code, so
@@ -221,9 +225,9 @@ impl Drop for InstancePool {
 fn travel_limit(sim: &Simulation) -> f64 {
     let sc = sim.scene();
     let Some(sh) = &sc.shaft else { return 0.0 };
-    let g = crate::scene::validate::resolve_grid(&sc.name, sc.dimension as usize, &sc.grid)
-        .expect("the scene was validated");
-    let h = g.h[0].max(g.h[1]);
+    // the simulation's own grid (resolving the scene's again would allocate every step)
+    let (min, hs, n) = sim.plane_grid();
+    let h = hs[0].max(hs[1]);
     match &sc.housing {
         Some(ho) => {
             let off = ((sh.centre[0] - ho.centre[0]).powi(2)
@@ -234,8 +238,8 @@ fn travel_limit(sim: &Simulation) -> f64 {
         None => {
             let mut m = f64::INFINITY;
             for k in 0..2 {
-                let lo = g.min[k];
-                let hi = g.min[k] + g.n[k] as f64 * g.h[k];
+                let lo = min[k];
+                let hi = min[k] + n[k] as f64 * hs[k];
                 m = m
                     .min(sh.centre[k] - sh.radius - lo)
                     .min(hi - sh.centre[k] - sh.radius);
@@ -282,6 +286,7 @@ impl Instance {
             categories: vec![],
             dy: Dynamic::new(),
             log: vec![],
+            rollback: None,
         })
     }
 
@@ -870,10 +875,17 @@ impl Instance {
                 ),
             );
         }
+        let reuse = self.rollback.take();
         let Some(sim) = self.dy.sim.as_mut() else {
             return self.error("fmi2DoStep: no simulation (initialization did not complete)");
         };
-        let backup = sim.clone();
+        let backup = match reuse {
+            Some(mut b) => {
+                sim.snapshot_into(&mut b);
+                b
+            }
+            None => sim.snapshot(),
+        };
         let defects0 = {
             let st = sim.stats();
             st.map_folds + st.map_extension_fallbacks
@@ -916,7 +928,15 @@ impl Instance {
             pool.install(steps);
         }
         if let Some(msg) = failure {
-            *sim = backup;
+            // the snapshot is this simulation's own, so its sizes fit
+            let restored = sim.restore(&backup);
+            self.rollback = Some(backup);
+            if let Err(e) = restored {
+                self.dy.phase = Phase::Error;
+                return self.error(format!(
+                    "fmi2DoStep from t = {t0} with h = {h}: {msg}; the step could not be rolled back: {e}"
+                ));
+            }
             self.dy.phase = Phase::StepFailed;
             self.dy.terminated = true;
             self.dy.last_successful_time = t0;
@@ -927,6 +947,7 @@ impl Instance {
             );
             return Status::Discard;
         }
+        self.rollback = Some(backup);
         // force at t_end, extrapolated linearly from the last two core steps; its slope is
         // the output derivative
         (self.dy.force, self.dy.coupling.dforce) = match (prev, last) {

@@ -303,14 +303,15 @@ pub fn elastic_power<const D: usize>(
 ) -> f64 {
     let (ng, nsym, ndef) = (Grid::<D>::GPS, Grid::<D>::SYM, mats.len());
     let w = grid.vol / ng as f64;
-    let elastic: Vec<(usize, f64)> = mats
-        .iter()
-        .enumerate()
-        .filter_map(|(m, mat)| match mat.law {
-            crate::material::Law::NeoHookean { g, .. } => Some((m, g)),
-            _ => None,
-        })
-        .collect();
+    // the elastic materials' indices and shear moduli, in order (one B each)
+    let elastic = || {
+        mats.iter()
+            .enumerate()
+            .filter_map(|(m, mat)| match mat.law {
+                crate::material::Law::NeoHookean { g, .. } => Some((m, g)),
+                _ => None,
+            })
+    };
     crate::par::sum_ranges(grid.ncells, |r| {
         let mut s = 0.0;
         for c in r {
@@ -323,7 +324,7 @@ pub fn elastic_power<const D: usize>(
             let dns = edges.gradients(grid, c);
             for (g, dn) in dns.iter().enumerate().take(ng) {
                 let l = walls::gradient(dn, &vel);
-                for (bi, &(m, gm)) in elastic.iter().enumerate() {
+                for (bi, (m, gm)) in elastic().enumerate() {
                     if fr.def[m] <= 0.0 {
                         continue;
                     }

@@ -57,7 +57,7 @@
 
 use crate::geometry::plic;
 use crate::grid::Grid;
-use crate::par::CHUNK;
+use crate::par::{Split, CHUNK};
 use crate::scene::schema::Scheme;
 use crate::scene::shapes::disc_rect_area;
 use rayon::prelude::*;
@@ -389,6 +389,10 @@ impl<const D: usize> Transport<'_, D> {
     ) -> TransportReport {
         let grid = self.grid;
         let nm = al.len();
+        assert!(
+            (1..=2).contains(&nm) && carried.len() <= nm,
+            "Transport::run: one or two deformable materials, at most one B each"
+        );
         let nc = grid.ncells;
         let per = Grid::<D>::GPS * Grid::<D>::SYM;
         work.flux.resize(nm, vec![]);
@@ -456,6 +460,8 @@ impl<const D: usize> Transport<'_, D> {
         let ng = Grid::<D>::GPS;
         let ns = Grid::<D>::SYM;
         let per = ng * ns;
+        let ncar = carried.len();
+        let blocks = nc.div_ceil(CHUNK);
         let walk = Walk::new(grid);
         // tvd or quickest: face values above first order (quickest falls back to tvd's)
         let higher = self.scheme != Scheme::Upwind;
@@ -465,27 +471,29 @@ impl<const D: usize> Transport<'_, D> {
         //    their own cells' fluxes (in parallel on large grids)
         {
             let cour = &work.cour[k];
-            let alr: Vec<&[f64]> = al.iter().map(|a| &**a).collect();
-            let cars: Vec<CarriedRef> = carried
-                .iter()
-                .map(|c| CarriedRef {
-                    material: c.material,
-                    b: &*c.b,
-                })
-                .collect();
-            let (alr, cars) = (&alr[..], &cars[..]);
-            let blocks = Block::split(
-                nc,
-                work.flux.iter_mut().map(|f| &mut f[..]),
-                work.qflux.iter_mut().map(|q| &mut q[..]),
-                per,
-            );
-            let run = |blk: Block| {
-                let Block {
-                    c0,
-                    a: mut fo,
-                    b: mut qo,
-                } = blk;
+            let alr: [&[f64]; 2] = std::array::from_fn(|m| al.get(m).map_or(&[][..], |a| &**a));
+            let cars: [CarriedRef; 2] = std::array::from_fn(|i| {
+                carried.get(i).map_or(
+                    CarriedRef {
+                        material: 0,
+                        b: &[],
+                    },
+                    |c| CarriedRef {
+                        material: c.material,
+                        b: &*c.b,
+                    },
+                )
+            });
+            let (alr, cars) = (&alr[..nm], &cars[..ncar]);
+            let fsplit = Split::<f64, 2>::new(work.flux.iter_mut().map(|f| &mut f[..]), 1);
+            let qsplit = Split::<f64, 2>::new(work.qflux.iter_mut().map(|q| &mut q[..]), per);
+            let run = |blk: usize| {
+                let c0 = blk * CHUNK;
+                let cells = CHUNK.min(nc - c0);
+                // SAFETY: block blk alone takes cells c0..c0 + cells of the flux arrays,
+                // which nothing else reads or writes meanwhile
+                let (fo, mut qo) = unsafe { (fsplit.block(c0, cells), qsplit.block(c0, cells)) };
+                let qo = &mut qo[..ncar];
                 let mut ijk = grid.cell_ijk(c0);
                 for c in c0..(c0 + CHUNK).min(nc) {
                     let s = cour[c];
@@ -594,9 +602,9 @@ impl<const D: usize> Transport<'_, D> {
                 }
             };
             if nc < crate::par::PAR_MIN {
-                blocks.into_iter().for_each(run);
+                (0..blocks).for_each(run);
             } else {
-                blocks.into_par_iter().for_each(run);
+                (0..blocks).into_par_iter().for_each(run);
             }
         }
         // 2. update: flux difference plus the dilatation term
@@ -608,20 +616,17 @@ impl<const D: usize> Transport<'_, D> {
         {
             let cour = &work.cour[k];
             let (flux, cind, qflux, bold) = (&work.flux, &work.cind, &work.qflux, &work.bold);
-            let mats: Vec<usize> = carried.iter().map(|c| c.material).collect();
-            let mats = &mats[..];
-            let blocks = Block::split(
-                nc,
-                al.iter_mut().map(|a| &mut a[..]),
-                carried.iter_mut().map(|c| &mut c.b[..]),
-                per,
-            );
-            let run = |blk: Block| -> (u64, u64) {
-                let Block {
-                    c0,
-                    a: mut ao,
-                    b: mut bo,
-                } = blk;
+            let mats: [usize; 2] =
+                std::array::from_fn(|i| carried.get(i).map_or(0, |c| c.material));
+            let asplit = Split::<f64, 2>::new(al.iter_mut().map(|a| &mut a[..]), 1);
+            let bsplit = Split::<f64, 2>::new(carried.iter_mut().map(|c| &mut c.b[..]), per);
+            let run = |blk: usize| -> (u64, u64) {
+                let c0 = blk * CHUNK;
+                let cells = CHUNK.min(nc - c0);
+                // SAFETY: block blk alone takes cells c0..c0 + cells of the fractions and
+                // of the carried B, which nothing else reads or writes meanwhile
+                let (ao, mut bo) = unsafe { (asplit.block(c0, cells), bsplit.block(c0, cells)) };
+                let bo = &mut bo[..ncar];
                 let mut counts = (0u64, 0u64);
                 let mut ijk = grid.cell_ijk(c0);
                 for c in c0..(c0 + CHUNK).min(nc) {
@@ -682,45 +687,15 @@ impl<const D: usize> Transport<'_, D> {
                 }
                 counts
             };
-            let counts: Vec<(u64, u64)> = if nc < crate::par::PAR_MIN {
-                blocks.into_iter().map(run).collect()
+            let add = |x: (u64, u64), y: (u64, u64)| (x.0 + y.0, x.1 + y.1);
+            let (fallbacks, kept) = if nc < crate::par::PAR_MIN {
+                (0..blocks).map(run).fold((0, 0), add)
             } else {
-                blocks.into_par_iter().map(run).collect()
+                crate::par::tree_sum(0, blocks, &run, &add)
             };
-            for (f, k) in counts {
-                rep.b_fallbacks += f;
-                rep.b_kept += k;
-            }
+            rep.b_fallbacks += fallbacks;
+            rep.b_kept += kept;
         }
-    }
-}
-
-/// One block of cells of a parallel transport kernel: its first cell and its parts of
-/// the output arrays (per material, or per carried B).
-struct Block<'a> {
-    c0: usize,
-    a: Vec<&'a mut [f64]>,
-    b: Vec<&'a mut [f64]>,
-}
-
-impl<'a> Block<'a> {
-    /// Splits arrays of one value per cell (`a`) and of `per` values per cell (`b`) into
-    /// blocks of [`CHUNK`] cells.
-    fn split(
-        nc: usize,
-        a: impl Iterator<Item = &'a mut [f64]>,
-        b: impl Iterator<Item = &'a mut [f64]>,
-        per: usize,
-    ) -> Vec<Block<'a>> {
-        let mut a: Vec<_> = a.map(|x| x.chunks_mut(CHUNK)).collect();
-        let mut b: Vec<_> = b.map(|x| x.chunks_mut(CHUNK * per)).collect();
-        (0..nc.div_ceil(CHUNK))
-            .map(|i| Block {
-                c0: i * CHUNK,
-                a: a.iter_mut().filter_map(|it| it.next()).collect(),
-                b: b.iter_mut().filter_map(|it| it.next()).collect(),
-            })
-            .collect()
     }
 }
 

@@ -8,7 +8,7 @@
 use crate::fields::{Fields, Work, FREE, SHAFT};
 use crate::grid::{Grid, MAX_NODES};
 use crate::material::{neo_hookean_dev, normalise_det, Law, Material};
-use crate::par::CHUNK;
+use crate::par::{Split, CHUNK};
 use crate::step::interface::EMPTY;
 use crate::step::walls::{self, WallEdges};
 
@@ -513,31 +513,35 @@ pub fn assemble<const D: usize>(
     {
         let (rho, rho_def) = (&mut work.rho, &mut work.rho_def);
         let (fcell, flag) = (&mut work.fcell, &mut work.cell_flag);
-        let powers: Vec<f64> = rho
-            .par_chunks_mut(CHUNK)
-            .zip(rho_def.par_chunks_mut(CHUNK))
-            .zip(fcell.par_chunks_mut(CHUNK * per))
-            .zip(flag.par_chunks_mut(CHUNK))
-            .enumerate()
-            .map(|(b, (((r, rd), f), g))| {
-                let mut power = 0.0;
-                for j in 0..r.len() {
-                    let c = b * CHUNK + j;
-                    let nodes = grid.cell_nodes(grid.cell_ijk(c));
-                    let mut fa = [[0.0; D]; MAX_NODES];
-                    let pw;
-                    (r[j], rd[j], g[j], pw) = one_cell(c, &nodes, &mut fa);
-                    power += pw;
-                    for a in 0..nn {
-                        f[j * per + a * D..j * per + (a + 1) * D].copy_from_slice(&fa[a]);
-                    }
+        let (rs, fs, gs) = (
+            Split::<f64, 2>::new([&mut rho[..], &mut rho_def[..]].into_iter(), 1),
+            Split::<f64, 1>::new(std::iter::once(&mut fcell[..]), per),
+            Split::<u8, 1>::new(std::iter::once(&mut flag[..]), 1),
+        );
+        let ncells = grid.ncells;
+        let block = |b: usize| {
+            let c0 = b * CHUNK;
+            let len = CHUNK.min(ncells - c0);
+            // SAFETY: block b alone takes cells c0..c0 + len of the four arrays, which
+            // nothing else reads or writes meanwhile
+            let ([r, rd], [f], [g]) =
+                unsafe { (rs.block(c0, len), fs.block(c0, len), gs.block(c0, len)) };
+            let mut power = 0.0;
+            for j in 0..len {
+                let c = c0 + j;
+                let nodes = grid.cell_nodes(grid.cell_ijk(c));
+                let mut fa = [[0.0; D]; MAX_NODES];
+                let pw;
+                (r[j], rd[j], g[j], pw) = one_cell(c, &nodes, &mut fa);
+                power += pw;
+                for a in 0..nn {
+                    f[j * per + a * D..j * per + (a + 1) * D].copy_from_slice(&fa[a]);
                 }
-                power
-            })
-            .collect();
-        for p in powers {
-            sums.viscous_power += p;
-        }
+            }
+            power
+        };
+        sums.viscous_power +=
+            crate::par::tree_sum(0, ncells.div_ceil(CHUNK), &block, &|a, b| a + b);
     }
     // 2. each node gathers its cells' mass and forces in increasing cell order (the
     //    order of the one-pass scatter, so the same bits)
@@ -548,8 +552,11 @@ pub fn assemble<const D: usize>(
             &work.rho_def
         };
         let (fcell, flag) = (&work.fcell, &work.cell_flag);
-        let mut outs: Vec<&mut [f64]> = vec![&mut work.mass[..]];
-        outs.extend(work.f.iter_mut().map(|f| &mut f[..]));
+        // the mass and the D force components, shared out by blocks of nodes
+        let outs = Split::<f64, 4>::new(
+            std::iter::once(&mut work.mass[..]).chain(work.f.iter_mut().map(|f| &mut f[..])),
+            1,
+        );
         // offsets from a node's cell (the one it is corner 0 of) to the cell it is
         // corner o of
         let (_, coff) = grid.corner_offsets();
@@ -612,19 +619,13 @@ pub fn assemble<const D: usize>(
             }
         };
         let nodes = grid.nnodes;
-        let mut blocks: Vec<(usize, Vec<&mut [f64]>)> = Vec::new();
-        {
-            let mut its: Vec<_> = outs.iter_mut().map(|o| o.chunks_mut(CHUNK)).collect();
-            for b in 0..nodes.div_ceil(CHUNK) {
-                blocks.push((
-                    b * CHUNK,
-                    its.iter_mut().filter_map(|it| it.next()).collect(),
-                ));
-            }
-        }
-        blocks
-            .into_par_iter()
-            .for_each(|(a0, mut o)| node_pass(a0, &mut o));
+        (0..nodes.div_ceil(CHUNK)).into_par_iter().for_each(|b| {
+            let a0 = b * CHUNK;
+            // SAFETY: block b alone takes nodes a0..a0 + CHUNK of the outputs, which
+            // nothing else reads or writes meanwhile
+            let mut o = unsafe { outs.block(a0, CHUNK.min(nodes - a0)) };
+            node_pass(a0, &mut o[..D + 1]);
+        });
     }
     // 3. the shaft sums
     for c in 0..grid.ncells {

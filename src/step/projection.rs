@@ -665,6 +665,35 @@ impl<const D: usize> Poisson<D> {
         self.levels.len()
     }
 
+    /// Allocates now what the solves would allocate on first use: the paired vectors,
+    /// the spurious modes' basis and the operator's nodal scratch of the consistent
+    /// projection (`consistent`), and the products of `guesses` starting guesses. So the
+    /// first step that projects allocates nothing either, whenever it comes (an FMU
+    /// whose shaft rests for a while projects nothing until it moves).
+    pub fn reserve(&mut self, grid: &Grid<D>, consistent: bool, guesses: usize) {
+        let n = grid.ncells;
+        if consistent {
+            if self.modulated && !self.modes.is_empty() && self.levels[0].x2.is_empty() {
+                self.levels.iter_mut().for_each(Level::pair);
+            }
+            self.null
+                .resize(self.modes.len().max(self.null.len()), vec![]);
+            for v in self.null.iter_mut() {
+                v.resize(n, 0.0);
+            }
+            self.node_scratch.resize(D, vec![]);
+            for g in self.node_scratch.iter_mut() {
+                g.resize(grid.nnodes, 0.0);
+            }
+        }
+        let k = guesses.min(MAX_GUESSES);
+        self.guess_products
+            .resize(k.max(self.guess_products.len()), vec![]);
+        for a in self.guess_products.iter_mut().take(k) {
+            a.resize(n, 0.0);
+        }
+    }
+
     /// Bytes held by the solver.
     pub fn bytes(&self) -> usize {
         // per level: conductances, diagonal, x, b, r (f64; and x, b, r of two lanes
@@ -682,9 +711,12 @@ impl<const D: usize> Poisson<D> {
             })
             .sum();
         // r, z, p, q, the mask and the modulated solves' accumulator; the guesses'
-        // products
+        // products; the modes' signs and orthonormal basis, and the consistent operator's
+        // nodal scratch
         let products: usize = self.guess_products.iter().map(Vec::len).sum();
-        lv + 8 * (6 * self.r.len() + products)
+        let null: usize = self.null.iter().chain(&self.modes).map(Vec::len).sum();
+        let nodal: usize = self.node_scratch.iter().map(Vec::len).sum();
+        lv + 8 * (6 * self.r.len() + products + null + nodal)
     }
 
     /// Sets the fine-level conductances from the cells' density and the node kinds

@@ -109,7 +109,9 @@ impl Bond {
 /// cut cells' stress. Where no such
 /// q exists (another rigid body, a fluid or the grid's edge within 4 cells) the node takes
 /// the body's own map, and is counted in the return value. Fixed nodes of
-/// walls take u = 0; free nodes and those of moving walls keep theirs.
+/// walls take u = 0; free nodes and those of moving walls keep theirs. `ghosts` is
+/// scratch (its old contents are dropped; its capacity is kept from call to call).
+#[allow(clippy::too_many_arguments)]
 pub fn fill_rigid<const D: usize>(
     grid: &Grid<D>,
     kind: &[u8],
@@ -118,10 +120,11 @@ pub fn fill_rigid<const D: usize>(
     band: f64,
     snap: f64,
     roles: Option<&[Role]>,
+    ghosts: &mut Vec<(usize, [f64; D])>,
 ) -> u64 {
     let hmax = grid.h[0].max(grid.h[1]);
     let rigid_at = |x: [f64; 2]| bonds.iter().any(|b| b.depth(x) > -snap);
-    let mut ghosts: Vec<(usize, [f64; D])> = Vec::new();
+    ghosts.clear();
     let mut fallbacks = 0;
     for a in 0..grid.nnodes {
         let ijk = grid.node_ijk(a);
@@ -191,7 +194,7 @@ pub fn fill_rigid<const D: usize>(
         }
         ghosts.push((a, g));
     }
-    for (a, g) in ghosts {
+    for &(a, g) in ghosts.iter() {
         for k in 0..D {
             u[k][a] = g[k];
         }
@@ -600,7 +603,16 @@ mod tests {
             }
         }
         assert_eq!(
-            fill_rigid(&grid, &kind, &mut u, &[bond], band, 1e-12, None),
+            fill_rigid(
+                &grid,
+                &kind,
+                &mut u,
+                &[bond],
+                band,
+                1e-12,
+                None,
+                &mut vec![]
+            ),
             0
         );
         for a_ in 0..grid.nnodes {
@@ -627,7 +639,16 @@ mod tests {
         }
         let before = u.clone();
         assert_eq!(
-            fill_rigid(&grid, &kind, &mut u, &[bond], band, 1e-12, None),
+            fill_rigid(
+                &grid,
+                &kind,
+                &mut u,
+                &[bond],
+                band,
+                1e-12,
+                None,
+                &mut vec![]
+            ),
             0
         );
         let (mut worst, mut ghosts) = (0.0f64, 0);
@@ -694,7 +715,16 @@ mod tests {
         let band = 2.0 * h;
         // every node within the band of the bore has rubber 2 cells inward: no fallback
         assert_eq!(
-            fill_rigid(&grid, &kind, &mut u, &[bond], band, 1e-12, None),
+            fill_rigid(
+                &grid,
+                &kind,
+                &mut u,
+                &[bond],
+                band,
+                1e-12,
+                None,
+                &mut vec![]
+            ),
             0
         );
         let mut worst = 0.0f64;
