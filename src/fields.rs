@@ -144,6 +144,9 @@ pub struct Work<const D: usize> {
     pub fcell: Vec<f64>,
     /// Per cell: bit 0 it holds deformable material, bit 1 it touches the shaft.
     pub cell_flag: Vec<u8>,
+    /// The one-pass assembly's viscous power per block of [`crate::par::CHUNK`] cells,
+    /// added afterwards along the parallel path's tree.
+    pub block_power: Vec<f64>,
     /// Per node, its role for a reference map beside a fluid (the rubber's own, fitted,
     /// and so on: [`crate::step::reference_map::node_roles`]); empty otherwise.
     pub map_roles: Vec<crate::step::reference_map::Role>,
@@ -167,6 +170,7 @@ impl<const D: usize> Work<D> {
             // sized by the parallel assembly when it first runs
             fcell: vec![],
             cell_flag: vec![],
+            block_power: Vec::with_capacity(grid.ncells.div_ceil(crate::par::CHUNK)),
             map_roles: vec![],
             map_ghosts: vec![],
         }
@@ -182,7 +186,8 @@ impl<const D: usize> Work<D> {
         8 * (self.mass.len() * (1 + 2 * D)
             + 2 * self.rho.len()
             + self.qtmp.len()
-            + self.fcell.len())
+            + self.fcell.len()
+            + self.block_power.capacity())
             + self.kind.len() * 2
             + self.cell_flag.len()
             + self.map_roles.len()

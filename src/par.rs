@@ -1,5 +1,6 @@
 //! Deterministic data parallelism: work is split into fixed-size chunks, so results do not
-//! depend on the number of threads (reductions add the chunk partials in order), and
+//! depend on the number of threads (reductions add the chunk partials along a halving
+//! tree fixed by their count, [`tree_sum`]), and
 //! kernels run on whichever rayon pool is current (an FMU instance installs its own).
 
 use rayon::prelude::*;
@@ -135,6 +136,17 @@ where
         || tree_sum(mid, hi, part, add),
     );
     add(a, b)
+}
+
+/// The sum of `parts` added along the tree of [`tree_sum`] over `parts.len()` blocks (at
+/// least one), on the calling thread: a serial loop that stores its block sums gets the
+/// bits of the parallel reduction.
+pub fn tree_add(parts: &[f64]) -> f64 {
+    if parts.len() <= 1 {
+        return parts[0];
+    }
+    let (a, b) = parts.split_at(parts.len() / 2);
+    tree_add(a) + tree_add(b)
 }
 
 /// [`tree_sum`] over the chunks of [`CHUNK`] of two slices of one length (the first chunk
@@ -439,5 +451,25 @@ mod job_tests {
                 assert_eq!(got1.to_bits(), want1.to_bits(), "{n}");
             }
         });
+    }
+
+    /// The serial [`tree_add`] of stored block sums gives the bits of [`tree_sum`] on two
+    /// threads, and differs from adding them left to right (so the test can tell).
+    #[test]
+    fn tree_add_matches_tree_sum() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let mut differs = false;
+        for n in 1..40 {
+            let parts: Vec<f64> = (0..n)
+                .map(|i| (i as f64 * 1.7).sin() * 10f64.powi(i % 7))
+                .collect();
+            let want = pool.install(|| tree_sum(0, n as usize, &|b| parts[b], &|a, b| a + b));
+            assert_eq!(tree_add(&parts).to_bits(), want.to_bits(), "{n}");
+            differs |= parts.iter().sum::<f64>().to_bits() != want.to_bits();
+        }
+        assert!(differs);
     }
 }

@@ -1,11 +1,19 @@
 //! Results do not depend on the number of threads: work is chunked independently of the
-//! pool (chunks of `par::CHUNK` cells) and reductions add chunk sums in order. The grids
-//! here are large enough for several chunks.
+//! pool (chunks of `par::CHUNK` cells) and reductions add the chunk sums along a tree fixed
+//! by their count. The grids here are large enough for several chunks. The state and the
+//! energy budget (its viscous power and elastic energy are reductions too) are compared.
 
 use eulerbush::simulation::substep;
 use eulerbush::{Scene, Sim};
 
-type Out = (Vec<f64>, Vec<f64>, Vec<f64>, [f64; 2], Vec<Vec<f64>>);
+type Out = (
+    Vec<f64>,
+    Vec<f64>,
+    Vec<f64>,
+    [f64; 2],
+    Vec<Vec<f64>>,
+    eulerbush::step::energy::EnergyBudget,
+);
 
 fn run_with(scene: &str, sets: &[String], threads: usize) -> Out {
     let sc = Scene::load(scene, sets).unwrap();
@@ -34,6 +42,7 @@ fn steps<const D: usize>(sc: &Scene, threads: usize, n: usize) -> Out {
             b,
             s.force(),
             s.fields.phi.clone(),
+            s.energy,
         )
     })
 }
@@ -54,7 +63,7 @@ fn one_and_three_threads_give_the_same_bits() {
         let a = run_with(scene, &sets, 1);
         let b = run_with(scene, &sets, 3);
         assert!(
-            a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.4 == b.4,
+            a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.4 == b.4 && a.5 == b.5,
             "{scene}"
         );
         assert!(a.3[0] != 0.0);
@@ -76,7 +85,7 @@ fn slabs_give_the_same_bits_on_one_and_two_threads() {
         let a = run_with("annulus-elastic", &sets, 1);
         let b = run_with("annulus-elastic", &sets, 2);
         assert!(
-            a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3,
+            a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.5 == b.5,
             "cells_z = {cz}"
         );
         assert!(a.3[0] != 0.0);
@@ -94,7 +103,7 @@ fn edge_rule_and_deformable_mass_give_the_same_bits() {
         let a = run_with(scene, &sets, 1);
         let b = run_with(scene, &sets, 3);
         assert!(
-            a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.4 == b.4,
+            a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.4 == b.4 && a.5 == b.5,
             "{scene}"
         );
         assert!(a.3[0] != 0.0);
@@ -117,6 +126,6 @@ fn reference_map_gives_the_same_bits() {
     sets.extend(eulerbush::verify::map_sets());
     let a = run_with("rubber-pocket", &sets, 1);
     let b = run_with("rubber-pocket", &sets, 3);
-    assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.4 == b.4);
+    assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.4 == b.4 && a.5 == b.5);
     assert!(a.3[0] != 0.0);
 }

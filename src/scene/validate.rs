@@ -283,7 +283,7 @@ pub fn validate(source: &str, s: &Scene) -> Result<()> {
             source,
             "regions",
             format!(
-                "{} deformable materials are painted ({}); at most two are supported until PLIC interface reconstruction lands",
+                "{} deformable materials are painted ({}); at most two are supported: the Youngs/PLIC reconstruction places one plane per cell, between two materials (three would need a nested, multi-material reconstruction)",
                 used.len(),
                 used.join(", ")
             ),

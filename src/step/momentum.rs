@@ -310,7 +310,8 @@ pub struct ShaftSums<const D: usize> {
     /// (nearly) with the shaft, and its inertia is the shaft's, not the bush's.
     pub shaft_mass_on_free: f64,
     /// Power of the explicit viscous stress, the integral of 2 mu D:D (W per metre in
-    /// 2D; block sums added in order, the same bits on any thread count).
+    /// 2D; block sums added along [`crate::par::tree_sum`]'s tree, the same bits on any
+    /// thread count).
     pub viscous_power: f64,
 }
 
@@ -469,13 +470,14 @@ pub fn assemble<const D: usize>(
             f.fill(0.0);
         }
         let mut block_power = 0.0;
+        work.block_power.clear();
         for c in 0..grid.ncells {
             let nodes = grid.cell_nodes(grid.cell_ijk(c));
             let mut fa = [[0.0; D]; MAX_NODES];
             let (rho, rho_def, flag, pw) = one_cell(c, &nodes, &mut fa);
             block_power += pw;
             if (c + 1) % CHUNK == 0 || c + 1 == grid.ncells {
-                sums.viscous_power += block_power;
+                work.block_power.push(block_power);
                 block_power = 0.0;
             }
             work.rho[c] = rho;
@@ -504,6 +506,8 @@ pub fn assemble<const D: usize>(
                 }
             }
         }
+        // the blocks' sums added along the parallel path's tree: the same bits
+        sums.viscous_power = crate::par::tree_add(&work.block_power);
         mixture_mass_where_empty(grid, work);
         return sums;
     }
