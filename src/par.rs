@@ -336,7 +336,11 @@ impl<'a, T, const N: usize> Split<'a, T, N> {
     /// While the parts live, nothing else may read or write those items of the arrays
     /// (each block is taken by one caller at a time).
     pub unsafe fn block(&self, first: usize, items: usize) -> [&'a mut [T]; N] {
-        let (lo, hi) = (first * self.per, (first + items) * self.per);
+        let hi = first
+            .checked_add(items)
+            .and_then(|e| e.checked_mul(self.per))
+            .expect("Split::block: items past usize");
+        let lo = first * self.per;
         std::array::from_fn(|i| {
             if i < self.n {
                 assert!(hi <= self.len[i], "Split::block: items past the array");

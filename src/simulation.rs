@@ -1558,7 +1558,8 @@ impl<const D: usize> Sim<D> {
             None => t_end / (4.0 * per_period),
         };
         let mut next_sample = 0.0;
-        let mut history = Vec::new();
+        // one sample per sample_dt from t = 0 (and one at the start): sized once
+        let mut history = Vec::with_capacity((t_end / sample_dt).ceil() as usize + 2);
         let mut fit = FitSums::default();
         let mut energy_run = EnergyBudget::default();
         let mut energy_window = EnergyBudget::default();
@@ -1807,27 +1808,48 @@ impl<const D: usize> Sim<D> {
     /// every communication step (the FMU's rollback copy) allocates nothing after the
     /// first.
     pub fn snapshot_into(&self, s: &mut Snapshot) {
-        s.dim = D as u32;
-        s.ncells = self.grid.ncells as u64;
-        s.nnodes = self.grid.nnodes as u64;
-        s.time = self.time;
-        s.kin = self.kin;
-        s.motion = self.shaft.as_ref().map(|sh| sh.motion.clone());
-        s.raw_force.clear();
-        s.raw_force.extend_from_slice(&self.raw_force);
-        s.dt_prev = self.dt_prev;
-        s.last = self.last;
-        s.stats = self.stats;
-        s.v.resize_with(D, Vec::new);
-        for (d, src) in s.v.iter_mut().zip(&self.fields.v) {
+        // every field named, so that a field added to Snapshot cannot be left stale here
+        let Snapshot {
+            dim,
+            ncells,
+            nnodes,
+            time,
+            kin,
+            motion,
+            raw_force,
+            dt_prev,
+            last,
+            stats,
+            v,
+            p,
+            dp_history,
+            b,
+            phi,
+            phi_shaft,
+            map_u,
+            kind,
+        } = s;
+        *dim = D as u32;
+        *ncells = self.grid.ncells as u64;
+        *nnodes = self.grid.nnodes as u64;
+        *time = self.time;
+        *kin = self.kin;
+        *motion = self.shaft.as_ref().map(|sh| sh.motion.clone());
+        raw_force.clear();
+        raw_force.extend_from_slice(&self.raw_force);
+        *dt_prev = self.dt_prev;
+        *last = self.last;
+        *stats = self.stats;
+        v.resize_with(D, Vec::new);
+        for (d, src) in v.iter_mut().zip(&self.fields.v) {
             d.clone_from(src);
         }
-        s.p.clone_from(&self.fields.p);
-        s.dp_history.clone_from(&self.dp_history);
-        s.b.clone_from(&self.fields.b);
-        s.phi.clone_from(&self.fields.phi);
-        s.phi_shaft.clone_from(&self.fields.phi_shaft);
-        match (&self.fields.map_u, &mut s.map_u) {
+        p.clone_from(&self.fields.p);
+        dp_history.clone_from(&self.dp_history);
+        b.clone_from(&self.fields.b);
+        phi.clone_from(&self.fields.phi);
+        phi_shaft.clone_from(&self.fields.phi_shaft);
+        match (&self.fields.map_u, map_u) {
             (None, m) => *m = None,
             (Some(u), Some(d)) => {
                 d.resize_with(D, Vec::new);
@@ -1837,7 +1859,7 @@ impl<const D: usize> Sim<D> {
             }
             (Some(u), m) => *m = Some(u.to_vec()),
         }
-        s.kind.clone_from(&self.work.kind);
+        kind.clone_from(&self.work.kind);
     }
 
     /// Restores a snapshot taken from a simulation of the same scene; refuses one whose

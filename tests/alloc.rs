@@ -87,9 +87,13 @@ fn scene_calls(scene: &str, sets: &[&str], pool: &rayon::ThreadPool) -> usize {
     let sc = Scene::load(scene, &sets).unwrap();
     match sc.dimension {
         3 => step_calls::<3>(&sc, pool, 5, 5),
-        _ => step_calls::<2>(&sc, pool, 20, 40),
+        // past step 64, where the state's finiteness is checked
+        _ => step_calls::<2>(&sc, pool, 20, 50),
     }
 }
+
+/// Communication steps counted: more than two blocks of rayon's job queue.
+const FMU_STEPS: usize = 140;
 
 fn main() {
     // the detector sees an allocation
@@ -102,8 +106,24 @@ fn main() {
             &["grid.cells=32", "solver.projection=\"compact\""],
             1,
         ),
-        // parallel kernels (above par::PAR_MIN cells) on two threads
+        // parallel kernels (above par::PAR_MIN cells) on two threads: both projections,
+        // the reference map, a 3D slab
         ("bush-model1", &["grid.cells=160"], 2),
+        (
+            "bush-model1",
+            &["grid.cells=160", "solver.projection=\"compact\""],
+            2,
+        ),
+        (
+            "annulus-elastic",
+            &["grid.cells=160", "solver.strain=\"reference-map\""],
+            2,
+        ),
+        (
+            "annulus-elastic",
+            &["dimension=3", "grid.cells=96", "grid.cells_z=2"],
+            2,
+        ),
         // implicit viscosity (Uzawa passes, viscous CG)
         ("annulus-fluid", &["grid.cells=24"], 1),
         // the reference map
@@ -160,20 +180,24 @@ fn main() {
     };
     step(&mut i, &mut t);
     let n = calls_during(|| {
-        for _ in 0..3 {
+        for _ in 0..FMU_STEPS {
             step(&mut i, &mut t);
         }
     });
     // the shaft moved
     assert!(i.dy.force[0] != 0.0);
-    if n != 0 {
+    // each call hands its steps to the instance's pool from the importer's thread, which
+    // queues one job in rayon's injector; crossbeam's queue allocates a block of 63 slots
+    // when it fills one (about 1.5 KB), and nothing else may
+    let queue_blocks = FMU_STEPS.div_ceil(63);
+    if n > queue_blocks {
         failed.push(format!(
-            "fmi2DoStep: {n} allocations in 3 communication steps"
+            "fmi2DoStep: {n} allocations in {FMU_STEPS} communication steps, more than the {queue_blocks} of rayon's job queue"
         ));
     }
     assert!(failed.is_empty(), "{}", failed.join("\n"));
     println!(
-        "steps_allocate_nothing_after_the_first: {} scenes and the FMU, no allocation",
+        "steps_allocate_nothing_after_the_first: {} scenes, no allocation; {FMU_STEPS} fmi2DoStep calls, {n} (rayon's job queue: at most {queue_blocks})",
         cases.len()
     );
 }

@@ -479,3 +479,104 @@ fn reference_map_is_in_the_state() {
     plain_sim.snapshot_into(&mut reused);
     assert!(reused == snap_b, "snapshot_into kept the map");
 }
+
+/// A scene file: annulus-elastic with `extra` added to its `[solver]` table (or a new one).
+fn scene_file(tag: &str, extra: &str) -> std::path::PathBuf {
+    let text = eulerbush::scene::preset_text("annulus-elastic").unwrap();
+    let text = if text.contains("[solver]") {
+        text.replace("[solver]", &format!("[solver]\n{extra}"))
+    } else {
+        format!("{text}\n[solver]\n{extra}\n")
+    };
+    let dir = std::env::temp_dir().join(format!("eulerbush-rollback-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let f = dir.join(format!("{tag}.toml"));
+    std::fs::write(&f, text).unwrap();
+    f
+}
+
+/// An initialised instance of the scene file at 24 cells.
+fn started(name: &str, scene: &std::path::Path) -> Instance {
+    let mut i = Instance::new(name, None, false).unwrap();
+    let path = scene.to_str().unwrap().to_string();
+    assert_eq!(i.set_string(&[0], &[path]), Status::Ok);
+    assert_eq!(i.set_integer(&[0], &[24]), Status::Ok);
+    assert_eq!(i.enter_initialization(), Status::Ok);
+    assert_eq!(i.exit_initialization(), Status::Ok);
+    i
+}
+
+/// The simulation's state, without the wall-clock phase timings.
+fn state_of(i: &Instance) -> eulerbush::simulation::Snapshot {
+    let mut s = i.dy.sim.as_ref().unwrap().snapshot();
+    s.stats.phases = Default::default();
+    s
+}
+
+/// A failed fmi2DoStep puts back the state it started from, through the rollback copy
+/// that earlier calls left (reused, so it held an older state): the failing instance's
+/// state is its twin's, which never took the failing step. Two failures: the time-step
+/// floor, met at the first core step of a call (the drive was already changed), after
+/// ten calls that moved the shaft; and the pressure solve, failing inside a step after
+/// its momentum predictor had changed the velocity.
+#[test]
+fn a_failed_step_rolls_back_to_the_state_before_it() {
+    let h = 1e-4;
+    let drive = |i: &mut Instance, t: &mut f64, x: f64, h: f64| {
+        assert_eq!(i.set_real(&[0], &[x]), Status::Ok);
+        let st = i.do_step(*t, h);
+        if st == Status::Ok {
+            *t += h;
+        }
+        st
+    };
+    // 1. the floor: just below the step the ten gentle calls take; a jump of the input
+    //    in a short call makes the shaft fast enough to take the advective limit below it
+    let probe = started("probe", &scene_file("probe", ""));
+    let dt_rest = probe.dy.sim.as_ref().unwrap().stable_dt();
+    let floor = scene_file("floor", "");
+    let text = std::fs::read_to_string(&floor).unwrap().replace(
+        "[drive]",
+        &format!("[time]\ndt_floor = {:e}\n\n[drive]", 0.8 * dt_rest),
+    );
+    std::fs::write(&floor, text).unwrap();
+    let (mut a, mut b) = (started("a", &floor), started("b", &floor));
+    let (mut ta, mut tb) = (0.0, 0.0);
+    for k in 0..10 {
+        let x = 2e-4 * (2.0 * std::f64::consts::PI * 200.0 * k as f64 * h).sin();
+        assert_eq!(drive(&mut a, &mut ta, x, h), Status::Ok);
+        assert_eq!(drive(&mut b, &mut tb, x, h), Status::Ok);
+    }
+    assert!(a.dy.force[0] != 0.0);
+    let before = state_of(&a);
+    assert_eq!(drive(&mut a, &mut ta, 1e-3, 1e-6), Status::Discard);
+    let said = |i: &Instance| i.log.last().map(|m| m.text.clone()).unwrap_or_default();
+    assert!(said(&a).contains("time.dt_floor"), "{}", said(&a));
+    assert!(
+        state_of(&a) == before,
+        "the floor's failure left a changed state"
+    );
+    assert!(state_of(&a) == state_of(&b));
+    assert_eq!(a.dy.last_successful_time, tb);
+
+    // 2. the pressure solve: one iteration to 1e-12 fails at the first step that moves
+    //    anything (at rest the right-hand side is zero and the solve is done at once)
+    let poisson = scene_file(
+        "poisson",
+        "poisson_max_iterations = 1\npoisson_tolerance = 1e-12",
+    );
+    let (mut a, b) = (started("a2", &poisson), started("b2", &poisson));
+    let mut t = 0.0;
+    assert_eq!(drive(&mut a, &mut t, 0.0, h), Status::Ok);
+    let before = state_of(&a);
+    assert_eq!(drive(&mut a, &mut t, 1e-4, h), Status::Discard);
+    assert!(said(&a).contains("poisson_fail_residual"), "{}", said(&a));
+    let after = state_of(&a);
+    assert!(after == before, "the solver's failure left a changed state");
+    // the twin that only initialised differs in its time alone (and what a call counts)
+    let mut twin = state_of(&b);
+    assert_eq!(twin.time, 0.0);
+    assert_eq!(after.time, h);
+    twin.time = after.time;
+    assert!(twin.v == after.v && twin.p == after.p && twin.b == after.b);
+}

@@ -1137,6 +1137,8 @@ impl Instance {
         self.pool = None;
         self.start_time = 0.0;
         self.dy = Dynamic::new();
+        // the old scene's rollback copy: its memory is not kept past a reset
+        self.rollback = None;
         Status::Ok
     }
 
