@@ -513,10 +513,92 @@ impl<L> SharedLanes<L> {
     }
 }
 
+/// Rebuilds the coarse levels of a hierarchy from its finest: the sum of the fine faces
+/// over a coarse face, divided by the coarsening ratio across it.
+fn rebuild_coarse<const D: usize>(levels: &mut [Level<D>]) {
+    for l in 1..levels.len() {
+        let (lo, hi) = levels.split_at_mut(l);
+        let f = &lo[l - 1];
+        let c = &mut hi[0];
+        for k in 0..D {
+            c.cond[k].fill(0.0);
+        }
+        for fc in 0..f.ncells {
+            let cc = f.parent[fc] as usize;
+            let out = f.face_out[fc];
+            for k in 0..D {
+                if out >> k & 1 == 1 {
+                    c.cond[k][cc] += f.cond[k][fc] / f.ratio[k] as f64;
+                }
+            }
+        }
+        c.finish();
+    }
+}
+
+/// The levels of one hierarchy over a grid of `n` cells: halve every axis that `coarsen`
+/// allows and that has an even count of at least 4 (or any non-periodic axis of at least
+/// 4), down to a few cells.
+fn hierarchy<const D: usize>(
+    n: [usize; D],
+    periodic: [bool; D],
+    coarsen: [bool; D],
+) -> Vec<Level<D>> {
+    let mut levels = vec![Level::new(n, periodic)];
+    loop {
+        let last = levels.last().unwrap();
+        let mut ratio = [1; D];
+        let mut nc = last.n;
+        for k in 0..D {
+            let n = last.n[k];
+            if coarsen[k] && n >= 4 && (!periodic[k] || n % 2 == 0) {
+                ratio[k] = 2;
+                nc[k] = n.div_ceil(2);
+            }
+        }
+        if ratio.iter().all(|&r| r == 1) {
+            break;
+        }
+        let coarse = Level::new(nc, periodic);
+        let fine = levels.last_mut().unwrap();
+        fine.ratio = ratio;
+        fine.face_out = (0..fine.ncells)
+            .map(|c| {
+                let ijk = fine.ijk(c);
+                (0..D)
+                    .filter(|&k| ratio[k] == 1 || ijk[k] % 2 == 1 || ijk[k] + 1 == fine.n[k])
+                    .fold(0u8, |m, k| m | 1 << k)
+            })
+            .collect();
+        fine.parent = (0..fine.ncells)
+            .map(|c| {
+                let ijk = fine.ijk(c);
+                (0..D)
+                    .map(|k| ijk[k] / ratio[k] * coarse.stride[k])
+                    .sum::<usize>() as u32
+            })
+            .collect();
+        levels.push(coarse);
+    }
+    levels
+}
+
 /// The pressure solver: the level hierarchy and CG vectors, reused from step to step.
 #[derive(Debug, Clone)]
 pub struct Poisson<const D: usize> {
     levels: Vec<Level<D>>,
+    /// 3D only: for each axis f, the hierarchy of the compact operator without its faces
+    /// along f, coarsened across f only (the modulated solves of the modes that leave f
+    /// out, see [`Poisson::precondition_consistent`]).
+    reduced: Vec<Vec<Level<D>>>,
+    /// The grid's periodic axes (for the reduced hierarchies, built on first use).
+    periodic: [bool; D],
+    /// For each spurious mode, the axis of the reduced hierarchy its modulated solve runs
+    /// on (3D modes of two axes: the third), or None for the full one.
+    mode_axis: Vec<Option<usize>>,
+    /// Whether those modes use the reduced hierarchies (true; false runs every modulated
+    /// solve on the full one, for comparison).
+    pub reduced_modes: bool,
     r: Vec<f64>,
     z: Vec<f64>,
     p: Vec<f64>,
@@ -578,43 +660,7 @@ impl<const D: usize> Poisson<D> {
     /// Builds the hierarchy for a grid: halve every axis that has an even count of at
     /// least 4 (or any non-periodic axis of at least 4), down to a few cells.
     pub fn new(grid: &Grid<D>) -> Self {
-        let mut levels = vec![Level::new(grid.n, grid.periodic)];
-        loop {
-            let last = levels.last().unwrap();
-            let mut ratio = [1; D];
-            let mut nc = last.n;
-            for k in 0..D {
-                let n = last.n[k];
-                if n >= 4 && (!grid.periodic[k] || n % 2 == 0) {
-                    ratio[k] = 2;
-                    nc[k] = n.div_ceil(2);
-                }
-            }
-            if ratio.iter().all(|&r| r == 1) {
-                break;
-            }
-            let periodic = grid.periodic;
-            let coarse = Level::new(nc, periodic);
-            let fine = levels.last_mut().unwrap();
-            fine.ratio = ratio;
-            fine.face_out = (0..fine.ncells)
-                .map(|c| {
-                    let ijk = fine.ijk(c);
-                    (0..D)
-                        .filter(|&k| ratio[k] == 1 || ijk[k] % 2 == 1 || ijk[k] + 1 == fine.n[k])
-                        .fold(0u8, |m, k| m | 1 << k)
-                })
-                .collect();
-            fine.parent = (0..fine.ncells)
-                .map(|c| {
-                    let ijk = fine.ijk(c);
-                    (0..D)
-                        .map(|k| ijk[k] / ratio[k] * coarse.stride[k])
-                        .sum::<usize>() as u32
-                })
-                .collect();
-            levels.push(coarse);
-        }
+        let levels = hierarchy(grid.n, grid.periodic, [true; D]);
         let n = grid.ncells;
         let modes = (0..1usize << D)
             // along an odd periodic axis the pattern does not close on itself: it is no
@@ -635,8 +681,18 @@ impl<const D: usize> Poisson<D> {
                     .collect()
             })
             .collect();
+        let mode_axis = (0..1usize << D)
+            .filter(|m| m.count_ones() >= 2)
+            .map(|m| {
+                (D == 3 && m.count_ones() == 2).then(|| (0..D).find(|k| m >> k & 1 == 0).unwrap())
+            })
+            .collect();
         Poisson {
             levels,
+            reduced: vec![],
+            periodic: grid.periodic,
+            mode_axis,
+            reduced_modes: true,
             r: vec![0.0; n],
             z: vec![0.0; n],
             p: vec![0.0; n],
@@ -676,6 +732,9 @@ impl<const D: usize> Poisson<D> {
             if self.modulated && !self.modes.is_empty() && self.levels[0].x2.is_empty() {
                 self.levels.iter_mut().for_each(Level::pair);
             }
+            if self.modulated && self.reduced_modes {
+                self.ensure_reduced();
+            }
             self.null
                 .resize(self.modes.len().max(self.null.len()), vec![]);
             for v in self.null.iter_mut() {
@@ -696,13 +755,15 @@ impl<const D: usize> Poisson<D> {
 
     /// Bytes held by the solver.
     pub fn bytes(&self) -> usize {
-        // per level: conductances, diagonal, x, b, r (f64; and x, b, r of two lanes
+        // per level (of the reduced hierarchies too, where the consistent projection
+        // built them): conductances, diagonal, x, b, r (f64; and x, b, r of two lanes
         // once the consistent operator has paired them); neighbour tables and parents
         // (u32); the colour lists where the smoother reads them (no valid red-black
         // colouring by lines)
         let lv: usize = self
             .levels
             .iter()
+            .chain(self.reduced.iter().flatten())
             .map(|l| {
                 let colours = if l.rb_valid { 0 } else { l.ncells };
                 let vectors = 3 * l.ncells + 2 * (l.x2.len() + l.b2.len() + l.r2.len());
@@ -777,33 +838,49 @@ impl<const D: usize> Poisson<D> {
         }
         fine.finish();
         self.mask.copy_from_slice(&fine.diag);
-        for l in 1..self.levels.len() {
-            let (lo, hi) = self.levels.split_at_mut(l);
-            let f = &lo[l - 1];
-            let c = &mut hi[0];
+        rebuild_coarse(&mut self.levels);
+        self.fill_reduced();
+    }
+
+    /// In 3D, builds the reduced hierarchies (one per axis f: the compact operator
+    /// without its faces along f, coarsened across f only; see
+    /// [`Poisson::precondition_consistent`]) if they are not there yet, from the current
+    /// coefficients. Only the consistent projection needs them.
+    fn ensure_reduced(&mut self) {
+        if D != 3 || !self.reduced.is_empty() {
+            return;
+        }
+        let (n, periodic) = (self.levels[0].n, self.periodic);
+        self.reduced = (0..D)
+            .map(|f| hierarchy(n, periodic, std::array::from_fn(|k| k != f)))
+            .collect();
+        self.fill_reduced();
+    }
+
+    /// The reduced hierarchies' coefficients from the full one's finest level: its faces
+    /// but those along f.
+    fn fill_reduced(&mut self) {
+        let fine = &self.levels[0];
+        for (f, red) in self.reduced.iter_mut().enumerate() {
             for k in 0..D {
-                c.cond[k].fill(0.0);
-            }
-            for fc in 0..f.ncells {
-                let cc = f.parent[fc] as usize;
-                let out = f.face_out[fc];
-                for k in 0..D {
-                    if out >> k & 1 == 1 {
-                        c.cond[k][cc] += f.cond[k][fc] / f.ratio[k] as f64;
-                    }
+                if k == f {
+                    red[0].cond[k].fill(0.0);
+                } else {
+                    red[0].cond[k].copy_from_slice(&fine.cond[k]);
                 }
             }
-            c.finish();
+            red[0].finish();
+            rebuild_coarse(red);
         }
     }
 
     /// One V-cycle from level `l` down, of the levels' one problem (`L = f64`) or of
     /// their two paired ones (`L = [f64; 2]`, each with the same arithmetic as when it is
     /// cycled alone).
-    fn vcycle<L: Lanes>(&mut self, l: usize, sweeps: usize) {
-        let nl = self.levels.len();
+    fn vcycle<L: Lanes>(levels: &mut [Level<D>], l: usize, sweeps: usize) {
+        let nl = levels.len();
         if l + 1 == nl {
-            let lv = &mut self.levels[l];
+            let lv = &mut levels[l];
             for _ in 0..20 {
                 lv.smooth::<L>([0, 1]);
                 lv.smooth::<L>([1, 0]);
@@ -811,20 +888,20 @@ impl<const D: usize> Poisson<D> {
             return;
         }
         for _ in 0..sweeps {
-            self.levels[l].smooth::<L>([0, 1]);
+            levels[l].smooth::<L>([0, 1]);
         }
-        self.levels[l].residual::<L>();
+        levels[l].residual::<L>();
         {
-            let (lo, hi) = self.levels.split_at_mut(l + 1);
+            let (lo, hi) = levels.split_at_mut(l + 1);
             let coarse = &mut hi[0];
             let (n, chunk) = (coarse.n, coarse.line_chunk());
             let (cx, cb, _) = L::vectors(coarse);
             cx.fill(L::ZERO);
             lo[l].restrict::<L>(n, chunk, cb);
         }
-        self.vcycle::<L>(l + 1, sweeps);
+        Self::vcycle::<L>(levels, l + 1, sweeps);
         {
-            let (lo, hi) = self.levels.split_at_mut(l + 1);
+            let (lo, hi) = levels.split_at_mut(l + 1);
             let f = &mut lo[l];
             let cx = L::x(&hi[0]);
             let mut fx = std::mem::take(L::vectors(f).0);
@@ -840,7 +917,7 @@ impl<const D: usize> Poisson<D> {
             *L::vectors(f).0 = fx;
         }
         for _ in 0..sweeps {
-            self.levels[l].smooth::<L>([1, 0]);
+            levels[l].smooth::<L>([1, 0]);
         }
     }
 
@@ -849,7 +926,7 @@ impl<const D: usize> Poisson<D> {
         let fine = &mut self.levels[0];
         fine.b.copy_from_slice(&self.r);
         fine.x.fill(0.0);
-        self.vcycle::<f64>(0, self.sweeps);
+        Self::vcycle::<f64>(&mut self.levels, 0, self.sweeps);
         self.z.copy_from_slice(&self.levels[0].x);
     }
 
@@ -906,6 +983,15 @@ impl<const D: usize> Poisson<D> {
     /// Laplacian's is largest; the modulated solves supply the inverse there, and the
     /// preconditioned symbol lies in [1, 2] in 2D.
     ///
+    /// In 3D the modes of two axes a, b (with f the third) are not isolated: (-1)^(a+b)
+    /// g(f) is null for any g, and near the line of wave numbers (pi, pi) in (a, b), any
+    /// in f, the symbol is cos^2(xi_f / 2) times the Laplacian's across a and b alone. The
+    /// compact solve, with its coupling along f, is far too strong there, and CG's count
+    /// grew with N (the 3D slab: 13, 37, 68 iterations a step at 16, 32, 48 cells). So
+    /// those three modes are solved on a reduced hierarchy each: the compact faces but
+    /// those along f, coarsened across f only. The corner mode (-1)^(i+j+k), whose symbol
+    /// is of fourth order, keeps the full one (paired with the plain solve).
+    ///
     /// The sum is symmetric as it stands (S is diagonal, and each V-cycle is symmetric
     /// where the red-black colouring is valid; on a level with an odd periodic axis the
     /// colour lists are walked in the same order before and after, a small asymmetry);
@@ -922,16 +1008,29 @@ impl<const D: usize> Poisson<D> {
             // projection never needs them)
             self.levels.iter_mut().for_each(Level::pair);
         }
+        if self.reduced_modes {
+            self.ensure_reduced();
+        }
         let modes = std::mem::take(&mut self.modes);
         // problem 0 is the compact solve of r, problem j > 0 that of r modulated by mode
-        // j - 1; they run two at a time side by side, and the sum is taken in the order of
-        // the problems either way
-        let problems = modes.len() + 1;
-        let mut j = 0;
-        while j + 1 < problems {
+        // j - 1; those on the full hierarchy run two at a time side by side, and the sum
+        // is taken in the order of the problems either way; then the modes of the
+        // reduced hierarchies, one at a time
+        let on = self.reduced_modes;
+        let axis_of = |q: usize| self.mode_axis[q].filter(|_| on);
+        let mut full = [0usize; 1 << 3];
+        let mut nfull = 1;
+        for q in 0..modes.len() {
+            if axis_of(q).is_none() {
+                full[nfull] = q + 1;
+                nfull += 1;
+            }
+        }
+        let sign = |j: usize| if j > 0 { Some(&modes[j - 1]) } else { None };
+        let mut t = 0;
+        while t + 1 < nfull {
             let r = &self.r;
-            let sb = &modes[j];
-            let sa = if j > 0 { Some(&modes[j - 1]) } else { None };
+            let (sa, sb) = (sign(full[t]), &modes[full[t + 1] - 1]);
             let fine = &mut self.levels[0];
             par::for_each_chunk_of(&mut fine.b2, CHUNK, |ci, out| {
                 for (i, b) in out.iter_mut().enumerate() {
@@ -940,32 +1039,45 @@ impl<const D: usize> Poisson<D> {
                 }
             });
             fine.x2.fill([0.0; 2]);
-            self.vcycle::<[f64; 2]>(0, self.consistent_sweeps);
+            Self::vcycle::<[f64; 2]>(&mut self.levels, 0, self.consistent_sweeps);
             let x2 = &self.levels[0].x2;
+            let first = t == 0;
             par::for_each_chunk_of(&mut self.acc, CHUNK, |ci, out| {
                 for (i, a) in out.iter_mut().enumerate() {
                     let c = ci * CHUNK + i;
                     let [x, y] = x2[c];
-                    *a = match sa {
-                        None => x + sb[c] * y,
-                        Some(ga) => *a + ga[c] * x + sb[c] * y,
+                    let xa = sa.map_or(x, |ga| ga[c] * x);
+                    *a = if first {
+                        xa + sb[c] * y
+                    } else {
+                        *a + xa + sb[c] * y
                     };
                 }
             });
-            j += 2;
+            t += 2;
         }
-        if j < problems {
-            // the last mode alone
-            let s = &modes[j - 1];
-            let fine = &mut self.levels[0];
-            for ((b, &r), &sg) in fine.b.iter_mut().zip(&self.r).zip(s) {
-                *b = sg * r;
+        // the last problem of the full hierarchy alone, then each reduced one
+        let single = (t < nfull)
+            .then_some(full[t])
+            .into_iter()
+            .map(|j| (j, None));
+        let reduced = (0..modes.len()).filter_map(|q| axis_of(q).map(|f| (q + 1, Some(f))));
+        for (j, axis) in single.chain(reduced) {
+            let s = sign(j);
+            let levels = match axis {
+                Some(f) => &mut self.reduced[f][..],
+                None => &mut self.levels[..],
+            };
+            let fine = &mut levels[0];
+            for (c, (b, &r)) in fine.b.iter_mut().zip(&self.r).enumerate() {
+                *b = s.map_or(r, |s| s[c] * r);
             }
             fine.x.fill(0.0);
-            self.vcycle::<f64>(0, self.consistent_sweeps);
-            let fine = &self.levels[0];
-            for ((a, &x), &sg) in self.acc.iter_mut().zip(&fine.x).zip(s) {
-                *a += sg * x;
+            Self::vcycle::<f64>(levels, 0, self.consistent_sweeps);
+            let fine = &levels[0];
+            for (c, (a, &x)) in self.acc.iter_mut().zip(&fine.x).enumerate() {
+                let v = s.map_or(x, |s| s[c] * x);
+                *a = if j == 0 { v } else { *a + v };
             }
         }
         self.modes = modes;
@@ -1825,7 +1937,7 @@ mod tests {
         let single = |ps: &mut Poisson<2>, b: &[f64]| {
             ps.levels[0].b.copy_from_slice(b);
             ps.levels[0].x.fill(0.0);
-            ps.vcycle::<f64>(0, ps.sweeps);
+            Poisson::vcycle::<f64>(&mut ps.levels, 0, ps.sweeps);
             ps.levels[0].x.clone()
         };
         let (x0, x1) = (single(&mut ps, &b0), single(&mut ps, &b1));
@@ -1834,7 +1946,7 @@ mod tests {
             *p = [u, v];
         }
         ps.levels[0].x2.fill([0.0; 2]);
-        ps.vcycle::<[f64; 2]>(0, ps.sweeps);
+        Poisson::vcycle::<[f64; 2]>(&mut ps.levels, 0, ps.sweeps);
         assert!(x0.iter().any(|&v| v != 0.0));
         let lane = |m: usize| -> Vec<f64> { ps.levels[0].x2.iter().map(|p| p[m]).collect() };
         let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(p, q)| p.to_bits() == q.to_bits());
@@ -1844,8 +1956,10 @@ mod tests {
 
     /// The consistent preconditioner, which runs its compact and modulated solves two at a
     /// time side by side, gives the bits of the same solves one by one summed in order
-    /// (z = V r + sum over the modes S of S (V (S r))): in 2D (one mode, one pair) and in
-    /// 3D (four modes: two pairs and one alone).
+    /// (z = V r + sum over the modes S of S (V_S (S r)), V_S the full V-cycle or, for the
+    /// 3D modes of two axes, that of the reduced operator): in 2D (one mode, one pair)
+    /// and in 3D (four modes: the corner one paired with the plain solve, the three of
+    /// two axes each alone on its reduced hierarchy).
     #[test]
     fn consistent_preconditioner_matches_its_solves_one_by_one() {
         fn check<const D: usize>(grid: Grid<D>) {
@@ -1864,16 +1978,33 @@ mod tests {
             ps.r.copy_from_slice(&r);
             ps.precondition_consistent();
             let z = ps.z.clone();
-            let solve = |ps: &mut Poisson<D>, b: &[f64]| {
-                ps.levels[0].b.copy_from_slice(b);
-                ps.levels[0].x.fill(0.0);
-                ps.vcycle::<f64>(0, ps.consistent_sweeps);
-                ps.levels[0].x.clone()
+            // on the full hierarchy or on a reduced one
+            let solve = |ps: &mut Poisson<D>, b: &[f64], axis: Option<usize>| {
+                let sweeps = ps.consistent_sweeps;
+                let levels = match axis {
+                    Some(f) => &mut ps.reduced[f][..],
+                    None => &mut ps.levels[..],
+                };
+                levels[0].b.copy_from_slice(b);
+                levels[0].x.fill(0.0);
+                Poisson::vcycle::<f64>(levels, 0, sweeps);
+                levels[0].x.clone()
             };
-            let mut acc = solve(&mut ps, &r);
-            for s in ps.modes.clone() {
+            let mut acc = solve(&mut ps, &r, None);
+            // the full hierarchy's modes first, then the reduced ones, each in mode order
+            let order: Vec<usize> = (0..ps.modes.len())
+                .filter(|&q| ps.mode_axis[q].is_none())
+                .chain((0..ps.modes.len()).filter(|&q| ps.mode_axis[q].is_some()))
+                .collect();
+            assert_eq!(
+                order.iter().filter(|&&q| ps.mode_axis[q].is_some()).count(),
+                if D == 3 { 3 } else { 0 }
+            );
+            for q in order {
+                let s = ps.modes[q].clone();
                 let b: Vec<f64> = r.iter().zip(&s).map(|(a, g)| g * a).collect();
-                let x = solve(&mut ps, &b);
+                let axis = ps.mode_axis[q];
+                let x = solve(&mut ps, &b, axis);
                 for ((a, &x), &g) in acc.iter_mut().zip(&x).zip(&s) {
                     *a += g * x;
                 }
@@ -2060,5 +2191,98 @@ mod tests {
         assert!(with[3] <= with[0] + 4, "{with:?}");
         assert!(without[2] >= 3 * with[2], "{with:?} {without:?}");
         assert!(without[2] > without[0], "{without:?}");
+    }
+
+    /// The 3D consistent operator (a rigid rod through a slab periodic in z, density
+    /// contrast 1000 around it, walls in x and y): its spurious modes of two axes,
+    /// (-1)^(j+k) g(i) and the like, are null for any g, and near them the operator acts
+    /// as the Laplacian across the two axes only, with no coupling along the third. The
+    /// modulated solves on the reduced hierarchies (the compact operator without the
+    /// third axis's faces) see that: 2 to 6 times fewer iterations. The count still grows
+    /// with N (199, 577, 1161 on the slab at N = 16, 32, 48): near the corner mode
+    /// (-1)^(i+j+k) the operator is of fourth order (the sum over pairs of axes of the
+    /// products of their second differences), which no compact solve matches.
+    #[test]
+    fn reduced_modes_take_the_3d_consistent_solve_to_fewer_iterations() {
+        use crate::fields::FIXED;
+        let mut with = vec![];
+        let mut without = vec![];
+        for (n, nz) in [(16usize, 2usize), (32, 2), (48, 2), (16, 16)] {
+            let h = 1.0 / n as f64;
+            let grid = Grid::<3>::new([n, n, nz], [h, h, h], [0.0; 3], [false, false, true]);
+            let inside = |x: [f64; 3], r: f64| (x[0] - 0.45).powi(2) + (x[1] - 0.5).powi(2) < r * r;
+            let rho: Vec<f64> = (0..grid.ncells)
+                .map(|c| {
+                    if inside(grid.cell_centre(grid.cell_ijk(c)), 0.3) {
+                        1000.0
+                    } else {
+                        1.0
+                    }
+                })
+                .collect();
+            let mut work = Work::<3>::new(&grid);
+            for a in 0..grid.nnodes {
+                let ijk = grid.node_ijk(a);
+                let x = [ijk[0] as f64 * h, ijk[1] as f64 * h, ijk[2] as f64 * h];
+                if ijk[0] == 0 || ijk[1] == 0 || ijk[0] == n || ijk[1] == n || inside(x, 0.13) {
+                    work.kind[a] = FIXED;
+                }
+                let (cells, nc) = grid.node_cells(ijk);
+                work.mass[a] = cells[..nc].iter().map(|&c| rho[c] * grid.vol / 8.0).sum();
+            }
+            // b = D v of a smooth velocity on the free nodes, varying along z too
+            let mut v: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.nnodes]);
+            for a in 0..grid.nnodes {
+                if work.kind[a] == FREE {
+                    let ijk = grid.node_ijk(a);
+                    let (x, y, z) = (ijk[0] as f64 * h, ijk[1] as f64 * h, ijk[2] as f64 * h);
+                    let zz = (std::f64::consts::PI * z / (nz as f64 * h)).sin();
+                    v[0][a] = (3.0 * x).sin() * (2.0 * y).cos() * (1.0 + 0.3 * zz);
+                    v[1][a] = x * y + (5.0 * y).sin();
+                    v[2][a] = 0.2 * x * zz;
+                }
+            }
+            for reduced in [true, false] {
+                if !reduced && n > 32 {
+                    // (it stopped at the cap of 2000 with the residual at 1e-6)
+                    continue;
+                }
+                let mut ps = Poisson::new(&grid);
+                ps.reduced_modes = reduced;
+                ps.set_coefficients(&grid, &rho, &work.kind);
+                let mut b = vec![0.0; grid.ncells];
+                divergence(&grid, &v, &mut b);
+                let b0 = b.clone();
+                let mut op = Consistent::new(&grid, &work);
+                ps.set_null_space(&mut op);
+                let mut x = vec![0.0; grid.ncells];
+                let st = ps.solve_with(&mut b, &mut x, 1e-8, 2000, Some(&mut op), &[]);
+                assert!(st.relative_residual <= 1e-8, "{n} {reduced}: {st:?}");
+                let mut y = vec![0.0; grid.ncells];
+                op.apply(&x, &mut y);
+                let err = y
+                    .iter()
+                    .zip(&b0)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                let bmax = b0.iter().map(|v| v.abs()).fold(0.0, f64::max);
+                assert!(err < 1e-6 * bmax, "{n} {reduced}: {err} vs {bmax}");
+                if reduced {
+                    with.push(st.iterations);
+                } else {
+                    without.push(st.iterations);
+                }
+            }
+        }
+        eprintln!("with {with:?}, without {without:?}");
+        // measured: 199, 577, 1161, 120 against 412, 1446, (2000+), 687
+        for (w, wo) in [
+            (with[0], without[0]),
+            (with[1], without[1]),
+            (with[3], without[2]),
+        ] {
+            assert!(w as f64 * 1.8 <= wo as f64, "{with:?} {without:?}");
+        }
+        assert!(with[2] < 1500, "{with:?}");
     }
 }
