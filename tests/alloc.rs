@@ -95,6 +95,12 @@ fn scene_calls(scene: &str, sets: &[&str], pool: &rayon::ThreadPool) -> usize {
 /// Communication steps counted: more than two blocks of rayon's job queue.
 const FMU_STEPS: usize = 140;
 
+/// Communication steps counted on two threads.
+const FMU_STEPS_2: usize = 20;
+
+// the two-thread FMU's grid runs the parallel kernels
+const _: () = assert!(128 * 128 >= eulerbush::par::PAR_MIN);
+
 fn main() {
     // the detector sees an allocation
     assert!(calls_during(|| drop(std::hint::black_box(vec![1u8; 64]))) >= 1);
@@ -195,9 +201,35 @@ fn main() {
             "fmi2DoStep: {n} allocations in {FMU_STEPS} communication steps, more than the {queue_blocks} of rayon's job queue"
         ));
     }
+    // the same on two threads, on a grid large enough for the parallel kernels (128^2 =
+    // par::PAR_MIN cells; shorter calls: each takes a few core steps)
+    let mut i2 = Instance::new("alloc2", None, false).unwrap();
+    assert_eq!(i2.set_integer(&[0, 2], &[128, 2]), Status::Ok);
+    assert_eq!(i2.enter_initialization(), Status::Ok);
+    assert_eq!(i2.exit_initialization(), Status::Ok);
+    let (mut t2, h2) = (0.0, 1e-5);
+    let step2 = |i: &mut Instance, t: &mut f64| {
+        let x = 1e-3 * (2.0 * std::f64::consts::PI * 200.0 * *t).sin();
+        assert_eq!(i.set_real(&[0], &[x]), Status::Ok);
+        assert_eq!(i.do_step(*t, h2), Status::Ok);
+        *t += h2;
+    };
+    step2(&mut i2, &mut t2);
+    let n2 = calls_during(|| {
+        for _ in 0..FMU_STEPS_2 {
+            step2(&mut i2, &mut t2);
+        }
+    });
+    assert!(i2.dy.force[0] != 0.0);
+    let blocks2 = FMU_STEPS_2.div_ceil(63);
+    if n2 > blocks2 {
+        failed.push(format!(
+            "fmi2DoStep on 2 threads: {n2} allocations in {FMU_STEPS_2} communication steps, more than the {blocks2} of rayon's job queue"
+        ));
+    }
     assert!(failed.is_empty(), "{}", failed.join("\n"));
     println!(
-        "steps_allocate_nothing_after_the_first: {} scenes, no allocation; {FMU_STEPS} fmi2DoStep calls, {n} (rayon's job queue: at most {queue_blocks})",
+        "steps_allocate_nothing_after_the_first: {} scenes, no allocation; {FMU_STEPS} fmi2DoStep calls, {n} (rayon's job queue: at most {queue_blocks}); {FMU_STEPS_2} on 2 threads, {n2}",
         cases.len()
     );
 }
