@@ -580,3 +580,55 @@ fn a_failed_step_rolls_back_to_the_state_before_it() {
     twin.time = after.time;
     assert!(twin.v == after.v && twin.p == after.p && twin.b == after.b);
 }
+
+/// A snapshot restored over the scratch of a step that failed (a NaN velocity, or a B
+/// mirrored in one cell, put in after the snapshot; the step's kernels ran on them before
+/// the failure was found) continues bit for bit as the same snapshot restored into a fresh
+/// simulation: nothing a failed step leaves behind outside the state is read again. This
+/// is what fmi2DoStep's rollback relies on when the importer goes on from an earlier state
+/// through fmi2DeSerializeFMUstate.
+#[test]
+fn restore_over_the_scratch_of_a_failed_step() {
+    let sc = eulerbush::Scene::load("bush-model1", &["grid.cells=24".into()]).unwrap();
+    let poisons: [(&str, fn(&mut eulerbush::Sim<2>)); 2] = [
+        ("a NaN velocity", |s| s.set_velocity(|_| [f64::NAN, 0.0])),
+        ("a mirrored B", |s| {
+            s.set_b(0, |x| {
+                if (x[0] - 0.018).abs() < 2e-3 && x[1].abs() < 2e-3 {
+                    vec![-1.0, 1.0, 0.0]
+                } else {
+                    vec![1.0, 1.0, 0.0]
+                }
+            })
+        }),
+    ];
+    for (what, poison) in poisons {
+        let mut a = eulerbush::Sim::<2>::new(&sc).unwrap();
+        let step = |s: &mut eulerbush::Sim<2>| {
+            let dt = s.stable_dt();
+            s.step_dt(dt).unwrap();
+        };
+        for _ in 0..30 {
+            step(&mut a);
+        }
+        let snap = a.snapshot();
+        let dt = a.stable_dt();
+        poison(&mut a);
+        assert!(a.step_dt(dt).is_err(), "{what}: the step should fail");
+        a.restore(&snap).unwrap();
+        let mut b = eulerbush::Sim::<2>::new(&sc).unwrap();
+        b.restore(&snap).unwrap();
+        for _ in 0..20 {
+            step(&mut a);
+            step(&mut b);
+        }
+        let (mut sa, mut sb) = (a.snapshot(), b.snapshot());
+        sa.stats.phases = Default::default();
+        sb.stats.phases = Default::default();
+        assert!(a.force()[0] != 0.0);
+        assert!(
+            sa == sb,
+            "{what}: the run restored over a failed step's scratch diverged"
+        );
+    }
+}
