@@ -589,8 +589,9 @@ fn a_failed_step_rolls_back_to_the_state_before_it() {
 /// through fmi2DeSerializeFMUstate.
 #[test]
 fn restore_over_the_scratch_of_a_failed_step() {
+    type Poison = fn(&mut eulerbush::Sim<2>);
     let sc = eulerbush::Scene::load("bush-model1", &["grid.cells=24".into()]).unwrap();
-    let poisons: [(&str, fn(&mut eulerbush::Sim<2>)); 2] = [
+    let poisons: [(&str, Poison); 2] = [
         ("a NaN velocity", |s| s.set_velocity(|_| [f64::NAN, 0.0])),
         ("a mirrored B", |s| {
             s.set_b(0, |x| {
