@@ -92,6 +92,31 @@ fn scene_calls(scene: &str, sets: &[&str], pool: &rayon::ThreadPool) -> usize {
     }
 }
 
+/// Allocations in `calls` fmi2DoStep calls of `h` (a 1 mm, 200 Hz sine of the shaft) of
+/// the default scene at `cells` cells on `threads` threads, after the first call.
+fn fmu_calls(cells: i32, threads: i32, h: f64, calls: usize) -> usize {
+    let mut i = Instance::new("alloc", None, false).unwrap();
+    assert_eq!(i.set_integer(&[0, 2], &[cells, threads]), Status::Ok);
+    assert_eq!(i.enter_initialization(), Status::Ok);
+    assert_eq!(i.exit_initialization(), Status::Ok);
+    let mut t = 0.0;
+    let step = |i: &mut Instance, t: &mut f64| {
+        let x = 1e-3 * (2.0 * std::f64::consts::PI * 200.0 * *t).sin();
+        assert_eq!(i.set_real(&[0], &[x]), Status::Ok);
+        assert_eq!(i.do_step(*t, h), Status::Ok);
+        *t += h;
+    };
+    step(&mut i, &mut t);
+    let n = calls_during(|| {
+        for _ in 0..calls {
+            step(&mut i, &mut t);
+        }
+    });
+    // the shaft moved
+    assert!(i.dy.force[0] != 0.0);
+    n
+}
+
 /// Communication steps counted: more than two blocks of rayon's job queue.
 const FMU_STEPS: usize = 140;
 
@@ -171,62 +196,24 @@ fn main() {
     }
     // the FMU's communication steps after the first, which allocates the rollback copy;
     // the shaft rests through the first (its input is 0 at t = 0), so the steps counted are
-    // the first that project anything: nothing is left to allocate on first use
-    let mut i = Instance::new("alloc", None, false).unwrap();
-    assert_eq!(i.set_integer(&[0], &[24]), Status::Ok);
-    assert_eq!(i.enter_initialization(), Status::Ok);
-    assert_eq!(i.exit_initialization(), Status::Ok);
-    let mut t = 0.0;
-    let h = 1e-4;
-    let step = |i: &mut Instance, t: &mut f64| {
-        let x = 1e-3 * (2.0 * std::f64::consts::PI * 200.0 * *t).sin();
-        assert_eq!(i.set_real(&[0], &[x]), Status::Ok);
-        assert_eq!(i.do_step(*t, h), Status::Ok);
-        *t += h;
-    };
-    step(&mut i, &mut t);
-    let n = calls_during(|| {
-        for _ in 0..FMU_STEPS {
-            step(&mut i, &mut t);
+    // the first that project anything: nothing is left to allocate on first use. Each call
+    // hands its steps to the instance's pool from the importer's thread, which queues one
+    // job in rayon's injector; crossbeam's queue allocates a block of 63 slots when it
+    // fills one (about 1.5 KB), and nothing else may allocate.
+    let mut fmu = |what: &str, cells: i32, threads: i32, h: f64, calls: usize| {
+        let n = fmu_calls(cells, threads, h, calls);
+        let blocks = calls.div_ceil(63);
+        if n > blocks {
+            failed.push(format!(
+                "fmi2DoStep{what}: {n} allocations in {calls} communication steps, more than the {blocks} of rayon's job queue"
+            ));
         }
-    });
-    // the shaft moved
-    assert!(i.dy.force[0] != 0.0);
-    // each call hands its steps to the instance's pool from the importer's thread, which
-    // queues one job in rayon's injector; crossbeam's queue allocates a block of 63 slots
-    // when it fills one (about 1.5 KB), and nothing else may
-    let queue_blocks = FMU_STEPS.div_ceil(63);
-    if n > queue_blocks {
-        failed.push(format!(
-            "fmi2DoStep: {n} allocations in {FMU_STEPS} communication steps, more than the {queue_blocks} of rayon's job queue"
-        ));
-    }
+        (n, blocks)
+    };
+    let (n, queue_blocks) = fmu("", 24, 1, 1e-4, FMU_STEPS);
     // the same on two threads, on a grid large enough for the parallel kernels (128^2 =
     // par::PAR_MIN cells; shorter calls: each takes a few core steps)
-    let mut i2 = Instance::new("alloc2", None, false).unwrap();
-    assert_eq!(i2.set_integer(&[0, 2], &[128, 2]), Status::Ok);
-    assert_eq!(i2.enter_initialization(), Status::Ok);
-    assert_eq!(i2.exit_initialization(), Status::Ok);
-    let (mut t2, h2) = (0.0, 1e-5);
-    let step2 = |i: &mut Instance, t: &mut f64| {
-        let x = 1e-3 * (2.0 * std::f64::consts::PI * 200.0 * *t).sin();
-        assert_eq!(i.set_real(&[0], &[x]), Status::Ok);
-        assert_eq!(i.do_step(*t, h2), Status::Ok);
-        *t += h2;
-    };
-    step2(&mut i2, &mut t2);
-    let n2 = calls_during(|| {
-        for _ in 0..FMU_STEPS_2 {
-            step2(&mut i2, &mut t2);
-        }
-    });
-    assert!(i2.dy.force[0] != 0.0);
-    let blocks2 = FMU_STEPS_2.div_ceil(63);
-    if n2 > blocks2 {
-        failed.push(format!(
-            "fmi2DoStep on 2 threads: {n2} allocations in {FMU_STEPS_2} communication steps, more than the {blocks2} of rayon's job queue"
-        ));
-    }
+    let (n2, _) = fmu(" on 2 threads", 128, 2, 1e-5, FMU_STEPS_2);
     assert!(failed.is_empty(), "{}", failed.join("\n"));
     println!(
         "steps_allocate_nothing_after_the_first: {} scenes, no allocation; {FMU_STEPS} fmi2DoStep calls, {n} (rayon's job queue: at most {queue_blocks}); {FMU_STEPS_2} on 2 threads, {n2}",

@@ -375,6 +375,12 @@ fn an_initial_input_is_not_silently_ignored() {
     assert_eq!(j.exit_initialization(), Status::Ok);
 }
 
+/// A snapshot without its wall-clock phase timings (which no two runs share).
+fn timeless(mut s: eulerbush::simulation::Snapshot) -> eulerbush::simulation::Snapshot {
+    s.stats.phases = Default::default();
+    s
+}
+
 /// Restores a snapshot of `scene` taken after 40 steps into a fresh simulation and into
 /// one that has run 13 steps of its own (its scratch between steps is stale), and asserts
 /// that both continue bit for bit as the original for 20 steps.
@@ -409,10 +415,7 @@ fn replays_bit_identically(scene: &str, sets: &[String]) {
     assert_eq!(a.force(), b.force(), "{scene}");
     assert_eq!(a.force(), c.force(), "{scene}");
     // everything but the wall-clock phase timings
-    let mut snaps = [a.snapshot(), b.snapshot(), c.snapshot()];
-    for s in snaps.iter_mut() {
-        s.stats.phases = Default::default();
-    }
+    let snaps = [a.snapshot(), b.snapshot(), c.snapshot()].map(timeless);
     assert!(snaps[0] == snaps[1], "{scene}: the restored run diverged");
     assert!(
         snaps[0] == snaps[2],
@@ -463,9 +466,7 @@ fn reference_map_is_in_the_state() {
         step(&mut a);
         step(&mut b);
     }
-    let (mut sa, mut sb) = (a.snapshot(), b.snapshot());
-    sa.stats.phases = Default::default();
-    sb.stats.phases = Default::default();
+    let (sa, sb) = (timeless(a.snapshot()), timeless(b.snapshot()));
     assert!(sa == sb, "the restored run diverged");
     // a B-only snapshot does not fit a simulation that carries a map
     let plain = eulerbush::Scene::load("annulus-elastic", &sets[..2]).unwrap();
@@ -508,9 +509,7 @@ fn started(name: &str, scene: &std::path::Path) -> Instance {
 
 /// The simulation's state, without the wall-clock phase timings.
 fn state_of(i: &Instance) -> eulerbush::simulation::Snapshot {
-    let mut s = i.dy.sim.as_ref().unwrap().snapshot();
-    s.stats.phases = Default::default();
-    s
+    timeless(i.dy.sim.as_ref().unwrap().snapshot())
 }
 
 /// A failed fmi2DoStep puts back the state it started from, through the rollback copy
@@ -623,9 +622,7 @@ fn restore_over_the_scratch_of_a_failed_step() {
             step(&mut a);
             step(&mut b);
         }
-        let (mut sa, mut sb) = (a.snapshot(), b.snapshot());
-        sa.stats.phases = Default::default();
-        sb.stats.phases = Default::default();
+        let (sa, sb) = (timeless(a.snapshot()), timeless(b.snapshot()));
         assert!(a.force()[0] != 0.0);
         assert!(
             sa == sb,

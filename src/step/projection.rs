@@ -2108,6 +2108,41 @@ mod tests {
         ));
     }
 
+    /// Solves the consistent equation for b = D v (in the operator's range) from zero to
+    /// the relative residual `tol` (at most 2000 iterations), with the solver set up by
+    /// `setup`, and checks that the solution satisfies A x = b to 100 tol of b's largest
+    /// entry.
+    fn solve_consistent<const D: usize>(
+        grid: &Grid<D>,
+        rho: &[f64],
+        work: &Work<D>,
+        v: &[Vec<f64>; D],
+        tol: f64,
+        setup: impl Fn(&mut Poisson<D>),
+    ) -> SolveStats {
+        let mut ps = Poisson::new(grid);
+        setup(&mut ps);
+        ps.set_coefficients(grid, rho, &work.kind);
+        let mut b = vec![0.0; grid.ncells];
+        divergence(grid, v, &mut b);
+        let b0 = b.clone();
+        let mut op = Consistent::new(grid, work);
+        ps.set_null_space(&mut op);
+        let mut x = vec![0.0; grid.ncells];
+        let st = ps.solve_with(&mut b, &mut x, tol, 2000, Some(&mut op), &[]);
+        assert!(st.relative_residual <= tol, "{:?}: {st:?}", grid.n);
+        let mut y = vec![0.0; grid.ncells];
+        op.apply(&x, &mut y);
+        let err = y
+            .iter()
+            .zip(&b0)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let bmax = b0.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        assert!(err < 100.0 * tol * bmax, "{:?}: {err} vs {bmax}", grid.n);
+        st
+    }
+
     /// The consistent operator D M^-1 D^T with a rigid disc (density contrast 1000 around
     /// it) and walls: with the modulated preconditioner CG reaches 1e-10 in a number of
     /// iterations that hardly grows with N, and the solution satisfies A x = b; the compact
@@ -2159,26 +2194,8 @@ mod tests {
                     // a cap of 2000 with the residual at 4e-7)
                     continue;
                 }
-                let mut ps = Poisson::new(&grid);
-                ps.modulated = modulated;
-                ps.set_coefficients(&grid, &rho, &work.kind);
-                let mut b = vec![0.0; grid.ncells];
-                divergence(&grid, &v, &mut b);
-                let b0 = b.clone();
-                let mut op = Consistent::new(&grid, &work);
-                ps.set_null_space(&mut op);
-                let mut x = vec![0.0; grid.ncells];
-                let st = ps.solve_with(&mut b, &mut x, 1e-10, 2000, Some(&mut op), &[]);
-                assert!(st.relative_residual <= 1e-10, "{n} {modulated}: {st:?}");
-                let mut y = vec![0.0; grid.ncells];
-                op.apply(&x, &mut y);
-                let err = y
-                    .iter()
-                    .zip(&b0)
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0, f64::max);
-                let bmax = b0.iter().map(|v| v.abs()).fold(0.0, f64::max);
-                assert!(err < 1e-8 * bmax, "{n} {modulated}: {err} vs {bmax}");
+                let st =
+                    solve_consistent(&grid, &rho, &work, &v, 1e-10, |ps| ps.modulated = modulated);
                 if modulated {
                     with.push(st.iterations);
                 } else {
@@ -2247,26 +2264,9 @@ mod tests {
                     // (it stopped at the cap of 2000 with the residual at 1e-6)
                     continue;
                 }
-                let mut ps = Poisson::new(&grid);
-                ps.reduced_modes = reduced;
-                ps.set_coefficients(&grid, &rho, &work.kind);
-                let mut b = vec![0.0; grid.ncells];
-                divergence(&grid, &v, &mut b);
-                let b0 = b.clone();
-                let mut op = Consistent::new(&grid, &work);
-                ps.set_null_space(&mut op);
-                let mut x = vec![0.0; grid.ncells];
-                let st = ps.solve_with(&mut b, &mut x, 1e-8, 2000, Some(&mut op), &[]);
-                assert!(st.relative_residual <= 1e-8, "{n} {reduced}: {st:?}");
-                let mut y = vec![0.0; grid.ncells];
-                op.apply(&x, &mut y);
-                let err = y
-                    .iter()
-                    .zip(&b0)
-                    .map(|(a, b)| (a - b).abs())
-                    .fold(0.0, f64::max);
-                let bmax = b0.iter().map(|v| v.abs()).fold(0.0, f64::max);
-                assert!(err < 1e-6 * bmax, "{n} {reduced}: {err} vs {bmax}");
+                let st = solve_consistent(&grid, &rho, &work, &v, 1e-8, |ps| {
+                    ps.reduced_modes = reduced
+                });
                 if reduced {
                     with.push(st.iterations);
                 } else {
