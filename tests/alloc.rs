@@ -155,6 +155,16 @@ fn main() {
             &["dimension=3", "grid.cells=96", "grid.cells_z=2"],
             2,
         ),
+        (
+            "annulus-elastic",
+            &[
+                "dimension=3",
+                "grid.cells=96",
+                "grid.cells_z=2",
+                "solver.projection=\"consistent\"",
+            ],
+            2,
+        ),
         // implicit viscosity (Uzawa passes, viscous CG)
         ("annulus-fluid", &["grid.cells=24"], 1),
         // the reference map

@@ -92,6 +92,24 @@ fn slabs_give_the_same_bits_on_one_and_two_threads() {
     }
 }
 
+/// The 3D consistent projection (its reduced hierarchies, the paired and single
+/// modulated solves) on a slab above the parallel threshold: the same bits on one and
+/// two threads.
+#[test]
+fn consistent_slab_gives_the_same_bits_on_one_and_two_threads() {
+    const { assert!(96 * 96 * 2 > eulerbush::par::PAR_MIN) };
+    let sets = [
+        "dimension=3".to_string(),
+        "grid.cells=96".to_string(),
+        "grid.cells_z=2".to_string(),
+        "solver.projection=\"consistent\"".to_string(),
+    ];
+    let a = run_with("annulus-elastic", &sets, 1);
+    let b = run_with("annulus-elastic", &sets, 2);
+    assert!(a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.5 == b.5);
+    assert!(a.3[0] != 0.0);
+}
+
 /// The edge cut-cell rule with the deformable mass (the scales, the nodal masses without
 /// the shaft's share and the compact faces built from them) gives the same bits on one
 /// and three threads, for the fluid annulus and for rubber with fluid.

@@ -681,10 +681,17 @@ impl<const D: usize> Poisson<D> {
                     .collect()
             })
             .collect();
+        // a mode of two axes takes the reduced hierarchy only where it closes on itself
+        // along both (no odd periodic count, more than one cell): only then is it times
+        // any function of the third axis a null mode, as the reduced operator's null
+        // space (a constant per plane) assumes
+        let closes = |k: usize| grid.n[k] > 1 && (!grid.periodic[k] || grid.n[k].is_multiple_of(2));
         let mode_axis = (0..1usize << D)
             .filter(|m| m.count_ones() >= 2)
             .map(|m| {
-                (D == 3 && m.count_ones() == 2).then(|| (0..D).find(|k| m >> k & 1 == 0).unwrap())
+                let set = |k: usize| m >> k & 1 == 1;
+                (D == 3 && m.count_ones() == 2 && (0..D).filter(|&k| set(k)).all(closes))
+                    .then(|| (0..D).find(|&k| !set(k)).unwrap())
             })
             .collect();
         Poisson {
@@ -722,8 +729,9 @@ impl<const D: usize> Poisson<D> {
     }
 
     /// Allocates now what the solves would allocate on first use: the paired vectors,
-    /// the spurious modes' basis and the operator's nodal scratch of the consistent
-    /// projection (`consistent`), and the products of `guesses` starting guesses. So the
+    /// the spurious modes' basis, the operator's nodal scratch and (in 3D) the reduced
+    /// hierarchies of the consistent projection (`consistent`), and the products of
+    /// `guesses` starting guesses. So the
     /// first step that projects allocates nothing either, whenever it comes (an FMU
     /// whose shaft rests for a while projects nothing until it moves).
     pub fn reserve(&mut self, grid: &Grid<D>, consistent: bool, guesses: usize) {
@@ -987,7 +995,8 @@ impl<const D: usize> Poisson<D> {
     /// g(f) is null for any g, and near the line of wave numbers (pi, pi) in (a, b), any
     /// in f, the symbol is cos^2(xi_f / 2) times the Laplacian's across a and b alone. The
     /// compact solve, with its coupling along f, is far too strong there, and CG's count
-    /// grew with N (the 3D slab: 13, 37, 68 iterations a step at 16, 32, 48 cells). So
+    /// grew with N (the 3D slab over its first millisecond: 13, 37, 68 iterations a step
+    /// at 16, 32, 48 cells). So
     /// those three modes are solved on a reduced hierarchy each: the compact faces but
     /// those along f, coarsened across f only. The corner mode (-1)^(i+j+k), whose symbol
     /// is of fourth order, keeps the full one (paired with the plain solve).
@@ -1019,6 +1028,10 @@ impl<const D: usize> Poisson<D> {
         let on = self.reduced_modes;
         let axis_of = |q: usize| self.mode_axis[q].filter(|_| on);
         let mut full = [0usize; 1 << 3];
+        assert!(
+            modes.len() < full.len(),
+            "at most 3 dimensions (2^D - D - 1 modes)"
+        );
         let mut nfull = 1;
         for q in 0..modes.len() {
             if axis_of(q).is_none() {
@@ -1069,16 +1082,23 @@ impl<const D: usize> Poisson<D> {
                 None => &mut self.levels[..],
             };
             let fine = &mut levels[0];
-            for (c, (b, &r)) in fine.b.iter_mut().zip(&self.r).enumerate() {
-                *b = s.map_or(r, |s| s[c] * r);
-            }
+            let r = &self.r;
+            par::for_each_chunk_of(&mut fine.b, CHUNK, |ci, out| {
+                for (i, b) in out.iter_mut().enumerate() {
+                    let c = ci * CHUNK + i;
+                    *b = s.map_or(r[c], |s| s[c] * r[c]);
+                }
+            });
             fine.x.fill(0.0);
             Self::vcycle::<f64>(levels, 0, self.consistent_sweeps);
-            let fine = &levels[0];
-            for (c, (a, &x)) in self.acc.iter_mut().zip(&fine.x).enumerate() {
-                let v = s.map_or(x, |s| s[c] * x);
-                *a = if j == 0 { v } else { *a + v };
-            }
+            let x = &levels[0].x;
+            par::for_each_chunk_of(&mut self.acc, CHUNK, |ci, out| {
+                for (i, a) in out.iter_mut().enumerate() {
+                    let c = ci * CHUNK + i;
+                    let v = s.map_or(x[c], |s| s[c] * x[c]);
+                    *a = if j == 0 { v } else { *a + v };
+                }
+            });
         }
         self.modes = modes;
         // acc is written whole by the first pair before it is read, so its old values
@@ -2284,5 +2304,75 @@ mod tests {
             assert!(w as f64 * 1.8 <= wo as f64, "{with:?} {without:?}");
         }
         assert!(with[2] < 1500, "{with:?}");
+    }
+
+    /// The reduced hierarchies follow the coefficients: after they are set twice (from
+    /// densities, then from nodal masses), each reduced finest level holds the full one's
+    /// faces but those along its axis (zero there), every level keeps the count along
+    /// that axis, and every level's faces and diagonal are those of hierarchies built
+    /// afresh from the second setting. The 3D consistent preconditioner is symmetric and
+    /// positive. A mode takes its reduced hierarchy only where it closes on itself along
+    /// both its axes (not along an odd periodic count or a single cell).
+    #[test]
+    fn reduced_hierarchies_follow_the_coefficients() {
+        let grid = Grid::<3>::new([12, 10, 8], [0.01; 3], [0.0; 3], [false, false, true]);
+        let rho: Vec<f64> = (0..grid.ncells)
+            .map(|c| if c % 13 < 4 { 1000.0 } else { 1.0 })
+            .collect();
+        let mut work = Work::<3>::new(&grid);
+        for a in (0..grid.nnodes).step_by(17) {
+            work.kind[a] = crate::fields::FIXED;
+        }
+        for a in 0..grid.nnodes {
+            work.mass[a] = 1.0 + (a % 7) as f64;
+        }
+        let mut ps = Poisson::new(&grid);
+        ps.reserve(&grid, true, 0);
+        ps.set_coefficients(&grid, &rho, &work.kind);
+        ps.set_coefficients_from_mass(&grid, &work.mass, &work.kind);
+        let mut fresh = Poisson::new(&grid);
+        fresh.set_coefficients_from_mass(&grid, &work.mass, &work.kind);
+        fresh.ensure_reduced();
+        assert_eq!(ps.mode_axis, vec![Some(2), Some(1), Some(0), None]);
+        for f in 0..3 {
+            let red = &ps.reduced[f];
+            assert!(red.len() > 1);
+            for k in 0..3 {
+                if k == f {
+                    assert!(red[0].cond[k].iter().all(|&c| c == 0.0), "{f}");
+                } else {
+                    assert_eq!(red[0].cond[k], ps.levels[0].cond[k], "{f} {k}");
+                }
+            }
+            for (l, lv) in red.iter().enumerate() {
+                assert_eq!(lv.n[f], grid.n[f], "{f}: level {l}");
+                for k in 0..3 {
+                    assert_eq!(lv.cond[k], fresh.reduced[f][l].cond[k], "{f} {l} {k}");
+                }
+                assert_eq!(lv.diag, fresh.reduced[f][l].diag, "{f} {l}");
+            }
+        }
+        let u: Vec<f64> = (0..grid.ncells)
+            .map(|c| ((c * 7) as f64 * 0.11).sin())
+            .collect();
+        let v: Vec<f64> = (0..grid.ncells)
+            .map(|c| ((c * 3) as f64 * 0.29).cos())
+            .collect();
+        let apply = |ps: &mut Poisson<3>, x: &[f64]| {
+            ps.r.copy_from_slice(x);
+            ps.precondition_consistent();
+            ps.z.clone()
+        };
+        let (pu, pv) = (apply(&mut ps, &u), apply(&mut ps, &v));
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        let (a, b) = (dot(&u, &pv), dot(&pu, &v));
+        assert!((a - b).abs() <= 1e-12 * a.abs().max(b.abs()), "{a} {b}");
+        assert!(dot(&u, &pu) > 0.0 && dot(&v, &pv) > 0.0);
+        // an odd periodic count, or one cell, along z: the modes with z set stay on the
+        // full hierarchy
+        for nz in [3, 1] {
+            let g = Grid::<3>::new([12, 10, nz], [0.01; 3], [0.0; 3], [false, false, true]);
+            assert_eq!(Poisson::new(&g).mode_axis, vec![Some(2), None, None, None]);
+        }
     }
 }
