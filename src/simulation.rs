@@ -1736,7 +1736,7 @@ struct RunStart {
 
 /// The state of a [`Sim`] in plain vectors (for FMU state serialization): everything
 /// that changes as it runs. Static data (mesh, housing, materials) comes from the scene.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Snapshot {
     /// Dimension.
     pub dim: u32,
@@ -1780,26 +1780,7 @@ pub struct Snapshot {
 impl<const D: usize> Sim<D> {
     /// Copies the changing state out.
     pub fn snapshot(&self) -> Snapshot {
-        let mut s = Snapshot {
-            dim: D as u32,
-            ncells: 0,
-            nnodes: 0,
-            time: 0.0,
-            kin: Kinematics::default(),
-            motion: None,
-            raw_force: vec![],
-            dt_prev: 0.0,
-            last: StepReport::default(),
-            stats: RunStats::default(),
-            v: vec![],
-            p: vec![],
-            dp_history: vec![],
-            b: vec![],
-            phi: vec![],
-            phi_shaft: None,
-            map_u: None,
-            kind: vec![],
-        };
+        let mut s = Snapshot::default();
         self.snapshot_into(&mut s);
         s
     }

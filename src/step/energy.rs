@@ -303,15 +303,21 @@ pub fn elastic_power<const D: usize>(
 ) -> f64 {
     let (ng, nsym, ndef) = (Grid::<D>::GPS, Grid::<D>::SYM, mats.len());
     let w = grid.vol / ng as f64;
-    // the elastic materials' indices and shear moduli, in order (one B each)
-    let elastic = || {
-        mats.iter()
-            .enumerate()
-            .filter_map(|(m, mat)| match mat.law {
-                crate::material::Law::NeoHookean { g, .. } => Some((m, g)),
-                _ => None,
-            })
-    };
+    // the elastic materials' indices and shear moduli, in order (one B each, at most two:
+    // an array, so that the step allocates nothing and no cell filters the materials)
+    let mut table = [(0usize, 0.0f64); 2];
+    let mut ne = 0;
+    for (m, mat) in mats.iter().enumerate() {
+        if let crate::material::Law::NeoHookean { g, .. } = mat.law {
+            assert!(
+                ne < table.len(),
+                "elastic_power: at most two elastic materials"
+            );
+            table[ne] = (m, g);
+            ne += 1;
+        }
+    }
+    let elastic = &table[..ne];
     crate::par::sum_ranges(grid.ncells, |r| {
         let mut s = 0.0;
         for c in r {
@@ -324,7 +330,7 @@ pub fn elastic_power<const D: usize>(
             let dns = edges.gradients(grid, c);
             for (g, dn) in dns.iter().enumerate().take(ng) {
                 let l = walls::gradient(dn, &vel);
-                for (bi, (m, gm)) in elastic().enumerate() {
+                for (bi, &(m, gm)) in elastic.iter().enumerate() {
                     if fr.def[m] <= 0.0 {
                         continue;
                     }

@@ -2128,6 +2128,34 @@ mod tests {
         ));
     }
 
+    /// A rigid rod along the last axis (a disc in 2D) through a unit box walled in x and y:
+    /// density 1000 within 0.3 of (0.45, 0.5) and 1 outside, nodes fixed on the walls and
+    /// within 0.13 of the axis, lumped nodal masses of the cells' density.
+    fn rigid_rod<const D: usize>(grid: &Grid<D>) -> (Vec<f64>, Work<D>) {
+        let inside = |x: [f64; D], r: f64| (x[0] - 0.45).powi(2) + (x[1] - 0.5).powi(2) < r * r;
+        let rho: Vec<f64> = (0..grid.ncells)
+            .map(|c| {
+                if inside(grid.cell_centre(grid.cell_ijk(c)), 0.3) {
+                    1000.0
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        let mut work = Work::<D>::new(grid);
+        for a in 0..grid.nnodes {
+            let ijk = grid.node_ijk(a);
+            let wall = (0..2).any(|k| ijk[k] == 0 || ijk[k] == grid.n[k]);
+            if wall || inside(grid.node_pos(ijk), 0.13) {
+                work.kind[a] = crate::fields::FIXED;
+            }
+            let (cells, nc) = grid.node_cells(ijk);
+            let share = grid.vol / (1 << D) as f64;
+            work.mass[a] = cells[..nc].iter().map(|&c| rho[c] * share).sum();
+        }
+        (rho, work)
+    }
+
     /// Solves the consistent equation for b = D v (in the operator's range) from zero to
     /// the relative residual `tol` (at most 2000 iterations), with the solver set up by
     /// `setup`, and checks that the solution satisfies A x = b to 100 tol of b's largest
@@ -2172,32 +2200,12 @@ mod tests {
     /// 368, 742 without the modulated solves; with two sweeps 25, 26, 26, 26 (26 at 512).
     #[test]
     fn consistent_operator_preconditioned_by_modulated_vcycles() {
-        use crate::fields::FIXED;
         let mut with = vec![];
         let mut without = vec![];
         for n in [32usize, 64, 128, 256] {
             let h = 1.0 / n as f64;
             let grid = Grid::<2>::new([n, n], [h, h], [0.0, 0.0], [false, false]);
-            let inside = |x: [f64; 2], r: f64| (x[0] - 0.45).powi(2) + (x[1] - 0.5).powi(2) < r * r;
-            let rho: Vec<f64> = (0..grid.ncells)
-                .map(|c| {
-                    if inside(grid.cell_centre(grid.cell_ijk(c)), 0.3) {
-                        1000.0
-                    } else {
-                        1.0
-                    }
-                })
-                .collect();
-            let mut work = Work::<2>::new(&grid);
-            for a in 0..grid.nnodes {
-                let ijk = grid.node_ijk(a);
-                let x = [ijk[0] as f64 * h, ijk[1] as f64 * h];
-                if ijk[0] == 0 || ijk[1] == 0 || ijk[0] == n || ijk[1] == n || inside(x, 0.13) {
-                    work.kind[a] = FIXED;
-                }
-                let (cells, nc) = grid.node_cells(ijk);
-                work.mass[a] = cells[..nc].iter().map(|&c| rho[c] * grid.vol / 4.0).sum();
-            }
+            let (rho, work) = rigid_rod(&grid);
             // b = D v of a smooth velocity on the free nodes: in the operator's range
             let mut v: [Vec<f64>; 2] = std::array::from_fn(|_| vec![0.0; grid.nnodes]);
             for a in 0..grid.nnodes {
@@ -2241,32 +2249,12 @@ mod tests {
     /// products of their second differences), which no compact solve matches.
     #[test]
     fn reduced_modes_take_the_3d_consistent_solve_to_fewer_iterations() {
-        use crate::fields::FIXED;
         let mut with = vec![];
         let mut without = vec![];
         for (n, nz) in [(16usize, 2usize), (32, 2), (48, 2), (16, 16)] {
             let h = 1.0 / n as f64;
             let grid = Grid::<3>::new([n, n, nz], [h, h, h], [0.0; 3], [false, false, true]);
-            let inside = |x: [f64; 3], r: f64| (x[0] - 0.45).powi(2) + (x[1] - 0.5).powi(2) < r * r;
-            let rho: Vec<f64> = (0..grid.ncells)
-                .map(|c| {
-                    if inside(grid.cell_centre(grid.cell_ijk(c)), 0.3) {
-                        1000.0
-                    } else {
-                        1.0
-                    }
-                })
-                .collect();
-            let mut work = Work::<3>::new(&grid);
-            for a in 0..grid.nnodes {
-                let ijk = grid.node_ijk(a);
-                let x = [ijk[0] as f64 * h, ijk[1] as f64 * h, ijk[2] as f64 * h];
-                if ijk[0] == 0 || ijk[1] == 0 || ijk[0] == n || ijk[1] == n || inside(x, 0.13) {
-                    work.kind[a] = FIXED;
-                }
-                let (cells, nc) = grid.node_cells(ijk);
-                work.mass[a] = cells[..nc].iter().map(|&c| rho[c] * grid.vol / 8.0).sum();
-            }
+            let (rho, work) = rigid_rod(&grid);
             // b = D v of a smooth velocity on the free nodes, varying along z too
             let mut v: [Vec<f64>; 3] = std::array::from_fn(|_| vec![0.0; grid.nnodes]);
             for a in 0..grid.nnodes {

@@ -594,6 +594,9 @@ mod tests {
             }
         }
         let band = 2.0 * h;
+        let fill = |u: &mut [Vec<f64>; 2]| {
+            fill_rigid(&grid, &kind, u, &[bond], band, 1e-12, None, &mut vec![])
+        };
         // 1. a rigid translation everywhere
         let mut u = identity(&grid);
         for a_ in 0..grid.nnodes {
@@ -602,19 +605,7 @@ mod tests {
                 u[k][a_] = if inside { 7.0 } else { s[k] };
             }
         }
-        assert_eq!(
-            fill_rigid(
-                &grid,
-                &kind,
-                &mut u,
-                &[bond],
-                band,
-                1e-12,
-                None,
-                &mut vec![]
-            ),
-            0
-        );
+        assert_eq!(fill(&mut u), 0);
         for a_ in 0..grid.nnodes {
             for k in 0..2 {
                 assert!((u[k][a_] - s[k]).abs() < 1e-15, "{a_} {k}");
@@ -638,19 +629,7 @@ mod tests {
             u[1][a_] = e[1];
         }
         let before = u.clone();
-        assert_eq!(
-            fill_rigid(
-                &grid,
-                &kind,
-                &mut u,
-                &[bond],
-                band,
-                1e-12,
-                None,
-                &mut vec![]
-            ),
-            0
-        );
+        assert_eq!(fill(&mut u), 0);
         let (mut worst, mut ghosts) = (0.0f64, 0);
         for a_ in 0..grid.nnodes {
             let x = grid.node_pos(grid.node_ijk(a_));
