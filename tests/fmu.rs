@@ -630,3 +630,31 @@ fn restore_over_the_scratch_of_a_failed_step() {
         );
     }
 }
+
+#[test]
+#[ignore]
+fn probe_later_failure() {
+    let h = 1e-5;
+    let probe = started("probe", &scene_file("probe", ""));
+    let dt_rest = probe.dy.sim.as_ref().unwrap().stable_dt();
+    let floor = scene_file("floor", "");
+    let text = std::fs::read_to_string(&floor).unwrap().replace(
+        "[drive]",
+        &format!("[time]\ndt_floor = {:e}\n\n[drive]", 0.5 * dt_rest),
+    );
+    std::fs::write(&floor, text).unwrap();
+    for x in [2e-3, 4e-3, 6e-3, 8e-3, 1e-2] {
+        let mut a = started("a", &floor);
+        let mut t = 0.0;
+        for k in 0..10 {
+            let xk = 2e-4 * (2.0 * std::f64::consts::PI * 200.0 * k as f64 * h).sin();
+            assert_eq!(a.set_real(&[0], &[xk]), Status::Ok);
+            assert_eq!(a.do_step(t, h), Status::Ok);
+            t += h;
+        }
+        assert_eq!(a.set_real(&[0], &[x]), Status::Ok);
+        let st = a.do_step(t, h);
+        let said = a.log.last().map(|m| m.text.clone()).unwrap_or_default();
+        println!("x {x} t0 {t:e} dt_rest {dt_rest:e}: {st:?} {said}");
+    }
+}
