@@ -564,6 +564,23 @@ impl<const D: usize> Sim<D> {
 
     /// The stable time step now: material limit and advective limit, times the safety factor.
     pub fn stable_dt(&self) -> f64 {
+        let adv = self.advective_rate();
+        let dt_adv = if adv > 0.0 { 1.0 / adv } else { f64::INFINITY };
+        let mut dt = self.scene.time.safety * self.dt_material.min(dt_adv).min(self.dt_cut);
+        // resolve a sinusoidal drive: the material and advective limits of a thin, light
+        // fluid at a small amplitude can exceed the period
+        if let Some(sh) = &self.shaft {
+            dt = dt.min(sh.motion.resolving_step(self.scene.time.steps_per_period));
+        }
+        if let Some(m) = self.scene.time.dt_max {
+            dt = dt.min(m);
+        }
+        dt
+    }
+
+    /// The advective limit's rate, max over nodes of sum_k |v_k| / h_k, and over the shaft's
+    /// and the walls' prescribed speeds (1/s; the advective step is its inverse).
+    fn advective_rate(&self) -> f64 {
         use rayon::prelude::*;
         let (v, h) = (&self.fields.v, &self.grid.h);
         let speed = |a: usize| (0..D).map(|k| v[k][a].abs() / h[k]).sum::<f64>();
@@ -586,17 +603,7 @@ impl<const D: usize> Sim<D> {
                 adv = adv.max(s.max_speed() / self.grid.h_min());
             }
         }
-        let dt_adv = if adv > 0.0 { 1.0 / adv } else { f64::INFINITY };
-        let mut dt = self.scene.time.safety * self.dt_material.min(dt_adv).min(self.dt_cut);
-        // resolve a sinusoidal drive: the material and advective limits of a thin, light
-        // fluid at a small amplitude can exceed the period
-        if let Some(sh) = &self.shaft {
-            dt = dt.min(sh.motion.resolving_step(self.scene.time.steps_per_period));
-        }
-        if let Some(m) = self.scene.time.dt_max {
-            dt = dt.min(m);
-        }
-        dt
+        adv
     }
 
     /// The stable step of the free nodes next to rigid bodies before the safety factor
@@ -653,25 +660,75 @@ impl<const D: usize> Sim<D> {
         self.dt_material
     }
 
+    /// Why a step `dt` is below `time.dt_floor`: the stable limits (with `time.safety`), and
+    /// which of them is below the floor; if none is, the caller cut the step short (the rest
+    /// of a communication step, or of `time.end`).
+    fn floor_message(&self, dt: f64) -> String {
+        let floor = self.scene.time.dt_floor;
+        let safety = self.scene.time.safety;
+        let vmax = (0..self.grid.nnodes)
+            .map(|a| {
+                (0..D)
+                    .map(|k| self.fields.v[k][a].powi(2))
+                    .sum::<f64>()
+                    .sqrt()
+            })
+            .fold(0.0, f64::max);
+        let adv = self.advective_rate();
+        let limits = [
+            (
+                "the advective limit",
+                if adv > 0.0 {
+                    safety / adv
+                } else {
+                    f64::INFINITY
+                },
+                "velocities up to {vmax} m/s: the run went unstable, or the shaft or a wall \
+                 is driven too fast for the grid",
+            ),
+            (
+                "the materials' limit",
+                safety * self.dt_material,
+                "the stiffest or most viscous material on this grid (an implicit viscosity, \
+                 solver.viscous = \"implicit\", lifts the viscous part)",
+            ),
+            (
+                "the cut cells' limit",
+                safety * self.dt_cut,
+                "a thin sliver of deformable material next to a rigid body \
+                 (solver.cut_cell_min_fraction floors the fraction it is scaled by)",
+            ),
+        ];
+        let (name, worst, why) =
+            limits
+                .iter()
+                .copied()
+                .fold(limits[0], |a, b| if b.1 < a.1 { b } else { a });
+        let why = why.replace("{vmax}", &format!("{vmax:.3e}"));
+        let cause = if dt.is_nan() {
+            "the step is not a number".to_string()
+        } else if worst < floor {
+            format!("{name} is below the floor: {why}")
+        } else {
+            "every stable limit is above the floor: the step was chosen shorter than they \
+             allow (the rest of a communication step or of time.end, or the equal sub-steps \
+             that reach it)"
+                .to_string()
+        };
+        format!(
+            "time step {dt:.3e} s below the floor {floor:.3e} s (time.dt_floor): {cause} (limits \
+             times time.safety = {safety}: advective {:.3e} s, materials {:.3e} s, cut cells \
+             {:.3e} s)",
+            limits[0].1, limits[1].1, limits[2].1
+        )
+    }
+
     /// Advances by `dt` (the caller chooses it; see [`Sim::stable_dt`]).
     pub fn step_dt(&mut self, dt: f64) -> Result<()> {
         if dt.is_nan() || dt < self.scene.time.dt_floor {
-            let vmax = (0..self.grid.nnodes)
-                .map(|a| {
-                    (0..D)
-                        .map(|k| self.fields.v[k][a].powi(2))
-                        .sum::<f64>()
-                        .sqrt()
-                })
-                .fold(0.0, f64::max);
             return Err(Error::Solver {
                 time: self.time,
-                message: format!(
-                    "time step {dt:.3e} s below the floor {:.3e} s (time.dt_floor): the \
-                     advective limit collapsed with velocities up to {vmax:.3e} m/s, so the \
-                     run went unstable (material limit {:.3e} s, cut cells {:.3e} s)",
-                    self.scene.time.dt_floor, self.dt_material, self.dt_cut
-                ),
+                message: self.floor_message(dt),
             });
         }
         // an explicit step above its stability limit is refused (the advective limit is

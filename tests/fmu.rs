@@ -515,7 +515,7 @@ fn state_of(i: &Instance) -> eulerbush::simulation::Snapshot {
 /// A failed fmi2DoStep puts back the state it started from, through the rollback copy
 /// that earlier calls left (reused, so it held an older state): the failing instance's
 /// state is its twin's, which never took the failing step. Two failures: the time-step
-/// floor, met at the first core step of a call (the drive was already changed), after
+/// floor, met at the first core step of a call shorter than the floor, after
 /// ten calls that moved the shaft; and the pressure solve, failing inside a step after
 /// its momentum predictor had changed the velocity.
 #[test]
@@ -529,8 +529,8 @@ fn a_failed_step_rolls_back_to_the_state_before_it() {
         }
         st
     };
-    // 1. the floor: just below the step the ten gentle calls take; a jump of the input
-    //    in a short call makes the shaft fast enough to take the advective limit below it
+    // 1. the floor: just below the step the ten gentle calls take; a call shorter than
+    //    the floor (with a jump of the input) asks for a step below it
     let probe = started("probe", &scene_file("probe", ""));
     let dt_rest = probe.dy.sim.as_ref().unwrap().stable_dt();
     let floor = scene_file("floor", "");
@@ -551,6 +551,12 @@ fn a_failed_step_rolls_back_to_the_state_before_it() {
     assert_eq!(drive(&mut a, &mut ta, 1e-3, 1e-6), Status::Discard);
     let said = |i: &Instance| i.log.last().map(|m| m.text.clone()).unwrap_or_default();
     assert!(said(&a).contains("time.dt_floor"), "{}", said(&a));
+    // a call shorter than the floor, not an unstable run
+    assert!(
+        said(&a).contains("every stable limit is above the floor"),
+        "{}",
+        said(&a)
+    );
     assert!(
         state_of(&a) == before,
         "the floor's failure left a changed state"
@@ -578,6 +584,69 @@ fn a_failed_step_rolls_back_to_the_state_before_it() {
     assert_eq!(after.time, h);
     twin.time = after.time;
     assert!(twin.v == after.v && twin.p == after.p && twin.b == after.b);
+}
+
+/// A step that fails after some core steps of its call have completed rolls all of them
+/// back: the state (time, fields, B, statistics) is the one the call started from, and the
+/// twin's, which never took the call. With thin cut-cell slivers allowed
+/// (`cut_cell_min_fraction` 0.05) the cut cells' stable step shrinks as the shaft moves,
+/// and the equal sub-steps that reach the call's end fall below a floor just under the
+/// step at rest part of the way through a call.
+#[test]
+fn a_step_failing_after_completed_core_steps_rolls_them_back() {
+    let h = 1e-4;
+    let thin = scene_file("thin", "cut_cell_min_fraction = 0.05");
+    let dt_rest = started("probe-thin", &thin)
+        .dy
+        .sim
+        .as_ref()
+        .unwrap()
+        .stable_dt();
+    let text = std::fs::read_to_string(&thin).unwrap().replace(
+        "[drive]",
+        &format!("[time]\ndt_floor = {:e}\n\n[drive]", 0.95 * dt_rest),
+    );
+    std::fs::write(&thin, text).unwrap();
+    let (mut a, mut b) = (started("a3", &thin), started("b3", &thin));
+    let mut t = 0.0;
+    for k in 0..60 {
+        let x = 3e-3 * (1.0 - (2.0 * std::f64::consts::PI * 200.0 * k as f64 * h).cos());
+        assert_eq!(a.set_real(&[0], &[x]), Status::Ok);
+        let before = state_of(&a);
+        let st = a.do_step(t, h);
+        if st == Status::Ok {
+            assert_eq!(b.set_real(&[0], &[x]), Status::Ok);
+            assert_eq!(b.do_step(t, h), Status::Ok);
+            t += h;
+            continue;
+        }
+        assert_eq!(st, Status::Discard);
+        let said = a.log.last().map(|m| m.text.clone()).unwrap_or_default();
+        assert!(said.contains("time.dt_floor"), "{said}");
+        assert!(said.contains("the equal sub-steps"), "{said}");
+        // the failing core step's start, as the message gives it
+        let at = said
+            .split("solver failure at t = ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or_else(|| panic!("no failure time in: {said}"));
+        assert!(
+            at > t + 0.5 * dt_rest,
+            "the failure should come after completed core steps of the call from {t}: {said}"
+        );
+        assert!(
+            state_of(&a) == before,
+            "the failed call left a changed state"
+        );
+        assert!(
+            state_of(&a) == state_of(&b),
+            "the failed call differs from its twin"
+        );
+        assert_eq!(a.dy.last_successful_time, t);
+        return;
+    }
+    panic!("no call met the floor");
 }
 
 /// A snapshot restored over the scratch of a step that failed (a NaN velocity, or a B
@@ -628,33 +697,5 @@ fn restore_over_the_scratch_of_a_failed_step() {
             sa == sb,
             "{what}: the run restored over a failed step's scratch diverged"
         );
-    }
-}
-
-#[test]
-#[ignore]
-fn probe_later_failure() {
-    let h = 1e-5;
-    let probe = started("probe", &scene_file("probe", ""));
-    let dt_rest = probe.dy.sim.as_ref().unwrap().stable_dt();
-    let floor = scene_file("floor", "");
-    let text = std::fs::read_to_string(&floor).unwrap().replace(
-        "[drive]",
-        &format!("[time]\ndt_floor = {:e}\n\n[drive]", 0.5 * dt_rest),
-    );
-    std::fs::write(&floor, text).unwrap();
-    for x in [2e-3, 4e-3, 6e-3, 8e-3, 1e-2] {
-        let mut a = started("a", &floor);
-        let mut t = 0.0;
-        for k in 0..10 {
-            let xk = 2e-4 * (2.0 * std::f64::consts::PI * 200.0 * k as f64 * h).sin();
-            assert_eq!(a.set_real(&[0], &[xk]), Status::Ok);
-            assert_eq!(a.do_step(t, h), Status::Ok);
-            t += h;
-        }
-        assert_eq!(a.set_real(&[0], &[x]), Status::Ok);
-        let st = a.do_step(t, h);
-        let said = a.log.last().map(|m| m.text.clone()).unwrap_or_default();
-        println!("x {x} t0 {t:e} dt_rest {dt_rest:e}: {st:?} {said}");
     }
 }

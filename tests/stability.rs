@@ -70,6 +70,30 @@ fn a_step_above_the_stable_limit_is_refused() {
     assert_eq!(sim.stats.steps, 1);
 }
 
+/// A step below `time.dt_floor` names the limit that put it there: a velocity blown up to
+/// 1e9 m/s (what an unstable run reaches) takes the advective limit below the floor, and
+/// a step the caller cuts short with every limit above the floor says so instead of
+/// blaming an instability.
+#[test]
+fn a_step_below_the_floor_says_which_limit_put_it_there() {
+    let sc = load("annulus-elastic", &["grid.cells=16", "time.dt_floor=1e-9"]);
+    let mut sim = Sim::<2>::new(&sc).unwrap();
+    let e = sim.step_dt(5e-10).unwrap_err().to_string();
+    assert!(
+        e.contains("time.dt_floor") && e.contains("every stable limit is above the floor"),
+        "{e}"
+    );
+    sim.set_velocity(|x| [1e9 * (x[0] * 1e3).sin(), 0.0]);
+    let dt = sim.stable_dt();
+    assert!(dt < 1e-9, "{dt}");
+    let e = sim.step_dt(dt).unwrap_err().to_string();
+    assert!(
+        e.contains("the advective limit is below the floor") && e.contains("went unstable"),
+        "{e}"
+    );
+    assert_eq!((sim.time, sim.stats.steps), (0.0, 0));
+}
+
 /// The quick stress suite: every case ends `ok` or with a clean error (never a panic);
 /// every case with an exact dynamic stiffness (the annuli at the extremes of stiffness,
 /// density ratio, viscosity and frequency) is `ok`, which the suite grants only within
