@@ -599,6 +599,12 @@ pub struct Poisson<const D: usize> {
     /// Whether those modes use the reduced hierarchies (true; false runs every modulated
     /// solve on the full one, for comparison).
     pub reduced_modes: bool,
+    /// 3D: the index of the corner mode (-1)^(i+j+k) among the modes.
+    corner: Option<usize>,
+    /// Whether the 3D corner mode's modulated solve is the squared one, S V (w V (S r))
+    /// with w a fixed multiple (8) of the compact diagonal (true), or one V-cycle (false,
+    /// for comparison; see the private `precondition_consistent`).
+    pub corner_squared: bool,
     r: Vec<f64>,
     z: Vec<f64>,
     p: Vec<f64>,
@@ -635,6 +641,13 @@ pub struct Poisson<const D: usize> {
     /// between steps.
     guess_products: Vec<Vec<f64>>,
 }
+
+/// The squared corner solve's weight, in units of the compact operator's diagonal: on a
+/// uniform grid it puts the corner piece's preconditioned symbol at 48 A / L^2 in units of
+/// the 7-point Laplacian L with unit faces (see [`Poisson::precondition_consistent`]),
+/// where a Fourier analysis of the whole preconditioner on periodic grids gave the
+/// smallest condition numbers for weights between 32 and 64.
+const CORNER_WEIGHT: f64 = 8.0;
 
 /// The most starting guesses [`Poisson::solve_with`] combines.
 pub const MAX_GUESSES: usize = 8;
@@ -694,12 +707,17 @@ impl<const D: usize> Poisson<D> {
                     .then(|| (0..D).find(|&k| !set(k)).unwrap())
             })
             .collect();
+        let corner = (0..1usize << D)
+            .filter(|m| m.count_ones() >= 2)
+            .position(|m| D == 3 && m.count_ones() == 3);
         Poisson {
             levels,
             reduced: vec![],
             periodic: grid.periodic,
             mode_axis,
             reduced_modes: true,
+            corner,
+            corner_squared: true,
             r: vec![0.0; n],
             z: vec![0.0; n],
             p: vec![0.0; n],
@@ -998,8 +1016,21 @@ impl<const D: usize> Poisson<D> {
     /// grew with N (the 3D slab over its first millisecond: 13, 37, 68 iterations a step
     /// at 16, 32, 48 cells). So
     /// those three modes are solved on a reduced hierarchy each: the compact faces but
-    /// those along f, coarsened across f only. The corner mode (-1)^(i+j+k), whose symbol
-    /// is of fourth order, keeps the full one (paired with the plain solve).
+    /// those along f, coarsened across f only.
+    ///
+    /// Near the corner mode (-1)^(i+j+k) the symbol is of fourth order: with xi the wave
+    /// number from the corner, about (xi_x^2 xi_y^2 + xi_y^2 xi_z^2 + xi_z^2 xi_x^2) / 16
+    /// per unit face, against the Laplacian's |xi|^2. One modulated V-cycle there leaves
+    /// the preconditioned symbol at O(|xi|^2) near the corner, a condition number growing
+    /// as N^2. So the corner mode is solved squared: S V (w V (S r)), with w
+    /// [`CORNER_WEIGHT`] times the compact diagonal, symmetric and positive as V is; its
+    /// symbol w / L^2 is of fourth order too. The first V-cycle runs paired with the plain
+    /// solve, the second alone on the full hierarchy. On periodic grids, with every V
+    /// replaced by its operator's inverse, the whole preconditioner's condition number is
+    /// 35, 139 and 554 at N = 16, 32, 64 with one V-cycle for the corner and 5.9, 9.6 and
+    /// 19 with the squared one (the rest near the corner along the lines of the modes of
+    /// two axes, whose reduced solves do not see the coupling along the third axis fade
+    /// there). `corner_squared = false` keeps one V-cycle, for comparison.
     ///
     /// The sum is symmetric as it stands (S is diagonal, and each V-cycle is symmetric
     /// where the red-black colouring is valid; on a level with an odd periodic axis the
@@ -1027,6 +1058,7 @@ impl<const D: usize> Poisson<D> {
         // reduced hierarchies, one at a time
         let on = self.reduced_modes;
         let axis_of = |q: usize| self.mode_axis[q].filter(|_| on);
+        let squared = self.corner.filter(|_| self.corner_squared);
         let mut full = [0usize; 1 << 3];
         assert!(
             modes.len() < full.len(),
@@ -1053,20 +1085,45 @@ impl<const D: usize> Poisson<D> {
             });
             fine.x2.fill([0.0; 2]);
             Self::vcycle::<[f64; 2]>(&mut self.levels, 0, self.consistent_sweeps);
-            let x2 = &self.levels[0].x2;
             let first = t == 0;
+            // the squared corner solve takes its first V-cycle's result (still modulated)
+            // times the weight as the right-hand side of a second one
+            let square = squared == Some(full[t + 1] - 1);
+            let fine = &mut self.levels[0];
+            let (x2, diag, b) = (&fine.x2, &fine.diag, &mut fine.b);
+            if square {
+                par::for_each_chunk_of(b, CHUNK, |ci, out| {
+                    for (i, b) in out.iter_mut().enumerate() {
+                        let c = ci * CHUNK + i;
+                        *b = CORNER_WEIGHT * diag[c] * x2[c][1];
+                    }
+                });
+            }
             par::for_each_chunk_of(&mut self.acc, CHUNK, |ci, out| {
                 for (i, a) in out.iter_mut().enumerate() {
                     let c = ci * CHUNK + i;
                     let [x, y] = x2[c];
                     let xa = sa.map_or(x, |ga| ga[c] * x);
-                    *a = if first {
-                        xa + sb[c] * y
-                    } else {
-                        *a + xa + sb[c] * y
+                    // (the sums associate as they did before the squared solve)
+                    *a = match (first, square) {
+                        (true, true) => xa,
+                        (true, false) => xa + sb[c] * y,
+                        (false, true) => *a + xa,
+                        (false, false) => *a + xa + sb[c] * y,
                     };
                 }
             });
+            if square {
+                fine.x.fill(0.0);
+                Self::vcycle::<f64>(&mut self.levels, 0, self.consistent_sweeps);
+                let x = &self.levels[0].x;
+                par::for_each_chunk_of(&mut self.acc, CHUNK, |ci, out| {
+                    for (i, a) in out.iter_mut().enumerate() {
+                        let c = ci * CHUNK + i;
+                        *a += sb[c] * x[c];
+                    }
+                });
+            }
             t += 2;
         }
         // the last problem of the full hierarchy alone, then each reduced one
@@ -1978,8 +2035,9 @@ mod tests {
     /// time side by side, gives the bits of the same solves one by one summed in order
     /// (z = V r + sum over the modes S of S (V_S (S r)), V_S the full V-cycle or, for the
     /// 3D modes of two axes, that of the reduced operator): in 2D (one mode, one pair)
-    /// and in 3D (four modes: the corner one paired with the plain solve, the three of
-    /// two axes each alone on its reduced hierarchy).
+    /// and in 3D (four modes: the corner one paired with the plain solve and then solved
+    /// again on its result times the weight, the three of two axes each alone on its
+    /// reduced hierarchy).
     #[test]
     fn consistent_preconditioner_matches_its_solves_one_by_one() {
         fn check<const D: usize>(grid: Grid<D>) {
@@ -2024,7 +2082,18 @@ mod tests {
                 let s = ps.modes[q].clone();
                 let b: Vec<f64> = r.iter().zip(&s).map(|(a, g)| g * a).collect();
                 let axis = ps.mode_axis[q];
-                let x = solve(&mut ps, &b, axis);
+                let mut x = solve(&mut ps, &b, axis);
+                if Some(q) == ps.corner {
+                    // the squared corner solve: again, on the first one's result times
+                    // the weight
+                    let diag = &ps.levels[0].diag;
+                    let b2: Vec<f64> = x
+                        .iter()
+                        .zip(diag)
+                        .map(|(x, d)| CORNER_WEIGHT * d * x)
+                        .collect();
+                    x = solve(&mut ps, &b2, None);
+                }
                 for ((a, &x), &g) in acc.iter_mut().zip(&x).zip(&s) {
                     *a += g * x;
                 }
@@ -2243,14 +2312,21 @@ mod tests {
     /// (-1)^(j+k) g(i) and the like, are null for any g, and near them the operator acts
     /// as the Laplacian across the two axes only, with no coupling along the third. The
     /// modulated solves on the reduced hierarchies (the compact operator without the
-    /// third axis's faces) see that: 2 to 6 times fewer iterations. The count still grows
-    /// with N (199, 577, 1161 on the slab at N = 16, 32, 48): near the corner mode
+    /// third axis's faces) see that: 2 to 6 times fewer iterations. Near the corner mode
     /// (-1)^(i+j+k) the operator is of fourth order (the sum over pairs of axes of the
-    /// products of their second differences), which no compact solve matches.
+    /// products of their second differences), which one compact solve does not match:
+    /// with it the count grew about as N^1.6 on the slab (199, 577, 1161 at N = 16, 32,
+    /// 48). The squared corner solve, S V (w V (S r)), whose symbol there is of fourth
+    /// order too, takes it to 143, 276, 370 (about N^0.9); on the cube 16^3 it is 123
+    /// against 120. Asserted: the squared solve takes fewer iterations on every slab,
+    /// and its fitted exponent over the three slabs is at least 0.5 below the single
+    /// one's (a Fourier analysis of the preconditioner on periodic grids gives condition
+    /// numbers growing as N against N^2, so CG counts as N^0.5 against N).
     #[test]
     fn reduced_modes_take_the_3d_consistent_solve_to_fewer_iterations() {
         let mut with = vec![];
         let mut without = vec![];
+        let mut single_corner = vec![];
         for (n, nz) in [(16usize, 2usize), (32, 2), (48, 2), (16, 16)] {
             let h = 1.0 / n as f64;
             let grid = Grid::<3>::new([n, n, nz], [h, h, h], [0.0; 3], [false, false, true]);
@@ -2267,23 +2343,24 @@ mod tests {
                     v[2][a] = 0.2 * x * zz;
                 }
             }
-            for reduced in [true, false] {
+            for (reduced, squared) in [(true, true), (true, false), (false, true)] {
                 if !reduced && n > 32 {
                     // (it stopped at the cap of 2000 with the residual at 1e-6)
                     continue;
                 }
                 let st = solve_consistent(&grid, &rho, &work, &v, 1e-8, |ps| {
-                    ps.reduced_modes = reduced
+                    ps.reduced_modes = reduced;
+                    ps.corner_squared = squared;
                 });
-                if reduced {
-                    with.push(st.iterations);
-                } else {
-                    without.push(st.iterations);
+                match (reduced, squared) {
+                    (true, true) => with.push(st.iterations),
+                    (true, false) => single_corner.push(st.iterations),
+                    _ => without.push(st.iterations),
                 }
             }
         }
-        eprintln!("with {with:?}, without {without:?}");
-        // measured: 199, 577, 1161, 120 against 412, 1446, (2000+), 687
+        eprintln!("with {with:?}, single corner {single_corner:?}, without {without:?}");
+        // measured: 143, 276, 370, 123; 199, 577, 1161, 120; 412, 1446, (2000+), 687
         for (w, wo) in [
             (with[0], without[0]),
             (with[1], without[1]),
@@ -2291,7 +2368,26 @@ mod tests {
         ] {
             assert!(w as f64 * 1.8 <= wo as f64, "{with:?} {without:?}");
         }
-        assert!(with[2] < 1500, "{with:?}");
+        assert!(with[2] < 1000, "{with:?}");
+        // least-squares slope of log(count) against log(N) over the three slabs
+        let slope = |c: &[u32]| {
+            let pts: Vec<(f64, f64)> = [16.0f64, 32.0, 48.0]
+                .iter()
+                .zip(c)
+                .map(|(&n, &k)| (n.ln(), (k as f64).ln()))
+                .collect();
+            let mx = pts.iter().map(|p| p.0).sum::<f64>() / 3.0;
+            let my = pts.iter().map(|p| p.1).sum::<f64>() / 3.0;
+            let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+            let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+            sxy / sxx
+        };
+        let (sq, one) = (slope(&with[..3]), slope(&single_corner[..3]));
+        eprintln!("exponents: squared {sq:.2}, single {one:.2}");
+        assert!(sq + 0.5 <= one, "{with:?} {single_corner:?}: {sq} {one}");
+        for k in 0..3 {
+            assert!(with[k] < single_corner[k], "{with:?} {single_corner:?}");
+        }
     }
 
     /// The reduced hierarchies follow the coefficients: after they are set twice (from
