@@ -621,6 +621,11 @@ pub struct Poisson<const D: usize> {
     /// 480 to 498 against 584 to 781). In 3D the red-black smoother damps less per sweep,
     /// and one sweep took the 3D slab at 24 cells from 32 to 52 iterations a step.
     pub consistent_sweeps: usize,
+    /// The same in the V-cycles of the 3D line modes on their reduced hierarchies: 1. With
+    /// 2, as the full hierarchy's, the CG counts hardly moved (24^3: 9.0 against 9.1
+    /// iterations a step) for 11 % more instructions in the whole step (docs/verification.md,
+    /// "The corner mode squared").
+    pub reduced_sweeps: usize,
     /// Signs (-1)^(m . ijk) of the fine cells for each spurious pressure mode m of the
     /// Q1-P0 pair (m in {0, 1}^D with at least two axes set): the preconditioner of the
     /// consistent operator adds one compact solve per mode, modulated by these signs.
@@ -725,6 +730,7 @@ impl<const D: usize> Poisson<D> {
             mask: vec![0.0; n],
             sweeps: 2,
             consistent_sweeps: if D == 2 { 1 } else { 2 },
+            reduced_sweeps: 1,
             modes,
             modulated: true,
             acc: vec![0.0; n],
@@ -1147,7 +1153,15 @@ impl<const D: usize> Poisson<D> {
                 }
             });
             fine.x.fill(0.0);
-            Self::vcycle::<f64>(levels, 0, self.consistent_sweeps);
+            Self::vcycle::<f64>(
+                levels,
+                0,
+                if axis.is_some() {
+                    self.reduced_sweeps
+                } else {
+                    self.consistent_sweeps
+                },
+            );
             let x = &levels[0].x;
             par::for_each_chunk_of(&mut self.acc, CHUNK, |ci, out| {
                 for (i, a) in out.iter_mut().enumerate() {
@@ -2058,10 +2072,9 @@ mod tests {
             let z = ps.z.clone();
             // on the full hierarchy or on a reduced one
             let solve = |ps: &mut Poisson<D>, b: &[f64], axis: Option<usize>| {
-                let sweeps = ps.consistent_sweeps;
-                let levels = match axis {
-                    Some(f) => &mut ps.reduced[f][..],
-                    None => &mut ps.levels[..],
+                let (levels, sweeps) = match axis {
+                    Some(f) => (&mut ps.reduced[f][..], ps.reduced_sweeps),
+                    None => (&mut ps.levels[..], ps.consistent_sweeps),
                 };
                 levels[0].b.copy_from_slice(b);
                 levels[0].x.fill(0.0);
@@ -2315,10 +2328,11 @@ mod tests {
     /// third axis's faces) see that: 2 to 6 times fewer iterations. Near the corner mode
     /// (-1)^(i+j+k) the operator is of fourth order (the sum over pairs of axes of the
     /// products of their second differences), which one compact solve does not match:
-    /// with it the count grew about as N^1.6 on the slab (199, 577, 1161 at N = 16, 32,
-    /// 48). The squared corner solve, S V (w V (S r)), whose symbol there is of fourth
-    /// order too, takes it to 143, 276, 370 (about N^0.9); on the cube 16^3 it is 123
-    /// against 120. Asserted: the squared solve takes fewer iterations on every slab,
+    /// with it the count grows about as N^1.65 on the slab (213, 718, 1281 at N = 16, 32,
+    /// 48, the reduced solves at one sweep). The squared corner solve, S V (w V (S r)),
+    /// whose symbol there is of fourth order too, takes it to 147, 267, 362 (about
+    /// N^0.8); on the cube 16^3 it is 123 against 126. Asserted: the squared solve takes
+    /// fewer iterations on every slab,
     /// and its fitted exponent over the three slabs is at least 0.5 below the single
     /// one's (a Fourier analysis of the preconditioner on periodic grids gives condition
     /// numbers growing as N against N^2, so CG counts as N^0.5 against N).
@@ -2360,7 +2374,7 @@ mod tests {
             }
         }
         eprintln!("with {with:?}, single corner {single_corner:?}, without {without:?}");
-        // measured: 143, 276, 370, 123; 199, 577, 1161, 120; 412, 1446, (2000+), 687
+        // measured: 147, 267, 362, 123; 213, 718, 1281, 126; 412, 1446, (2000+), 687
         for (w, wo) in [
             (with[0], without[0]),
             (with[1], without[1]),
