@@ -698,6 +698,19 @@ impl<const D: usize> Sim<D> {
                 "a thin sliver of deformable material next to a rigid body \
                  (solver.cut_cell_min_fraction floors the fraction it is scaled by)",
             ),
+            // the caps of `stable_dt` that are no stability limits
+            (
+                "the drive's step",
+                self.shaft.as_ref().map_or(f64::INFINITY, |sh| {
+                    sh.motion.resolving_step(self.scene.time.steps_per_period)
+                }),
+                "time.steps_per_period resolves the drive's period this finely",
+            ),
+            (
+                "time.dt_max",
+                self.scene.time.dt_max.unwrap_or(f64::INFINITY),
+                "the scene caps the step below the floor",
+            ),
         ];
         let (name, worst, why) =
             limits
@@ -718,8 +731,8 @@ impl<const D: usize> Sim<D> {
         format!(
             "time step {dt:.3e} s below the floor {floor:.3e} s (time.dt_floor): {cause} (limits \
              times time.safety = {safety}: advective {:.3e} s, materials {:.3e} s, cut cells \
-             {:.3e} s)",
-            limits[0].1, limits[1].1, limits[2].1
+             {:.3e} s; the drive's step {:.3e} s, time.dt_max {:.3e} s)",
+            limits[0].1, limits[1].1, limits[2].1, limits[3].1, limits[4].1
         )
     }
 

@@ -635,6 +635,15 @@ fn a_step_failing_after_completed_core_steps_rolls_them_back() {
             at > t + 0.5 * dt_rest,
             "the failure should come after completed core steps of the call from {t}: {said}"
         );
+        // the cut cells' limit (times the safety) at the failing step, below the step at
+        // rest: what shrank
+        let cut = said
+            .split("cut cells ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or_else(|| panic!("no cut cells' limit in: {said}"));
+        assert!(cut < dt_rest, "{cut} against {dt_rest}: {said}");
         assert!(
             state_of(&a) == before,
             "the failed call left a changed state"

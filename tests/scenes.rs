@@ -119,6 +119,17 @@ fn bad_input_is_refused_with_the_key() {
         &["grid.cells", "too coarse"],
     );
     refused(
+        &[
+            "run",
+            "annulus-elastic",
+            "--set",
+            "time.dt_max=1e-9",
+            "--set",
+            "time.dt_floor=1e-8",
+        ],
+        &["time.dt_max", "time.dt_floor"],
+    );
+    refused(
         &["run", "annulus-elastic", "--set", "dimension=4"],
         &["dimension"],
     );

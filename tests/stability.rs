@@ -71,11 +71,32 @@ fn a_step_above_the_stable_limit_is_refused() {
 }
 
 /// A step below `time.dt_floor` names the limit that put it there: a velocity blown up to
-/// 1e9 m/s (what an unstable run reaches) takes the advective limit below the floor, and
-/// a step the caller cuts short with every limit above the floor says so instead of
-/// blaming an instability.
+/// 1e9 m/s (what an unstable run reaches) takes the advective limit below the floor, a
+/// floor above the materials' limit (or, with thin slivers allowed, above the cut cells'
+/// one, then the smaller) names that limit, and a step the caller cuts short with every
+/// limit above the floor says so instead of blaming an instability.
 #[test]
 fn a_step_below_the_floor_says_which_limit_put_it_there() {
+    for (sets, limit) in [
+        (&["grid.cells=16"][..], "the materials' limit"),
+        (
+            &["grid.cells=16", "solver.cut_cell_min_fraction=0.02"][..],
+            "the cut cells' limit",
+        ),
+    ] {
+        let sc = load("annulus-elastic", sets);
+        let sim = Sim::<2>::new(&sc).unwrap();
+        let (m, c) = (sim.material_dt(), sim.cut_cell_dt());
+        assert_eq!(limit == "the cut cells' limit", c < m, "{sets:?}: {m} {c}");
+        // a floor just above the smaller limit times the safety
+        let floor = 1.01 * sc.time.safety * m.min(c);
+        let mut sets: Vec<&str> = sets.to_vec();
+        let f = format!("time.dt_floor={floor:e}");
+        sets.push(&f);
+        let mut sim = Sim::<2>::new(&load("annulus-elastic", &sets)).unwrap();
+        let e = sim.step_dt(sim.stable_dt()).unwrap_err().to_string();
+        assert!(e.contains(&format!("{limit} is below the floor")), "{e}");
+    }
     let sc = load("annulus-elastic", &["grid.cells=16", "time.dt_floor=1e-9"]);
     let mut sim = Sim::<2>::new(&sc).unwrap();
     let e = sim.step_dt(5e-10).unwrap_err().to_string();

@@ -344,6 +344,17 @@ pub fn validate(source: &str, s: &Scene) -> Result<()> {
     pos(source, "time.dt_floor", t.dt_floor)?;
     if let Some(dm) = t.dt_max {
         pos(source, "time.dt_max", dm)?;
+        if dm < t.dt_floor {
+            return Err(Error::scene(
+                source,
+                "time.dt_max",
+                format!(
+                    "expected at least time.dt_floor = {:e} s (every step would fall below \
+                     the floor), got {dm:e}",
+                    t.dt_floor
+                ),
+            ));
+        }
     }
     if let Some(e) = t.end {
         pos(source, "time.end", e)?;

@@ -603,7 +603,8 @@ pub struct Poisson<const D: usize> {
     corner: Option<usize>,
     /// Whether the 3D corner mode's modulated solve is the squared one, S V (w V (S r))
     /// with w a fixed multiple (8) of the compact diagonal (true), or one V-cycle (false,
-    /// for comparison; see the private `precondition_consistent`).
+    /// for comparison; see the private `precondition_consistent`). Either way with or
+    /// without the reduced hierarchies.
     pub corner_squared: bool,
     r: Vec<f64>,
     z: Vec<f64>,
@@ -1025,8 +1026,8 @@ impl<const D: usize> Poisson<D> {
     /// those along f, coarsened across f only.
     ///
     /// Near the corner mode (-1)^(i+j+k) the symbol is of fourth order: with xi the wave
-    /// number from the corner, about (xi_x^2 xi_y^2 + xi_y^2 xi_z^2 + xi_z^2 xi_x^2) / 16
-    /// per unit face, against the Laplacian's |xi|^2. One modulated V-cycle there leaves
+    /// number from the corner, about (xi_x^2 xi_y^2 + xi_y^2 xi_z^2 + xi_z^2 xi_x^2) / 4
+    /// in the units where the compact Laplacian's is |xi|^2. One modulated V-cycle there leaves
     /// the preconditioned symbol at O(|xi|^2) near the corner, a condition number growing
     /// as N^2. So the corner mode is solved squared: S V (w V (S r)), with w
     /// [`CORNER_WEIGHT`] times the compact diagonal, symmetric and positive as V is; its
@@ -1153,15 +1154,26 @@ impl<const D: usize> Poisson<D> {
                 }
             });
             fine.x.fill(0.0);
-            Self::vcycle::<f64>(
-                levels,
-                0,
-                if axis.is_some() {
-                    self.reduced_sweeps
-                } else {
-                    self.consistent_sweeps
-                },
-            );
+            let sweeps = if axis.is_some() {
+                self.reduced_sweeps
+            } else {
+                self.consistent_sweeps
+            };
+            Self::vcycle::<f64>(levels, 0, sweeps);
+            if j > 0 && squared == Some(j - 1) {
+                // the corner left alone (every mode on the full hierarchy): its second
+                // V-cycle, as after the pair
+                let fine = &mut levels[0];
+                let (x, diag, b) = (&fine.x, &fine.diag, &mut fine.b);
+                par::for_each_chunk_of(b, CHUNK, |ci, out| {
+                    for (i, b) in out.iter_mut().enumerate() {
+                        let c = ci * CHUNK + i;
+                        *b = CORNER_WEIGHT * diag[c] * x[c];
+                    }
+                });
+                fine.x.fill(0.0);
+                Self::vcycle::<f64>(levels, 0, sweeps);
+            }
             let x = &levels[0].x;
             par::for_each_chunk_of(&mut self.acc, CHUNK, |ci, out| {
                 for (i, a) in out.iter_mut().enumerate() {
@@ -2051,10 +2063,12 @@ mod tests {
     /// 3D modes of two axes, that of the reduced operator): in 2D (one mode, one pair)
     /// and in 3D (four modes: the corner one paired with the plain solve and then solved
     /// again on its result times the weight, the three of two axes each alone on its
-    /// reduced hierarchy).
+    /// reduced hierarchy; and with every mode on the full hierarchy, or all but one where
+    /// a periodic count is odd, the corner squared wherever it falls).
     #[test]
     fn consistent_preconditioner_matches_its_solves_one_by_one() {
-        fn check<const D: usize>(grid: Grid<D>) {
+        // `reduced_modes`, and how many modes then run on a reduced hierarchy
+        fn check<const D: usize>(grid: Grid<D>, reduced_modes: bool, reduced: usize) {
             let rho: Vec<f64> = (0..grid.ncells)
                 .map(|c| if c % 13 < 4 { 1000.0 } else { 1.0 })
                 .collect();
@@ -2063,6 +2077,7 @@ mod tests {
                 work.kind[a] = crate::fields::FIXED;
             }
             let mut ps = Poisson::new(&grid);
+            ps.reduced_modes = reduced_modes;
             ps.set_coefficients(&grid, &rho, &work.kind);
             let r: Vec<f64> = (0..grid.ncells)
                 .map(|c| ((c * 7) as f64 * 0.11).sin())
@@ -2083,18 +2098,20 @@ mod tests {
             };
             let mut acc = solve(&mut ps, &r, None);
             // the full hierarchy's modes first, then the reduced ones, each in mode order
+            let on = ps.reduced_modes;
+            let axis_of = |ps: &Poisson<D>, q: usize| ps.mode_axis[q].filter(|_| on);
             let order: Vec<usize> = (0..ps.modes.len())
-                .filter(|&q| ps.mode_axis[q].is_none())
-                .chain((0..ps.modes.len()).filter(|&q| ps.mode_axis[q].is_some()))
+                .filter(|&q| axis_of(&ps, q).is_none())
+                .chain((0..ps.modes.len()).filter(|&q| axis_of(&ps, q).is_some()))
                 .collect();
             assert_eq!(
-                order.iter().filter(|&&q| ps.mode_axis[q].is_some()).count(),
-                if D == 3 { 3 } else { 0 }
+                order.iter().filter(|&&q| axis_of(&ps, q).is_some()).count(),
+                reduced
             );
             for q in order {
                 let s = ps.modes[q].clone();
                 let b: Vec<f64> = r.iter().zip(&s).map(|(a, g)| g * a).collect();
-                let axis = ps.mode_axis[q];
+                let axis = axis_of(&ps, q);
                 let mut x = solve(&mut ps, &b, axis);
                 if Some(q) == ps.corner {
                     // the squared corner solve: again, on the first one's result times
@@ -2115,18 +2132,26 @@ mod tests {
             let same = z.iter().zip(&acc).all(|(p, q)| p.to_bits() == q.to_bits());
             assert!(same, "{D}D, {} modes", ps.modes.len());
         }
-        check(Grid::<2>::new(
-            [30, 26],
-            [0.01, 0.01],
-            [0.0, 0.0],
-            [false, false],
-        ));
-        check(Grid::<3>::new(
-            [12, 10, 8],
-            [0.01, 0.01, 0.01],
-            [0.0; 3],
-            [false, false, true],
-        ));
+        check(
+            Grid::<2>::new([30, 26], [0.01, 0.01], [0.0, 0.0], [false, false]),
+            true,
+            0,
+        );
+        let slab = |nz: usize| {
+            Grid::<3>::new(
+                [12, 10, nz],
+                [0.01, 0.01, 0.01],
+                [0.0; 3],
+                [false, false, true],
+            )
+        };
+        // the three modes of two axes on reduced hierarchies, the corner paired first
+        check(slab(8), true, 3);
+        // every mode on the full hierarchy: the corner is left alone after two pairs
+        check(slab(8), false, 0);
+        // an odd periodic count: only the mode of x and y closes, and the corner is the
+        // second of the second pair
+        check(slab(7), true, 1);
     }
 
     /// The divergence and the consistent operator's nodal gather read runs of cells and
@@ -2325,7 +2350,11 @@ mod tests {
     /// (-1)^(j+k) g(i) and the like, are null for any g, and near them the operator acts
     /// as the Laplacian across the two axes only, with no coupling along the third. The
     /// modulated solves on the reduced hierarchies (the compact operator without the
-    /// third axis's faces) see that: 2 to 6 times fewer iterations. Near the corner mode
+    /// third axis's faces) see that: with the corner squared in both, 1.1, 1.5 and 2.0
+    /// times fewer iterations than the full hierarchy's on the slabs at N = 16, 32, 48 and
+    /// 2.1 on the cube 16^3 (exponents in N 0.82 against 1.33; asserted: fewer in every
+    /// case, 1.8 times on the cube, an exponent at least 0.3 lower; with one corner
+    /// V-cycle on the full hierarchy it was 412, 1446, over 2000 and 687). Near the corner mode
     /// (-1)^(i+j+k) the operator is of fourth order (the sum over pairs of axes of the
     /// products of their second differences), which one compact solve does not match:
     /// with it the count grows about as N^1.65 on the slab (213, 718, 1281 at N = 16, 32,
@@ -2358,10 +2387,6 @@ mod tests {
                 }
             }
             for (reduced, squared) in [(true, true), (true, false), (false, true)] {
-                if !reduced && n > 32 {
-                    // (it stopped at the cap of 2000 with the residual at 1e-6)
-                    continue;
-                }
                 let st = solve_consistent(&grid, &rho, &work, &v, 1e-8, |ps| {
                     ps.reduced_modes = reduced;
                     ps.corner_squared = squared;
@@ -2374,14 +2399,14 @@ mod tests {
             }
         }
         eprintln!("with {with:?}, single corner {single_corner:?}, without {without:?}");
-        // measured: 147, 267, 362, 123; 213, 718, 1281, 126; 412, 1446, (2000+), 687
-        for (w, wo) in [
-            (with[0], without[0]),
-            (with[1], without[1]),
-            (with[3], without[2]),
-        ] {
-            assert!(w as f64 * 1.8 <= wo as f64, "{with:?} {without:?}");
+        // measured: 147, 267, 362, 123; 213, 718, 1281, 126; 164, 402, 711, 256
+        for (w, wo) in with.iter().zip(&without) {
+            assert!(w < wo, "{with:?} {without:?}");
         }
+        assert!(
+            with[3] as f64 * 1.8 <= without[3] as f64,
+            "{with:?} {without:?}"
+        );
         assert!(with[2] < 1000, "{with:?}");
         // least-squares slope of log(count) against log(N) over the three slabs
         let slope = |c: &[u32]| {
@@ -2396,9 +2421,14 @@ mod tests {
             let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
             sxy / sxx
         };
-        let (sq, one) = (slope(&with[..3]), slope(&single_corner[..3]));
-        eprintln!("exponents: squared {sq:.2}, single {one:.2}");
+        let (sq, one, full) = (
+            slope(&with[..3]),
+            slope(&single_corner[..3]),
+            slope(&without[..3]),
+        );
+        eprintln!("exponents: squared {sq:.2}, single {one:.2}, full hierarchy {full:.2}");
         assert!(sq + 0.5 <= one, "{with:?} {single_corner:?}: {sq} {one}");
+        assert!(sq + 0.3 <= full, "{with:?} {without:?}: {sq} {full}");
         for k in 0..3 {
             assert!(with[k] < single_corner[k], "{with:?} {single_corner:?}");
         }
