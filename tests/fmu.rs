@@ -624,25 +624,23 @@ fn a_step_failing_after_completed_core_steps_rolls_them_back() {
         let said = a.log.last().map(|m| m.text.clone()).unwrap_or_default();
         assert!(said.contains("time.dt_floor"), "{said}");
         assert!(said.contains("the equal sub-steps"), "{said}");
-        // the failing core step's start, as the message gives it
-        let at = said
-            .split("solver failure at t = ")
-            .nth(1)
-            .and_then(|r| r.split(' ').next())
-            .and_then(|v| v.parse::<f64>().ok())
-            .unwrap_or_else(|| panic!("no failure time in: {said}"));
+        // the number the message gives after `key`
+        let after = |key: &str| {
+            said.split(key)
+                .nth(1)
+                .and_then(|r| r.split(' ').next())
+                .and_then(|v| v.parse::<f64>().ok())
+                .unwrap_or_else(|| panic!("no `{key}` in: {said}"))
+        };
+        // the failing core step's start
+        let at = after("solver failure at t = ");
         assert!(
             at > t + 0.5 * dt_rest,
             "the failure should come after completed core steps of the call from {t}: {said}"
         );
         // the cut cells' limit (times the safety) at the failing step, below the step at
         // rest: what shrank
-        let cut = said
-            .split("cut cells ")
-            .nth(1)
-            .and_then(|r| r.split(' ').next())
-            .and_then(|v| v.parse::<f64>().ok())
-            .unwrap_or_else(|| panic!("no cut cells' limit in: {said}"));
+        let cut = after("cut cells ");
         assert!(cut < dt_rest, "{cut} against {dt_rest}: {said}");
         assert!(
             state_of(&a) == before,

@@ -1027,9 +1027,9 @@ impl<const D: usize> Poisson<D> {
     ///
     /// Near the corner mode (-1)^(i+j+k) the symbol is of fourth order: with xi the wave
     /// number from the corner, about (xi_x^2 xi_y^2 + xi_y^2 xi_z^2 + xi_z^2 xi_x^2) / 4
-    /// in the units where the compact Laplacian's is |xi|^2. One modulated V-cycle there leaves
-    /// the preconditioned symbol at O(|xi|^2) near the corner, a condition number growing
-    /// as N^2. So the corner mode is solved squared: S V (w V (S r)), with w
+    /// in the units where the compact Laplacian's is |xi|^2. One modulated V-cycle there
+    /// leaves the preconditioned symbol at O(|xi|^2) near the corner, a condition number
+    /// growing as N^2. So the corner mode is solved squared: S V (w V (S r)), with w
     /// [`CORNER_WEIGHT`] times the compact diagonal, symmetric and positive as V is; its
     /// symbol w / L^2 is of fourth order too. The first V-cycle runs paired with the plain
     /// solve, the second alone on the full hierarchy. On periodic grids, with every V
