@@ -954,6 +954,22 @@ impl<const D: usize> Poisson<D> {
         }
     }
 
+    /// The squared corner solve's second V-cycle, from zero, on the first one's result
+    /// (still modulated) times [`CORNER_WEIGHT`] times the diagonal: that result is the
+    /// finest level's single problem (`lane` None) or lane `lane` of its pair.
+    fn corner_again(levels: &mut [Level<D>], sweeps: usize, lane: Option<usize>) {
+        let fine = &mut levels[0];
+        let (x, x2, diag, b) = (&fine.x, &fine.x2, &fine.diag, &mut fine.b);
+        par::for_each_chunk_of(b, CHUNK, |ci, out| {
+            for (i, b) in out.iter_mut().enumerate() {
+                let c = ci * CHUNK + i;
+                *b = CORNER_WEIGHT * diag[c] * lane.map_or(x[c], |m| x2[c][m]);
+            }
+        });
+        fine.x.fill(0.0);
+        Self::vcycle::<f64>(levels, 0, sweeps);
+    }
+
     /// z = M^-1 r by one V-cycle from zero.
     fn precondition(&mut self) {
         let fine = &mut self.levels[0];
@@ -1096,16 +1112,7 @@ impl<const D: usize> Poisson<D> {
             // the squared corner solve takes its first V-cycle's result (still modulated)
             // times the weight as the right-hand side of a second one
             let square = squared == Some(full[t + 1] - 1);
-            let fine = &mut self.levels[0];
-            let (x2, diag, b) = (&fine.x2, &fine.diag, &mut fine.b);
-            if square {
-                par::for_each_chunk_of(b, CHUNK, |ci, out| {
-                    for (i, b) in out.iter_mut().enumerate() {
-                        let c = ci * CHUNK + i;
-                        *b = CORNER_WEIGHT * diag[c] * x2[c][1];
-                    }
-                });
-            }
+            let x2 = &self.levels[0].x2;
             par::for_each_chunk_of(&mut self.acc, CHUNK, |ci, out| {
                 for (i, a) in out.iter_mut().enumerate() {
                     let c = ci * CHUNK + i;
@@ -1121,8 +1128,7 @@ impl<const D: usize> Poisson<D> {
                 }
             });
             if square {
-                fine.x.fill(0.0);
-                Self::vcycle::<f64>(&mut self.levels, 0, self.consistent_sweeps);
+                Self::corner_again(&mut self.levels, self.consistent_sweeps, Some(1));
                 let x = &self.levels[0].x;
                 par::for_each_chunk_of(&mut self.acc, CHUNK, |ci, out| {
                     for (i, a) in out.iter_mut().enumerate() {
@@ -1161,18 +1167,8 @@ impl<const D: usize> Poisson<D> {
             };
             Self::vcycle::<f64>(levels, 0, sweeps);
             if j > 0 && squared == Some(j - 1) {
-                // the corner left alone (every mode on the full hierarchy): its second
-                // V-cycle, as after the pair
-                let fine = &mut levels[0];
-                let (x, diag, b) = (&fine.x, &fine.diag, &mut fine.b);
-                par::for_each_chunk_of(b, CHUNK, |ci, out| {
-                    for (i, b) in out.iter_mut().enumerate() {
-                        let c = ci * CHUNK + i;
-                        *b = CORNER_WEIGHT * diag[c] * x[c];
-                    }
-                });
-                fine.x.fill(0.0);
-                Self::vcycle::<f64>(levels, 0, sweeps);
+                // the corner left alone (every mode on the full hierarchy)
+                Self::corner_again(levels, sweeps, None);
             }
             let x = &levels[0].x;
             par::for_each_chunk_of(&mut self.acc, CHUNK, |ci, out| {
@@ -1843,6 +1839,14 @@ pub fn project<const D: usize>(
 mod tests {
     use super::*;
 
+    /// Largest |a - b| over two vectors.
+    fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+        a.iter()
+            .zip(b)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max)
+    }
+
     /// Deterministic values in [-1, 1).
     fn noise(n: usize, seed: u64) -> Vec<f64> {
         crate::bench::lcg_values(n, seed)
@@ -1938,11 +1942,7 @@ mod tests {
         let st = ps.solve_with(&mut b, &mut x2, 1e-8, 200, None, &[&w1, &y]);
         assert_eq!(st.iterations, 0, "{st:?}");
         assert!(st.relative_residual < 1e-8, "{st:?}");
-        let err = x
-            .iter()
-            .zip(&x2)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let err = max_diff(&x, &x2);
         let xmax = x.iter().map(|v| v.abs()).fold(0.0, f64::max);
         assert!(err < 1e-8 * xmax, "{err} against {xmax}");
         // one guess alone: it needs iterations, but no more than from zero
@@ -1990,11 +1990,7 @@ mod tests {
             assert!(st.relative_residual < 1e-10, "{st:?}");
             let mut y = vec![0.0; grid.ncells];
             ps.apply_fine(&x, &mut y);
-            let err: f64 = y
-                .iter()
-                .zip(&b)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
+            let err = max_diff(&y, &b);
             let bmax = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
             assert!(err < 1e-8 * bmax);
             its.push(st.iterations);
@@ -2288,11 +2284,7 @@ mod tests {
         assert!(st.relative_residual <= tol, "{:?}: {st:?}", grid.n);
         let mut y = vec![0.0; grid.ncells];
         op.apply(&x, &mut y);
-        let err = y
-            .iter()
-            .zip(&b0)
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
+        let err = max_diff(&y, &b0);
         let bmax = b0.iter().map(|v| v.abs()).fold(0.0, f64::max);
         assert!(err < 100.0 * tol * bmax, "{:?}: {err} vs {bmax}", grid.n);
         st
