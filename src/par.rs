@@ -224,6 +224,26 @@ where
     tree_sum_mut(0, a, &mut [], &|i, x, _| f(i, x))
 }
 
+/// Runs `f(chunk_index, a_chunk)` over `a` in chunks of [`CHUNK`], in parallel when it is
+/// large enough, and returns the largest of what `f` returns and 0 (a maximum, so the
+/// same whatever the order; NaN is passed over as `f64::max` passes it over).
+pub fn update_and_max<F>(a: &mut [f64], f: F) -> f64
+where
+    F: Fn(usize, &mut [f64]) -> f64 + Sync + Send,
+{
+    if a.len() < PAR_MIN {
+        return a
+            .chunks_mut(CHUNK)
+            .enumerate()
+            .map(|(i, x)| f(i, x))
+            .fold(0.0, f64::max);
+    }
+    a.par_chunks_mut(CHUNK)
+        .enumerate()
+        .map(|(i, x)| f(i, x))
+        .reduce(|| 0.0, f64::max)
+}
+
 /// The part of [`dot`] that one chunk contributes (the same operations in the same order).
 #[inline]
 pub fn chunk_dot(a: &[f64], b: &[f64]) -> f64 {

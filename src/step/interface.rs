@@ -121,7 +121,8 @@ pub struct InterfaceWork {
     flux: Vec<Vec<f64>>,
     qflux: Vec<Vec<f64>>,
     cind: Vec<Vec<f64>>,
-    bold: Vec<Vec<f64>>,
+    /// A second buffer per carried B: the sweeps write B to it and back in turn.
+    spare: Vec<Vec<f64>>,
     /// Fractions of the one deformable material when it is not stored (the free volume).
     pub vol: Vec<f64>,
 }
@@ -134,7 +135,7 @@ impl InterfaceWork {
             + s(&self.flux)
             + s(&self.qflux)
             + s(&self.cind)
-            + s(&self.bold)
+            + s(&self.spare)
             + self.vol.len())
     }
 }
@@ -416,10 +417,43 @@ impl<const D: usize> Transport<'_, D> {
                 .fold(0.0f64, |m, c| m.max(c.abs())),
             ..Default::default()
         };
+        // B moves between the carried arrays and spare ones: even sweeps read the carried
+        // B and write the spare, odd sweeps the other way (no copy of the old values)
+        let ncar = carried.len();
+        let mut spare = std::mem::take(&mut work.spare);
+        spare.resize(ncar, vec![]);
+        for (s, car) in spare.iter_mut().zip(carried.iter()) {
+            s.resize(car.b.len(), 0.0);
+        }
+        let mats: [usize; 2] = std::array::from_fn(|i| carried.get(i).map_or(0, |c| c.material));
         for i in 0..D {
             let k = if self.reverse { D - 1 - i } else { i };
-            self.sweep(k, al, carried, work, &mut rep);
+            let mut src: [&[f64]; 2] = [&[], &[]];
+            let mut dst: [&mut [f64]; 2] = [&mut [], &mut []];
+            for (ci, (car, s)) in carried.iter_mut().zip(spare.iter_mut()).enumerate() {
+                if i % 2 == 0 {
+                    (src[ci], dst[ci]) = (&*car.b, &mut s[..]);
+                } else {
+                    (src[ci], dst[ci]) = (&s[..], &mut *car.b);
+                }
+            }
+            self.sweep(
+                k,
+                al,
+                &mats[..ncar],
+                &src[..ncar],
+                &mut dst[..ncar],
+                work,
+                &mut rep,
+            );
         }
+        if D % 2 == 1 {
+            // an odd number of sweeps ends in the spare arrays
+            for (car, s) in carried.iter_mut().zip(&spare) {
+                car.b.copy_from_slice(s);
+            }
+        }
+        work.spare = spare;
         // take the dilatation terms off again: pure flux form, conservative
         let walk = Walk::new(grid);
         let mut ijk = [0usize; D];
@@ -446,11 +480,16 @@ impl<const D: usize> Transport<'_, D> {
         rep
     }
 
+    /// One direction's sweep: the fractions `al` in place, and each carried B (of
+    /// material `mats[i]`) from `src[i]` into `dst[i]`, every cell written.
+    #[allow(clippy::too_many_arguments)]
     fn sweep(
         &self,
         k: usize,
         al: &mut [&mut [f64]],
-        carried: &mut [Carried],
+        mats: &[usize],
+        src: &[&[f64]],
+        dst: &mut [&mut [f64]],
         work: &mut InterfaceWork,
         rep: &mut TransportReport,
     ) {
@@ -460,7 +499,7 @@ impl<const D: usize> Transport<'_, D> {
         let ng = Grid::<D>::GPS;
         let ns = Grid::<D>::SYM;
         let per = ng * ns;
-        let ncar = carried.len();
+        let ncar = mats.len();
         let blocks = nc.div_ceil(CHUNK);
         let walk = Walk::new(grid);
         // tvd or quickest: face values above first order (quickest falls back to tvd's)
@@ -472,17 +511,9 @@ impl<const D: usize> Transport<'_, D> {
         {
             let cour = &work.cour[k];
             let alr: [&[f64]; 2] = std::array::from_fn(|m| al.get(m).map_or(&[][..], |a| &**a));
-            let cars: [CarriedRef; 2] = std::array::from_fn(|i| {
-                carried.get(i).map_or(
-                    CarriedRef {
-                        material: 0,
-                        b: &[],
-                    },
-                    |c| CarriedRef {
-                        material: c.material,
-                        b: &*c.b,
-                    },
-                )
+            let cars: [CarriedRef; 2] = std::array::from_fn(|i| CarriedRef {
+                material: mats.get(i).copied().unwrap_or(0),
+                b: src.get(i).copied().unwrap_or(&[]),
             });
             let (alr, cars) = (&alr[..nm], &cars[..ncar]);
             let fsplit = Split::<f64, 2>::new(work.flux.iter_mut().map(|f| &mut f[..]), 1);
@@ -608,18 +639,11 @@ impl<const D: usize> Transport<'_, D> {
             }
         }
         // 2. update: flux difference plus the dilatation term
-        work.bold.resize(carried.len(), vec![]);
-        for (ci, car) in carried.iter().enumerate() {
-            work.bold[ci].clear();
-            work.bold[ci].extend_from_slice(car.b);
-        }
         {
             let cour = &work.cour[k];
-            let (flux, cind, qflux, bold) = (&work.flux, &work.cind, &work.qflux, &work.bold);
-            let mats: [usize; 2] =
-                std::array::from_fn(|i| carried.get(i).map_or(0, |c| c.material));
+            let (flux, cind, qflux, bold) = (&work.flux, &work.cind, &work.qflux, src);
             let asplit = Split::<f64, 2>::new(al.iter_mut().map(|a| &mut a[..]), 1);
-            let bsplit = Split::<f64, 2>::new(carried.iter_mut().map(|c| &mut c.b[..]), per);
+            let bsplit = Split::<f64, 2>::new(dst.iter_mut().map(|b| &mut b[..]), per);
             let run = |blk: usize| -> (u64, u64) {
                 let c0 = blk * CHUNK;
                 let cells = CHUNK.min(nc - c0);
@@ -643,13 +667,14 @@ impl<const D: usize> Transport<'_, D> {
                     }
                     for (ci, bo) in bo.iter_mut().enumerate() {
                         let mm = mats[ci];
+                        let b = &mut bo[(c - c0) * per..(c - c0 + 1) * per];
+                        let bold = bold[ci];
                         if anew[mm] <= EMPTY {
                             // emptied: B keeps the last material's value (it carries nothing
                             // until material comes back)
+                            b.copy_from_slice(&bold[c * per..(c + 1) * per]);
                             continue;
                         }
-                        let b = &mut bo[(c - c0) * per..(c - c0 + 1) * per];
-                        let bold = &bold[ci];
                         let qf = &qflux[ci];
                         let inv = 1.0 / anew[mm];
                         let keep = aold[mm] + cind[mm][c] * dil;
@@ -791,47 +816,61 @@ pub fn reconcile<const D: usize>(
     }
     let kappa = 1.0 / (4.0 * D as f64);
     let mut rep = ReconcileReport::default();
-    loop {
-        let mut emax: f64 = 0.0;
-        for c in 0..nc {
-            let s: f64 = (0..nm).map(|m| al[m][c]).sum();
-            e[c] = s - free(c);
-            emax = emax.max(e[c].abs());
+    // what cell c (multi-index ijk) sends across its + face along k, with mismatches e
+    let transfer = |c: usize, ijk: [usize; D], k: usize, e: &[f64], al: &[Vec<f64>]| -> f64 {
+        let Some(n) = grid.cell_neighbour(ijk, k, 1) else {
+            return 0.0;
+        };
+        let (fc, fnb) = (free(c) > EMPTY, free(n) > EMPTY);
+        let raw = match (fc, fnb) {
+            (true, true) => kappa * (e[c] - e[n]),
+            (false, true) => kappa * e[c].max(0.0),
+            (true, false) => -kappa * e[n].max(0.0),
+            (false, false) => 0.0,
+        };
+        // a sender gives at most 1/(2D) of what it holds per face
+        let (sc, sn): (f64, f64) = (
+            (0..nm).map(|m| al[m][c]).sum(),
+            (0..nm).map(|m| al[m][n]).sum(),
+        );
+        let cap = 1.0 / (2.0 * D as f64);
+        if raw > 0.0 {
+            raw.min(cap * sc)
+        } else {
+            raw.max(-cap * sn)
         }
+    };
+    // the mismatch, the transfers and the checks for round-off negatives run in
+    // parallel (each cell's value on its own, and a maximum); the transfers are applied
+    // in order, as each one reads the composition the ones before left
+    loop {
+        let alr = &*al;
+        let emax = crate::par::update_and_max(e, |ci, es| {
+            let mut m: f64 = 0.0;
+            for (j, ec) in es.iter_mut().enumerate() {
+                let c = ci * CHUNK + j;
+                let s: f64 = (0..nm).map(|m| alr[m][c]).sum();
+                *ec = s - free(c);
+                m = m.max(ec.abs());
+            }
+            m
+        });
         rep.residual = emax;
         if emax <= tol || rep.passes >= max_passes {
             break;
         }
         rep.passes += 1;
         // transfer across the + face of each cell, positive from c to its + neighbour
-        for c in 0..nc {
-            let ijk = grid.cell_ijk(c);
-            for k in 0..D {
-                let tr = match grid.cell_neighbour(ijk, k, 1) {
-                    Some(n) => {
-                        let (fc, fnb) = (free(c) > EMPTY, free(n) > EMPTY);
-                        let raw = match (fc, fnb) {
-                            (true, true) => kappa * (e[c] - e[n]),
-                            (false, true) => kappa * e[c].max(0.0),
-                            (true, false) => -kappa * e[n].max(0.0),
-                            (false, false) => 0.0,
-                        };
-                        // a sender gives at most 1/(2D) of what it holds per face
-                        let (sc, sn): (f64, f64) = (
-                            (0..nm).map(|m| al[m][c]).sum(),
-                            (0..nm).map(|m| al[m][n]).sum(),
-                        );
-                        let cap = 1.0 / (2.0 * D as f64);
-                        if raw > 0.0 {
-                            raw.min(cap * sc)
-                        } else {
-                            raw.max(-cap * sn)
-                        }
-                    }
-                    None => 0.0,
-                };
-                t[k][c] = tr;
-            }
+        let er = &*e;
+        for (k, tk) in t.iter_mut().enumerate() {
+            crate::par::for_each_chunk(tk, |ci, ts| {
+                let c0 = ci * CHUNK;
+                let mut ijk = grid.cell_ijk(c0);
+                for (j, tc) in ts.iter_mut().enumerate() {
+                    *tc = transfer(c0 + j, ijk, k, er, alr);
+                    grid.next_cell(&mut ijk);
+                }
+            });
         }
         // apply with the sender's composition at the time of the transfer (the caps above
         // come from the sums before the pass)
@@ -862,7 +901,11 @@ pub fn reconcile<const D: usize>(
         }
     }
     // round-off negatives (transfers of nearly all a cell holds) are clipped, and counted
-    for c in 0..nc {
+    // (in cell order, where there are any)
+    let negative = al
+        .iter()
+        .any(|a| a.par_iter().with_min_len(CHUNK).any(|&x| x < 0.0));
+    for c in (0..nc).filter(|_| negative) {
         for m in 0..nm {
             if al[m][c] < 0.0 {
                 rep.defect[m] -= al[m][c];
