@@ -52,6 +52,8 @@ struct Level<const D: usize> {
     /// Coarsening ratio to the next level, per axis.
     ratio: [usize; D],
     ncells: usize,
+    /// Whether the level's kernels run in parallel (see [`Level::parallel`]).
+    par: bool,
 }
 
 impl<const D: usize> Level<D> {
@@ -105,6 +107,7 @@ impl<const D: usize> Level<D> {
             r2: vec![],
             ratio: [1; D],
             ncells,
+            par: ncells >= par::PAR_MIN,
         }
     }
 
@@ -217,14 +220,24 @@ impl<const D: usize> Level<D> {
         }
     }
 
-    /// Chunks of whole lines for the parallel kernels.
+    /// Chunks of whole lines for the parallel kernels: about a quarter of the level, at
+    /// most [`CHUNK`] cells and at least [`LEVEL_CHUNK_MIN`], so that a coarse level above
+    /// [`LEVEL_PAR_MIN`] splits over two threads too. (No kernel of a V-cycle sums over
+    /// cells, so the chunks change no bit of its result.)
     fn line_chunk(&self) -> usize {
-        (CHUNK / self.n[0]).max(1) * self.n[0]
+        let target = (self.ncells / 4).clamp(LEVEL_CHUNK_MIN, CHUNK);
+        (target / self.n[0]).max(1) * self.n[0]
+    }
+
+    /// Whether the level's kernels run in parallel: those of at least [`par::PAR_MIN`]
+    /// cells, and the coarse levels of at least [`LEVEL_PAR_MIN`] under such a level.
+    fn parallel(&self) -> bool {
+        self.par
     }
 
     fn apply(&self, x: &[f64], y: &mut [f64]) {
         let chunk = self.line_chunk();
-        par::for_each_chunk_of(y, chunk, |ci, ys| {
+        par::for_each_chunk_when(y, chunk, self.parallel(), |ci, ys| {
             let c0 = ci * chunk;
             self.offdiag_lines(x, c0..c0 + ys.len(), |c, s: f64| {
                 ys[c - c0] = self.diag[c] * x[c] - s;
@@ -313,8 +326,8 @@ impl<const D: usize> Level<D> {
                     generic(c0 + n0 - 1);
                 }
             };
-            if this.rb_valid && this.ncells >= par::PAR_MIN {
-                let per = (CHUNK / n0).max(1);
+            if this.rb_valid && this.parallel() {
+                let per = this.line_chunk() / n0;
                 (0..lines.div_ceil(per)).into_par_iter().for_each(|b| {
                     (b * per..((b + 1) * per).min(lines)).for_each(line);
                 });
@@ -340,7 +353,7 @@ impl<const D: usize> Level<D> {
         );
         let (ratio, fnn) = (self.ratio, self.n);
         // the work is the fine level's
-        let parallel = self.ncells >= par::PAR_MIN;
+        let parallel = self.parallel();
         par::for_each_chunk_when(cb, chunk, parallel, |ci, out| {
             let c0 = ci * chunk;
             for line in c0 / n[0]..(c0 + out.len()) / n[0] {
@@ -389,7 +402,7 @@ impl<const D: usize> Level<D> {
         let this = &*self;
         let (x, b) = (L::x(this), L::b(this));
         let chunk = this.line_chunk();
-        par::for_each_chunk_of(&mut r, chunk, |ci, rs| {
+        par::for_each_chunk_when(&mut r, chunk, this.parallel(), |ci, rs| {
             let c0 = ci * chunk;
             this.offdiag_lines(x, c0..c0 + rs.len(), |c, s| {
                 rs[c - c0] = if this.diag[c] == 0.0 {
@@ -559,7 +572,12 @@ fn hierarchy<const D: usize>(
         if ratio.iter().all(|&r| r == 1) {
             break;
         }
-        let coarse = Level::new(nc, periodic);
+        let mut coarse = Level::new(nc, periodic);
+        // the fine level's threads go on to a coarse level that is still worth them; a
+        // grid whose fine level is serial keeps its coarse levels serial too (measured:
+        // the 64^2 hydro bush's projection on two threads took 1.1 times longer with its
+        // 4096 fine cells in parallel)
+        coarse.par |= levels[0].par && coarse.ncells >= LEVEL_PAR_MIN;
         let fine = levels.last_mut().unwrap();
         fine.ratio = ratio;
         fine.face_out = (0..fine.ncells)
@@ -657,6 +675,15 @@ const CORNER_WEIGHT: f64 = 8.0;
 
 /// The most starting guesses [`Poisson::solve_with`] combines.
 pub const MAX_GUESSES: usize = 8;
+
+/// Coarse levels of at least this many cells run their kernels in parallel when their
+/// hierarchy's fine level does (below [`par::PAR_MIN`], the grid kernels' threshold: with
+/// the threads already at work on the fine level, a coarse level of a large grid is still
+/// worth two of them).
+const LEVEL_PAR_MIN: usize = 4096;
+
+/// The smallest chunk of a level's parallel kernels, in cells.
+const LEVEL_CHUNK_MIN: usize = 1024;
 
 /// A guess whose part A-orthogonal to the guesses before it has less than this share of
 /// its own A-norm squared is left out of the starting combination (it adds nothing but
@@ -939,9 +966,10 @@ impl<const D: usize> Poisson<D> {
             let cx = L::x(&hi[0]);
             let mut fx = std::mem::take(L::vectors(f).0);
             let (fdiag, fparent) = (&f.diag, &f.parent);
-            par::for_each_chunk_of(&mut fx, CHUNK, |ci, xs| {
+            let (chunk, parallel) = (f.line_chunk(), f.parallel());
+            par::for_each_chunk_when(&mut fx, chunk, parallel, |ci, xs| {
                 for (j, xv) in xs.iter_mut().enumerate() {
-                    let fc = ci * CHUNK + j;
+                    let fc = ci * chunk + j;
                     if fdiag[fc] != 0.0 {
                         *xv = xv.add(cx[fparent[fc] as usize]);
                     }
