@@ -477,6 +477,41 @@ mod job_tests {
         });
     }
 
+    /// [`update_and_max`] writes every chunk and returns the largest value (and at least
+    /// 0) on the serial path and on the parallel one, on two threads, passing over NaN as
+    /// a running `f64::max` does.
+    #[test]
+    fn update_and_max_matches_a_running_maximum() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            for n in [3 * CHUNK + 17, PAR_MIN + 1234] {
+                let v: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() - 0.9).collect();
+                let mut want = (v.clone(), 0.0f64);
+                for x in want.0.iter_mut() {
+                    *x *= 2.0;
+                    want.1 = want.1.max(x.abs());
+                }
+                let mut got = v.clone();
+                let m = update_and_max(&mut got, |ci, xs| {
+                    let mut m: f64 = 0.0;
+                    for (j, x) in xs.iter_mut().enumerate() {
+                        *x = 2.0 * v[ci * CHUNK + j];
+                        m = m.max(x.abs());
+                    }
+                    m
+                });
+                assert_eq!((got, m.to_bits()), (want.0, want.1.to_bits()), "{n}");
+                let mut neg = vec![-1.0; n];
+                let with_nan =
+                    update_and_max(&mut neg, |ci, xs| if ci == 1 { f64::NAN } else { xs[0] });
+                assert_eq!(with_nan, 0.0, "{n}");
+            }
+        });
+    }
+
     /// The serial [`tree_add`] of stored block sums gives the bits of [`tree_sum`] on two
     /// threads, and differs from adding them left to right (so the test can tell).
     #[test]
