@@ -401,9 +401,12 @@ impl<const D: usize> Transport<'_, D> {
         for m in 0..nm {
             work.flux[m].resize(nc, 0.0);
             work.cind[m].resize(nc, 0.0);
-            for c in 0..nc {
-                work.cind[m][c] = if al[m][c] > 0.5 { 1.0 } else { 0.0 };
-            }
+            let a = &*al[m];
+            crate::par::for_each_chunk(&mut work.cind[m], |ci, out| {
+                for (j, x) in out.iter_mut().enumerate() {
+                    *x = if a[ci * CHUNK + j] > 0.5 { 1.0 } else { 0.0 };
+                }
+            });
         }
         work.qflux.resize(carried.len(), vec![]);
         for q in work.qflux.iter_mut() {
@@ -413,8 +416,13 @@ impl<const D: usize> Transport<'_, D> {
             max_courant: work
                 .cour
                 .iter()
-                .flatten()
-                .fold(0.0f64, |m, c| m.max(c.abs())),
+                .map(|ck| {
+                    ck.par_iter()
+                        .with_min_len(CHUNK)
+                        .fold(|| 0.0f64, |m, c| m.max(c.abs()))
+                        .reduce(|| 0.0, f64::max)
+                })
+                .fold(0.0f64, f64::max),
             ..Default::default()
         };
         // B moves between the carried arrays and spare ones: even sweeps read the carried
@@ -454,26 +462,38 @@ impl<const D: usize> Transport<'_, D> {
             }
         }
         work.spare = spare;
-        // take the dilatation terms off again: pure flux form, conservative
+        // take the dilatation terms off again: pure flux form, conservative (each cell on
+        // its own, in parallel; a cell is at most one material's)
         let walk = Walk::new(grid);
-        let mut ijk = [0usize; D];
-        for c in 0..nc {
-            let mut div = 0.0;
-            for k in 0..D {
-                let sm = walk
-                    .neighbour(&ijk, c, k, -1)
-                    .map_or(0.0, |n| work.cour[k][n]);
-                div += work.cour[k][c] - sm;
-            }
-            grid.next_cell(&mut ijk);
-            for m in 0..nm {
-                if work.cind[m][c] > 0.0 {
-                    al[m][c] -= div;
+        let (cour, cind) = (&work.cour, &work.cind);
+        for (a, cm) in al.iter_mut().zip(cind) {
+            crate::par::for_each_chunk(a, |ci, out| {
+                let c0 = ci * CHUNK;
+                let mut ijk = grid.cell_ijk(c0);
+                for (j, x) in out.iter_mut().enumerate() {
+                    let c = c0 + j;
+                    if cm[c] > 0.0 {
+                        let mut div = 0.0;
+                        for k in 0..D {
+                            let sm = walk.neighbour(&ijk, c, k, -1).map_or(0.0, |n| cour[k][n]);
+                            div += cour[k][c] - sm;
+                        }
+                        *x -= div;
+                    }
+                    grid.next_cell(&mut ijk);
                 }
-                if al[m][c] < 0.0 {
+            });
+        }
+        // round-off negatives are clipped and counted, in cell order where there are any
+        let negative = al
+            .iter()
+            .any(|a| a.par_iter().with_min_len(CHUNK).any(|&x| x < 0.0));
+        for c in (0..nc).filter(|_| negative) {
+            for a in al.iter_mut() {
+                if a[c] < 0.0 {
                     rep.clipped += 1;
-                    rep.clip_volume -= al[m][c];
-                    al[m][c] = 0.0;
+                    rep.clip_volume -= a[c];
+                    a[c] = 0.0;
                 }
             }
         }
