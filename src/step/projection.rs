@@ -130,20 +130,31 @@ impl<const D: usize> Level<D> {
 
     /// Zeroes the conductances of wall faces and fills `diag` from `cond`.
     fn finish(&mut self) {
+        let (chunk, parallel) = (self.line_chunk(), self.parallel());
         for k in 0..D {
-            for c in 0..self.ncells {
-                if self.ip[k][c] as usize == c {
-                    self.cond[k][c] = 0.0;
+            let ip = &self.ip[k];
+            par::for_each_chunk_when(&mut self.cond[k], chunk, parallel, |ci, out| {
+                for (j, x) in out.iter_mut().enumerate() {
+                    let c = ci * chunk + j;
+                    if ip[c] as usize == c {
+                        *x = 0.0;
+                    }
                 }
-            }
+            });
         }
-        for c in 0..self.ncells {
-            let mut d = 0.0;
-            for k in 0..D {
-                d += self.cond[k][c] + self.cond_minus(k, c);
+        let mut diag = std::mem::take(&mut self.diag);
+        let this = &*self;
+        par::for_each_chunk_when(&mut diag, chunk, parallel, |ci, out| {
+            for (j, d) in out.iter_mut().enumerate() {
+                let c = ci * chunk + j;
+                let mut s = 0.0;
+                for k in 0..D {
+                    s += this.cond[k][c] + this.cond_minus(k, c);
+                }
+                *d = s;
             }
-            self.diag[c] = d;
-        }
+        });
+        self.diag = diag;
     }
 
     /// Off-diagonal sum: sum_n c_cn x_n, through the neighbour tables.
@@ -357,29 +368,7 @@ impl<const D: usize> Level<D> {
         par::for_each_chunk_when(cb, chunk, parallel, |ci, out| {
             let c0 = ci * chunk;
             for line in c0 / n[0]..(c0 + out.len()) / n[0] {
-                // the fine lines under this coarse line, in increasing index
-                let mut starts = [0usize; 4];
-                let mut count = 1;
-                let mut rest = line;
-                let mut stride = fnn[0];
-                for k in 1..D {
-                    let ck = rest % n[k];
-                    rest /= n[k];
-                    let first = ck * ratio[k];
-                    let last = (first + ratio[k]).min(fnn[k]);
-                    // the slower axes' offsets repeat over this one's
-                    let prev = count;
-                    count = 0;
-                    let mut tmp = [0usize; 4];
-                    for i in first..last {
-                        for &s0 in &starts[..prev] {
-                            tmp[count] = s0 + i * stride;
-                            count += 1;
-                        }
-                    }
-                    starts = tmp;
-                    stride *= fnn[k];
-                }
+                let (starts, count) = self.fine_lines(n, line);
                 let row = &mut out[line * n[0] - c0..(line + 1) * n[0] - c0];
                 for (i0, v) in row.iter_mut().enumerate() {
                     let first = i0 * ratio[0];
@@ -394,6 +383,35 @@ impl<const D: usize> Level<D> {
                 }
             }
         });
+    }
+
+    /// The first cells of the fine lines (along axis 0) under line `line` of the coarse
+    /// level of `n` cells, in increasing index, and their count.
+    fn fine_lines(&self, n: [usize; D], line: usize) -> ([usize; 4], usize) {
+        let (ratio, fnn) = (self.ratio, self.n);
+        let mut starts = [0usize; 4];
+        let mut count = 1;
+        let mut rest = line;
+        let mut stride = fnn[0];
+        for k in 1..D {
+            let ck = rest % n[k];
+            rest /= n[k];
+            let first = ck * ratio[k];
+            let last = (first + ratio[k]).min(fnn[k]);
+            // the slower axes' offsets repeat over this one's
+            let prev = count;
+            count = 0;
+            let mut tmp = [0usize; 4];
+            for i in first..last {
+                for &s0 in &starts[..prev] {
+                    tmp[count] = s0 + i * stride;
+                    count += 1;
+                }
+            }
+            starts = tmp;
+            stride *= fnn[k];
+        }
+        (starts, count)
     }
 
     /// The residual b - A x of the level's one problem or of its two paired ones.
@@ -533,17 +551,32 @@ fn rebuild_coarse<const D: usize>(levels: &mut [Level<D>]) {
         let (lo, hi) = levels.split_at_mut(l);
         let f = &lo[l - 1];
         let c = &mut hi[0];
+        // each coarse face gathers the fine faces on it in increasing fine index (the
+        // order of a scatter loop over the fine cells, so the same bits), in parallel
+        // where the fine level is
+        let (n, chunk) = (c.n, c.line_chunk());
         for k in 0..D {
-            c.cond[k].fill(0.0);
-        }
-        for fc in 0..f.ncells {
-            let cc = f.parent[fc] as usize;
-            let out = f.face_out[fc];
-            for k in 0..D {
-                if out >> k & 1 == 1 {
-                    c.cond[k][cc] += f.cond[k][fc] / f.ratio[k] as f64;
+            let (fcond, out_bits, r) = (&f.cond[k], &f.face_out, f.ratio[k] as f64);
+            par::for_each_chunk_when(&mut c.cond[k], chunk, f.parallel(), |ci, out| {
+                let c0 = ci * chunk;
+                for line in c0 / n[0]..(c0 + out.len()) / n[0] {
+                    let (starts, count) = f.fine_lines(n, line);
+                    let row = &mut out[line * n[0] - c0..(line + 1) * n[0] - c0];
+                    for (i0, v) in row.iter_mut().enumerate() {
+                        let first = i0 * f.ratio[0];
+                        let last = (first + f.ratio[0]).min(f.n[0]);
+                        let mut s = 0.0;
+                        for &s0 in &starts[..count] {
+                            for fc in s0 + first..s0 + last {
+                                if out_bits[fc] >> k & 1 == 1 {
+                                    s += fcond[fc] / r;
+                                }
+                            }
+                        }
+                        *v = s;
+                    }
                 }
-            }
+            });
         }
         c.finish();
     }
