@@ -244,6 +244,24 @@ where
         .reduce(|| 0.0, f64::max)
 }
 
+/// The largest |x| over `a`, and at least 0, in parallel when `a` is large enough (a
+/// maximum, so the same whatever the order; NaN is passed over as `f64::max` passes it).
+pub fn max_abs(a: &[f64]) -> f64 {
+    let part = |c: &[f64]| c.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if a.len() < PAR_MIN {
+        return part(a);
+    }
+    a.par_chunks(CHUNK).map(part).reduce(|| 0.0, f64::max)
+}
+
+/// Whether any entry of `a` is below 0, in parallel when `a` is large enough.
+pub fn any_negative(a: &[f64]) -> bool {
+    if a.len() < PAR_MIN {
+        return a.iter().any(|&x| x < 0.0);
+    }
+    a.par_chunks(CHUNK).any(|c| c.iter().any(|&x| x < 0.0))
+}
+
 /// The part of [`dot`] that one chunk contributes (the same operations in the same order).
 #[inline]
 pub fn chunk_dot(a: &[f64], b: &[f64]) -> f64 {

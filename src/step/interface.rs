@@ -416,12 +416,7 @@ impl<const D: usize> Transport<'_, D> {
             max_courant: work
                 .cour
                 .iter()
-                .map(|ck| {
-                    ck.par_iter()
-                        .with_min_len(CHUNK)
-                        .fold(|| 0.0f64, |m, c| m.max(c.abs()))
-                        .reduce(|| 0.0, f64::max)
-                })
+                .map(|ck| crate::par::max_abs(ck))
                 .fold(0.0f64, f64::max),
             ..Default::default()
         };
@@ -485,9 +480,7 @@ impl<const D: usize> Transport<'_, D> {
             });
         }
         // round-off negatives are clipped and counted, in cell order where there are any
-        let negative = al
-            .iter()
-            .any(|a| a.par_iter().with_min_len(CHUNK).any(|&x| x < 0.0));
+        let negative = al.iter().any(|a| crate::par::any_negative(a));
         for c in (0..nc).filter(|_| negative) {
             for a in al.iter_mut() {
                 if a[c] < 0.0 {
@@ -922,9 +915,7 @@ pub fn reconcile<const D: usize>(
     }
     // round-off negatives (transfers of nearly all a cell holds) are clipped, and counted
     // (in cell order, where there are any)
-    let negative = al
-        .iter()
-        .any(|a| a.par_iter().with_min_len(CHUNK).any(|&x| x < 0.0));
+    let negative = al.iter().any(|a| crate::par::any_negative(a));
     for c in (0..nc).filter(|_| negative) {
         for m in 0..nm {
             if al[m][c] < 0.0 {
@@ -934,8 +925,25 @@ pub fn reconcile<const D: usize>(
         }
     }
     if rep.residual > tol {
-        // what is left: each cell's materials are rescaled in proportion to fill it
-        for c in 0..nc {
+        // what is left: each cell's materials are rescaled in proportion to fill it. The
+        // cells off by more than the tolerance are marked in parallel (in e), and rescaled
+        // in cell order (the defect's sums)
+        let alr = &*al;
+        let marked = crate::par::update_and_max(e, |ci, es| {
+            let mut any: f64 = 0.0;
+            for (j, ec) in es.iter_mut().enumerate() {
+                let c = ci * CHUNK + j;
+                let sum: f64 = (0..nm).map(|m| alr[m][c]).sum();
+                *ec = if (sum - free(c).max(0.0)).abs() <= tol {
+                    0.0
+                } else {
+                    1.0
+                };
+                any = any.max(*ec);
+            }
+            any
+        });
+        for c in (0..nc).filter(|&c| marked > 0.0 && e[c] > 0.0) {
             let fr = free(c).max(0.0);
             let sum: f64 = (0..nm).map(|m| al[m][c]).sum();
             if (sum - fr).abs() <= tol {

@@ -1842,10 +1842,7 @@ pub fn project<const D: usize>(
     // a divergence at the round-off of its own terms (|v| V / h per cell) has nothing to
     // project: the consistent operator's CG cannot reduce noise that lies in its null
     // space (it breaks down), and the compact one would only stir it
-    let vmax = v
-        .iter()
-        .flat_map(|vk| vk.iter())
-        .fold(0.0f64, |m, x| m.max(x.abs()));
+    let vmax = v.iter().map(|vk| par::max_abs(vk)).fold(0.0f64, f64::max);
     let terms = vmax * grid.vol / grid.h_min() * (grid.ncells as f64).sqrt();
     if par::dot(rhs, rhs).sqrt() <= ROUND_OFF * terms {
         dp.fill(0.0);
@@ -1888,11 +1885,13 @@ pub fn project<const D: usize>(
             grid.next_node(&mut ijk);
         }
     });
-    for (pc, d) in p.iter_mut().zip(dp.iter()) {
-        if *d != 0.0 {
-            *pc += d;
+    par::for_each_chunk(p, |ci, ps| {
+        for (pc, d) in ps.iter_mut().zip(&dp_r[ci * CHUNK..]) {
+            if *d != 0.0 {
+                *pc += d;
+            }
         }
-    }
+    });
     stats
 }
 
