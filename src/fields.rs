@@ -144,6 +144,11 @@ pub struct Work<const D: usize> {
     pub fcell: Vec<f64>,
     /// Per cell: bit 0 it holds deformable material, bit 1 it touches the shaft.
     pub cell_flag: Vec<u8>,
+    /// Each cell's viscous power, for the parallel assembly by rows (empty otherwise).
+    pub cell_power: Vec<f64>,
+    /// What the first row of each row block of the parallel 2D assembly adds to its lower
+    /// node row, kept until the block below has added its own (empty otherwise).
+    pub deferred: Vec<f64>,
     /// The one-pass assembly's viscous power per block of [`crate::par::CHUNK`] cells,
     /// added afterwards along the parallel path's tree.
     pub block_power: Vec<f64>,
@@ -170,6 +175,8 @@ impl<const D: usize> Work<D> {
             // sized by the parallel assembly when it first runs
             fcell: vec![],
             cell_flag: vec![],
+            cell_power: vec![],
+            deferred: vec![],
             block_power: Vec::with_capacity(grid.ncells.div_ceil(crate::par::CHUNK)),
             map_roles: vec![],
             map_ghosts: vec![],
@@ -178,7 +185,7 @@ impl<const D: usize> Work<D> {
 
     /// Bytes of the scratch that only the parallel force assembly allocates.
     pub fn parallel_bytes(&self) -> usize {
-        8 * self.fcell.len() + self.cell_flag.len()
+        8 * (self.fcell.len() + self.cell_power.len() + self.deferred.len()) + self.cell_flag.len()
     }
 
     /// Bytes allocated.
@@ -187,6 +194,8 @@ impl<const D: usize> Work<D> {
             + 2 * self.rho.len()
             + self.qtmp.len()
             + self.fcell.len()
+            + self.cell_power.len()
+            + self.deferred.len()
             + self.block_power.capacity())
             + self.kind.len() * 2
             + self.cell_flag.len()

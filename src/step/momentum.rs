@@ -8,7 +8,7 @@
 use crate::fields::{Fields, Work, FREE, SHAFT};
 use crate::grid::{Grid, MAX_NODES};
 use crate::material::{neo_hookean_dev, normalise_det, Law, Material};
-use crate::par::{Split, CHUNK};
+use crate::par::{SharedMut, Split, CHUNK};
 use crate::step::interface::EMPTY;
 use crate::step::walls::{self, WallEdges};
 
@@ -511,9 +511,165 @@ pub fn assemble<const D: usize>(
         mixture_mass_where_empty(grid, work);
         return sums;
     }
-    // in parallel: 1. each cell's density and forces into `fcell`
     work.fcell.resize(grid.ncells * per, 0.0);
     work.cell_flag.resize(grid.ncells, 0);
+    let rows = grid.n[D - 1];
+    if D == 2 && !grid.periodic[D - 1] && rows >= 2 * ROW_BLOCK {
+        // in parallel by blocks of whole cell rows, each scattering to its nodes as the
+        // one-pass loop does, in cell order. A node row between two blocks takes the
+        // lower block's last row first and then the upper block's first row, so the upper
+        // block keeps what its first row adds to its lower node row (`deferred`) and adds
+        // it once every block is done: each node sums its cells in increasing index, the
+        // one-pass loop's order, so the same bits
+        let n0 = grid.n[0];
+        let nblocks = (rows / ROW_BLOCK).min(MAX_ROW_BLOCKS);
+        let first_row = |b: usize| b * rows / nblocks;
+        // per deferred cell: its mass share, flag, pressure term, and the forces on its
+        // 2^(D-1) lower nodes
+        let half = nn / 2;
+        let rec = 3 + half * D;
+        work.deferred.resize(nblocks * n0 * rec, 0.0);
+        work.cell_power.resize(grid.ncells, 0.0);
+        work.mass.fill(0.0);
+        for f in work.f.iter_mut() {
+            f.fill(0.0);
+        }
+        {
+            let rho_on_free = rigid.on_free;
+            // the mass and the D force components
+            let mut nodal = [SharedMut(std::ptr::null_mut()); 4];
+            nodal[0] = SharedMut(work.mass.as_mut_ptr());
+            for (q, f) in nodal[1..].iter_mut().zip(work.f.iter_mut()) {
+                *q = SharedMut(f.as_mut_ptr());
+            }
+            let cells = Split::<f64, 4>::new(
+                [
+                    &mut work.rho[..],
+                    &mut work.rho_def[..],
+                    &mut work.cell_power[..],
+                ]
+                .into_iter(),
+                1,
+            );
+            let fcells = Split::<f64, 1>::new(std::iter::once(&mut work.fcell[..]), per);
+            let flags = Split::<u8, 1>::new(std::iter::once(&mut work.cell_flag[..]), 1);
+            let defer = Split::<f64, 1>::new(std::iter::once(&mut work.deferred[..]), n0 * rec);
+            let add = |q: usize, node: usize, x: f64| {
+                // SAFETY: a node row is written by one block at a time (phase 1: the
+                // block holding the cells below and above it, but the first rows' lower
+                // node rows, which phase 2 writes, one block each)
+                unsafe { nodal[q].write(node, nodal[q].read(node) + x) }
+            };
+            let pressure = |c: usize| fields.p[c] * grid.vol;
+            (0..nblocks).into_par_iter().for_each(|b| {
+                let (r0, r1) = (first_row(b), first_row(b + 1));
+                let (c0, len) = (r0 * n0, (r1 - r0) * n0);
+                // SAFETY: block b alone takes cells c0..c0 + len of the cell arrays and its
+                // own deferred records
+                let ([rho_o, rd_o, pw_o, _], [fc_o], [fl_o], [df]) = unsafe {
+                    (
+                        cells.block(c0, len),
+                        fcells.block(c0, len),
+                        flags.block(c0, len),
+                        defer.block(b, 1),
+                    )
+                };
+                let mut ijk = grid.cell_ijk(c0);
+                for j in 0..len {
+                    let c = c0 + j;
+                    let nodes = grid.cell_nodes(ijk);
+                    grid.next_cell(&mut ijk);
+                    let mut fa = [[0.0; D]; MAX_NODES];
+                    let (rho, rho_def, flag, pw) = one_cell(c, &nodes, &mut fa);
+                    (rho_o[j], rd_o[j], fl_o[j], pw_o[j]) = (rho, rho_def, flag, pw);
+                    if flag & 2 != 0 {
+                        for a in 0..nn {
+                            fc_o[j * per + a * D..j * per + (a + 1) * D].copy_from_slice(&fa[a]);
+                        }
+                    }
+                    let lump = if rho_on_free { rho } else { rho_def } * lumped;
+                    let pc = pressure(c);
+                    // the first row's lower nodes wait for phase 2
+                    let lower = if j < n0 {
+                        let r = &mut df[j * rec..(j + 1) * rec];
+                        r[0] = lump;
+                        r[1] = f64::from(flag);
+                        r[2] = pc;
+                        for a in 0..half {
+                            r[3 + a * D..3 + (a + 1) * D].copy_from_slice(&fa[a]);
+                        }
+                        half
+                    } else {
+                        0
+                    };
+                    for &node in &nodes[lower..nn] {
+                        add(0, node, lump);
+                    }
+                    if flag & 1 == 0 {
+                        continue;
+                    }
+                    for a in lower..nn {
+                        for i in 0..D {
+                            add(1 + i, nodes[a], fa[a][i]);
+                        }
+                    }
+                    if pc != 0.0 {
+                        for a in lower..nn {
+                            for i in 0..D {
+                                add(1 + i, nodes[a], pc * grid.dn_c[a][i]);
+                            }
+                        }
+                    }
+                }
+            });
+            // 2. each block's first row adds to its lower node row, in cell order
+            (0..nblocks).into_par_iter().for_each(|b| {
+                let r0 = first_row(b);
+                // SAFETY: block b alone reads its deferred records
+                let [df] = unsafe { defer.block(b, 1) };
+                let mut ijk = grid.cell_ijk(r0 * n0);
+                for j in 0..n0 {
+                    let nodes = grid.cell_nodes(ijk);
+                    grid.next_cell(&mut ijk);
+                    let r = &df[j * rec..(j + 1) * rec];
+                    let (lump, flag, pc) = (r[0], r[1] as u8, r[2]);
+                    for &node in &nodes[..half] {
+                        add(0, node, lump);
+                    }
+                    if flag & 1 == 0 {
+                        continue;
+                    }
+                    for a in 0..half {
+                        for i in 0..D {
+                            add(1 + i, nodes[a], r[3 + a * D + i]);
+                        }
+                    }
+                    if pc != 0.0 {
+                        for a in 0..half {
+                            for i in 0..D {
+                                add(1 + i, nodes[a], pc * grid.dn_c[a][i]);
+                            }
+                        }
+                    }
+                }
+            });
+        }
+        // the viscous power by blocks of CHUNK cells, each summed in cell order, then along
+        // the tree (the one-pass loop's bits)
+        let nchunks = grid.ncells.div_ceil(CHUNK);
+        work.block_power.resize(nchunks, 0.0);
+        let pw = &work.cell_power;
+        crate::par::for_each_chunk_of(&mut work.block_power, 1, |b, out| {
+            out[0] = pw[b * CHUNK..((b + 1) * CHUNK).min(pw.len())]
+                .iter()
+                .fold(0.0, |s, x| s + x);
+        });
+        sums.viscous_power = crate::par::tree_add(&work.block_power);
+        shaft_sums_in_order(grid, work, &shaft_sums, &mut sums);
+        mixture_mass_where_empty(grid, work);
+        return sums;
+    }
+    // in parallel: 1. each cell's density and forces into `fcell`
     {
         let (rho, rho_def) = (&mut work.rho, &mut work.rho_def);
         let (fcell, flag) = (&mut work.fcell, &mut work.cell_flag);
@@ -632,23 +788,36 @@ pub fn assemble<const D: usize>(
         });
     }
     // 3. the shaft sums
+    shaft_sums_in_order(grid, work, &shaft_sums, &mut sums);
+    mixture_mass_where_empty(grid, work);
+    sums
+}
+
+/// Cell rows a block of the parallel 2D assembly takes at least.
+const ROW_BLOCK: usize = 8;
+
+/// At most this many row blocks (each defers its first row).
+const MAX_ROW_BLOCKS: usize = 32;
+
+/// The shaft sums of the parallel assemblies, from the cells' forces in `work.fcell` (kept
+/// for the cells that touch the shaft), in cell order as the one-pass loop adds them.
+fn shaft_sums_in_order<const D: usize, S>(
+    grid: &Grid<D>,
+    work: &Work<D>,
+    shaft_sums: &S,
+    sums: &mut ShaftSums<D>,
+) where
+    S: Fn(usize, &[usize; MAX_NODES], f64, u8, &dyn Fn(usize, usize) -> f64, &mut ShaftSums<D>),
+{
+    let per = Grid::<D>::NODES * D;
     for c in 0..grid.ncells {
         let flag = work.cell_flag[c];
         if flag & 2 != 0 {
             let nodes = grid.cell_nodes(grid.cell_ijk(c));
             let fa = &work.fcell[c * per..(c + 1) * per];
-            shaft_sums(
-                c,
-                &nodes,
-                work.rho[c],
-                flag,
-                &|a, i| fa[a * D + i],
-                &mut sums,
-            );
+            shaft_sums(c, &nodes, work.rho[c], flag, &|a, i| fa[a * D + i], sums);
         }
     }
-    mixture_mass_where_empty(grid, work);
-    sums
 }
 
 /// A free node whose cells hold no deformable material (only where two rigid bodies
