@@ -526,6 +526,19 @@ mod job_tests {
                 let with_nan =
                     update_and_max(&mut neg, |ci, xs| if ci == 1 { f64::NAN } else { xs[0] });
                 assert_eq!(with_nan, 0.0, "{n}");
+                // max_abs and any_negative against their serial definitions, with the
+                // extreme and the one negative entry in the last chunk
+                let mut w: Vec<f64> = (0..n)
+                    .map(|i| 0.5 + 0.4 * (i as f64 * 0.37).sin())
+                    .collect();
+                w[n - 3] = -7.5;
+                w[5] = f64::NAN;
+                assert_eq!(max_abs(&w), 7.5, "{n}");
+                assert!(any_negative(&w), "{n}");
+                w[n - 3] = 0.25;
+                let serial = w.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+                assert_eq!(max_abs(&w).to_bits(), serial.to_bits(), "{n}");
+                assert!(!any_negative(&w), "{n}");
             }
         });
     }
