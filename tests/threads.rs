@@ -70,6 +70,32 @@ fn one_and_three_threads_give_the_same_bits() {
     }
 }
 
+/// The 2D force assembly by row blocks on a grid periodic in x (a row's last cell wraps
+/// to its first node), and the fill rule's transfers (`solver.reconcile_passes` above its
+/// default 0), give the same bits on one and three threads.
+#[test]
+fn periodic_rows_and_fill_transfers_give_the_same_bits() {
+    let cases: [(&str, Vec<String>); 2] = [
+        ("couette-sandwich", vec![format!("grid.cells={CELLS}")]),
+        (
+            "bush-model1",
+            vec![
+                format!("grid.cells={CELLS}"),
+                "solver.reconcile_passes=2".to_string(),
+            ],
+        ),
+    ];
+    for (scene, sets) in cases {
+        let a = run_with(scene, &sets, 1);
+        let b = run_with(scene, &sets, 3);
+        assert!(
+            a.0 == b.0 && a.1 == b.1 && a.2 == b.2 && a.3 == b.3 && a.4 == b.4 && a.5 == b.5,
+            "{scene}"
+        );
+        assert!(a.0.iter().any(|&v| v != 0.0), "{scene}: the fluid moves");
+    }
+}
+
 /// 3D slabs one and three cells thick (periodic in z): with one cell a cell holds a node
 /// at two corners, and the parallel gather must still add its terms in the scatter's
 /// order (it did not: stress and pressure terms interleaved).

@@ -453,7 +453,9 @@ impl<const D: usize> Transport<'_, D> {
         if D % 2 == 1 {
             // an odd number of sweeps ends in the spare arrays
             for (car, s) in carried.iter_mut().zip(&spare) {
-                car.b.copy_from_slice(s);
+                crate::par::for_each_item_block(car.b, per, |c0, out| {
+                    out.copy_from_slice(&s[c0 * per..c0 * per + out.len()]);
+                });
             }
         }
         work.spare = spare;
@@ -480,13 +482,14 @@ impl<const D: usize> Transport<'_, D> {
             });
         }
         // round-off negatives are clipped and counted, in cell order where there are any
-        let negative = al.iter().any(|a| crate::par::any_negative(a));
-        for c in (0..nc).filter(|_| negative) {
-            for a in al.iter_mut() {
-                if a[c] < 0.0 {
-                    rep.clipped += 1;
-                    rep.clip_volume -= a[c];
-                    a[c] = 0.0;
+        if al.iter().any(|a| crate::par::any_negative(a)) {
+            for c in 0..nc {
+                for a in al.iter_mut() {
+                    if a[c] < 0.0 {
+                        rep.clipped += 1;
+                        rep.clip_volume -= a[c];
+                        a[c] = 0.0;
+                    }
                 }
             }
         }

@@ -323,11 +323,13 @@ pub struct ShaftSums<const D: usize> {
 /// after the projection).
 ///
 /// On one thread or a small grid, one pass: each cell scatters its mass and forces to
-/// its nodes. Otherwise three passes, the first two in parallel: each cell's density and
-/// the forces on its nodes (into `work.fcell`); each node gathers its cells' mass and
-/// forces in increasing cell order; the shaft sums over the cells that touch the shaft,
-/// in cell order. Every sum is taken in the order of the one-pass cell loop, so the
-/// result is the same bits for any thread count.
+/// its nodes. Otherwise, in 2D with at least 16 rows not periodic along y, blocks of
+/// rows scatter in parallel, each block's first row adding to its lower node row after
+/// every block is done with its own rows; else three passes, the first two in parallel:
+/// each cell's density and the forces on its nodes (into `work.fcell`); each node gathers
+/// its cells' mass and forces in increasing cell order. Then the shaft sums over the
+/// cells that touch the shaft, in cell order. Every sum is taken in the order of the
+/// one-pass cell loop, so the result is the same bits for any thread count.
 #[allow(clippy::too_many_arguments)] // the state, read-only, the scratch and two settings
 pub fn assemble<const D: usize>(
     grid: &Grid<D>,
@@ -555,9 +557,8 @@ pub fn assemble<const D: usize>(
             let flags = Split::<u8, 1>::new(std::iter::once(&mut work.cell_flag[..]), 1);
             let defer = Split::<f64, 1>::new(std::iter::once(&mut work.deferred[..]), n0 * rec);
             let add = |q: usize, node: usize, x: f64| {
-                // SAFETY: a node row is written by one block at a time (phase 1: the
-                // block holding the cells below and above it, but the first rows' lower
-                // node rows, which phase 2 writes, one block each)
+                // SAFETY: in phase 1 block b writes node rows r0 + 1 ..= r1 only, in
+                // phase 2 node row r0 only: no node is written by two blocks at once
                 unsafe { nodal[q].write(node, nodal[q].read(node) + x) }
             };
             let pressure = |c: usize| fields.p[c] * grid.vol;
@@ -587,7 +588,7 @@ pub fn assemble<const D: usize>(
                             fc_o[j * per + a * D..j * per + (a + 1) * D].copy_from_slice(&fa[a]);
                         }
                     }
-                    let lump = if rho_on_free { rho } else { rho_def } * lumped;
+                    let lump = (if rho_on_free { rho } else { rho_def }) * lumped;
                     let pc = pressure(c);
                     // the first row's lower nodes wait for phase 2
                     let lower = if j < n0 {
@@ -659,7 +660,8 @@ pub fn assemble<const D: usize>(
         let nchunks = grid.ncells.div_ceil(CHUNK);
         work.block_power.resize(nchunks, 0.0);
         let pw = &work.cell_power;
-        crate::par::for_each_chunk_of(&mut work.block_power, 1, |b, out| {
+        let parallel = grid.ncells >= crate::par::PAR_MIN;
+        crate::par::for_each_chunk_when(&mut work.block_power, 1, parallel, |b, out| {
             out[0] = pw[b * CHUNK..((b + 1) * CHUNK).min(pw.len())]
                 .iter()
                 .fold(0.0, |s, x| s + x);

@@ -231,9 +231,10 @@ impl<const D: usize> Level<D> {
         }
     }
 
-    /// Chunks of whole lines for the parallel kernels: about a quarter of the level, at
-    /// most [`CHUNK`] cells and at least [`LEVEL_CHUNK_MIN`], so that a coarse level above
-    /// [`LEVEL_PAR_MIN`] splits over two threads too. (No kernel of a V-cycle sums over
+    /// Chunks of whole lines for the parallel kernels: about a quarter of the level,
+    /// between [`LEVEL_CHUNK_MIN`] and [`CHUNK`] cells rounded down to whole lines (at
+    /// least one), so that a coarse level above [`LEVEL_PAR_MIN`] splits over two threads
+    /// too. (No kernel of a V-cycle sums over
     /// cells, so the chunks change no bit of its result.)
     fn line_chunk(&self) -> usize {
         let target = (self.ncells / 4).clamp(LEVEL_CHUNK_MIN, CHUNK);
