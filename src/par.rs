@@ -441,6 +441,14 @@ where
 mod job_tests {
     use super::*;
 
+    /// A pool of two threads for the tests of the parallel paths.
+    fn two_threads() -> rayon::ThreadPool {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap()
+    }
+
     #[test]
     fn jobs_run_side_by_side_and_come_back_in_order() {
         let t0 = std::time::Instant::now();
@@ -459,10 +467,7 @@ mod job_tests {
     /// two threads.
     #[test]
     fn fused_update_and_dot_match_dot() {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap();
+        let pool = two_threads();
         pool.install(|| {
             for n in [3 * CHUNK + 17, PAR_MIN + 1234] {
                 let x0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin()).collect();
@@ -500,10 +505,7 @@ mod job_tests {
     /// a running `f64::max` does.
     #[test]
     fn update_and_max_matches_a_running_maximum() {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap();
+        let pool = two_threads();
         pool.install(|| {
             for n in [3 * CHUNK + 17, PAR_MIN + 1234] {
                 let v: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() - 0.9).collect();
@@ -547,10 +549,7 @@ mod job_tests {
     /// threads, and differs from adding them left to right (so the test can tell).
     #[test]
     fn tree_add_matches_tree_sum() {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap();
+        let pool = two_threads();
         let mut differs = false;
         for n in 1..40 {
             let parts: Vec<f64> = (0..n)
