@@ -833,8 +833,10 @@ impl<const D: usize> Sim<D> {
                 self.apply_constraints(tm, km.v);
                 if on {
                     // the predicted velocity, for the projection's loss
-                    for k in 0..D {
-                        self.work.vtmp[k].copy_from_slice(&self.fields.v[k]);
+                    for (t, v) in self.work.vtmp.iter_mut().zip(&self.fields.v) {
+                        crate::par::for_each_chunk(t, |ci, out| {
+                            out.copy_from_slice(&v[ci * crate::par::CHUNK..][..out.len()]);
+                        });
                     }
                 }
             }

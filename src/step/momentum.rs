@@ -532,9 +532,8 @@ pub fn assemble<const D: usize>(
         let rec = 3 + half * D;
         work.deferred.resize(nblocks * n0 * rec, 0.0);
         work.cell_power.resize(grid.ncells, 0.0);
-        work.mass.fill(0.0);
-        for f in work.f.iter_mut() {
-            f.fill(0.0);
+        for a in std::iter::once(&mut work.mass).chain(work.f.iter_mut()) {
+            crate::par::for_each_chunk(a, |_, out| out.fill(0.0));
         }
         {
             let rho_on_free = rigid.on_free;
@@ -828,12 +827,16 @@ fn shaft_sums_in_order<const D: usize, S>(
 /// the one [`cut_cell_step`] computes from the same mixture.
 fn mixture_mass_where_empty<const D: usize>(grid: &Grid<D>, work: &mut Work<D>) {
     let lumped = grid.vol / Grid::<D>::NODES as f64;
-    for a in 0..grid.nnodes {
-        if work.mass[a] == 0.0 && work.kind[a] == FREE {
-            let (cells, count) = grid.node_cells(grid.node_ijk(a));
-            work.mass[a] = cells[..count].iter().map(|&c| work.rho[c] * lumped).sum();
+    let (rho, kind) = (&work.rho, &work.kind);
+    crate::par::for_each_chunk(&mut work.mass, |ci, out| {
+        for (j, m) in out.iter_mut().enumerate() {
+            let a = ci * CHUNK + j;
+            if *m == 0.0 && kind[a] == FREE {
+                let (cells, count) = grid.node_cells(grid.node_ijk(a));
+                *m = cells[..count].iter().map(|&c| rho[c] * lumped).sum();
+            }
         }
-    }
+    });
 }
 
 /// v* = v + dt M^-1 f on free nodes.
