@@ -516,7 +516,11 @@ impl<const D: usize> Transport<'_, D> {
         let ns = Grid::<D>::SYM;
         let per = ng * ns;
         let ncar = mats.len();
-        let blocks = nc.div_ceil(CHUNK);
+        // work blocks of a quarter CHUNK: nothing here sums floats over cells (the update's
+        // counts are integers), so the blocks change no bit, and the cells with PLIC
+        // planes and higher-order B fluxes, which lie in a band, spread over more of them
+        let bsize = CHUNK / 4;
+        let blocks = nc.div_ceil(bsize);
         let walk = Walk::new(grid);
         // tvd or quickest: face values above first order (quickest falls back to tvd's)
         let higher = self.scheme != Scheme::Upwind;
@@ -535,14 +539,14 @@ impl<const D: usize> Transport<'_, D> {
             let fsplit = Split::<f64, 2>::new(work.flux.iter_mut().map(|f| &mut f[..]), 1);
             let qsplit = Split::<f64, 2>::new(work.qflux.iter_mut().map(|q| &mut q[..]), per);
             let run = |blk: usize| {
-                let c0 = blk * CHUNK;
-                let cells = CHUNK.min(nc - c0);
+                let c0 = blk * bsize;
+                let cells = bsize.min(nc - c0);
                 // SAFETY: block blk alone takes cells c0..c0 + cells of the flux arrays,
                 // which nothing else reads or writes meanwhile
                 let (fo, mut qo) = unsafe { (fsplit.block(c0, cells), qsplit.block(c0, cells)) };
                 let qo = &mut qo[..ncar];
                 let mut ijk = grid.cell_ijk(c0);
-                for c in c0..(c0 + CHUNK).min(nc) {
+                for c in c0..c0 + cells {
                     let s = cour[c];
                     let nb = walk.neighbour(&ijk, c, k, 1);
                     let (Some(cp), true) = (nb, s != 0.0) else {
@@ -661,15 +665,15 @@ impl<const D: usize> Transport<'_, D> {
             let asplit = Split::<f64, 2>::new(al.iter_mut().map(|a| &mut a[..]), 1);
             let bsplit = Split::<f64, 2>::new(dst.iter_mut().map(|b| &mut b[..]), per);
             let run = |blk: usize| -> (u64, u64) {
-                let c0 = blk * CHUNK;
-                let cells = CHUNK.min(nc - c0);
+                let c0 = blk * bsize;
+                let cells = bsize.min(nc - c0);
                 // SAFETY: block blk alone takes cells c0..c0 + cells of the fractions and
                 // of the carried B, which nothing else reads or writes meanwhile
                 let (ao, mut bo) = unsafe { (asplit.block(c0, cells), bsplit.block(c0, cells)) };
                 let bo = &mut bo[..ncar];
                 let mut counts = (0u64, 0u64);
                 let mut ijk = grid.cell_ijk(c0);
-                for c in c0..(c0 + CHUNK).min(nc) {
+                for c in c0..c0 + cells {
                     let cm = walk.neighbour(&ijk, c, k, -1);
                     let sm = cm.map_or(0.0, |n| cour[n]);
                     let dil = cour[c] - sm;
