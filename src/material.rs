@@ -186,7 +186,8 @@ mod tests {
     use super::*;
 
     /// The inverse cube root agrees with 1 / cbrt to a few units of the last place on
-    /// both sides of each branch's bound, and det B is 1 to round-off after it.
+    /// both sides of each branch's bound (det B = 1 after `normalise_det` is checked in
+    /// `dev_is_traceless_and_det_normalised`).
     #[test]
     fn inverse_cube_root_within_a_few_ulp() {
         let mut worst: f64 = 0.0;

@@ -836,6 +836,19 @@ pub fn reconcile<const D: usize>(
     }
     let kappa = 1.0 / (4.0 * D as f64);
     let mut rep = ReconcileReport::default();
+    // what cell c holds of the deformable materials
+    let held = |al: &[Vec<f64>], c: usize| -> f64 { (0..nm).map(|m| al[m][c]).sum() };
+    // e[c] = value(c) for every cell, in parallel, and the largest |e|
+    fn fill(e: &mut [f64], value: impl Fn(usize) -> f64 + Sync) -> f64 {
+        crate::par::update_and_max(e, |ci, es| {
+            let mut m: f64 = 0.0;
+            for (j, ec) in es.iter_mut().enumerate() {
+                *ec = value(ci * CHUNK + j);
+                m = m.max(ec.abs());
+            }
+            m
+        })
+    }
     // what cell c (multi-index ijk) sends across its + face along k, with mismatches e
     let transfer = |c: usize, ijk: [usize; D], k: usize, e: &[f64], al: &[Vec<f64>]| -> f64 {
         let Some(n) = grid.cell_neighbour(ijk, k, 1) else {
@@ -849,10 +862,7 @@ pub fn reconcile<const D: usize>(
             (false, false) => 0.0,
         };
         // a sender gives at most 1/(2D) of what it holds per face
-        let (sc, sn): (f64, f64) = (
-            (0..nm).map(|m| al[m][c]).sum(),
-            (0..nm).map(|m| al[m][n]).sum(),
-        );
+        let (sc, sn) = (held(al, c), held(al, n));
         let cap = 1.0 / (2.0 * D as f64);
         if raw > 0.0 {
             raw.min(cap * sc)
@@ -865,16 +875,7 @@ pub fn reconcile<const D: usize>(
     // in order, as each one reads the composition the ones before left
     loop {
         let alr = &*al;
-        let emax = crate::par::update_and_max(e, |ci, es| {
-            let mut m: f64 = 0.0;
-            for (j, ec) in es.iter_mut().enumerate() {
-                let c = ci * CHUNK + j;
-                let s: f64 = (0..nm).map(|m| alr[m][c]).sum();
-                *ec = s - free(c);
-                m = m.max(ec.abs());
-            }
-            m
-        });
+        let emax = fill(e, |c| held(alr, c) - free(c));
         rep.residual = emax;
         if emax <= tol || rep.passes >= max_passes {
             break;
@@ -905,7 +906,7 @@ pub fn reconcile<const D: usize>(
                     .cell_neighbour(ijk, k, 1)
                     .expect("transfer only across faces");
                 let (from, to, amt) = if tr > 0.0 { (c, n, tr) } else { (n, c, -tr) };
-                let s: f64 = (0..nm).map(|m| al[m][from]).sum();
+                let s = held(al, from);
                 if s <= 0.0 {
                     continue;
                 }
@@ -922,12 +923,13 @@ pub fn reconcile<const D: usize>(
     }
     // round-off negatives (transfers of nearly all a cell holds) are clipped, and counted
     // (in cell order, where there are any)
-    let negative = al.iter().any(|a| crate::par::any_negative(a));
-    for c in (0..nc).filter(|_| negative) {
-        for m in 0..nm {
-            if al[m][c] < 0.0 {
-                rep.defect[m] -= al[m][c];
-                al[m][c] = 0.0;
+    if al.iter().any(|a| crate::par::any_negative(a)) {
+        for c in 0..nc {
+            for m in 0..nm {
+                if al[m][c] < 0.0 {
+                    rep.defect[m] -= al[m][c];
+                    al[m][c] = 0.0;
+                }
             }
         }
     }
@@ -936,26 +938,12 @@ pub fn reconcile<const D: usize>(
         // cells off by more than the tolerance are marked in parallel (in e), and rescaled
         // in cell order (the defect's sums)
         let alr = &*al;
-        let marked = crate::par::update_and_max(e, |ci, es| {
-            let mut any: f64 = 0.0;
-            for (j, ec) in es.iter_mut().enumerate() {
-                let c = ci * CHUNK + j;
-                let sum: f64 = (0..nm).map(|m| alr[m][c]).sum();
-                *ec = if (sum - free(c).max(0.0)).abs() <= tol {
-                    0.0
-                } else {
-                    1.0
-                };
-                any = any.max(*ec);
-            }
-            any
-        });
+        let off = |c: usize| (held(alr, c) - free(c).max(0.0)).abs() > tol;
+        let marked = fill(e, |c| if off(c) { 1.0 } else { 0.0 });
+        // (a cell's own rescale is the only change before its turn, so the marks hold)
         for c in (0..nc).filter(|&c| marked > 0.0 && e[c] > 0.0) {
             let fr = free(c).max(0.0);
-            let sum: f64 = (0..nm).map(|m| al[m][c]).sum();
-            if (sum - fr).abs() <= tol {
-                continue;
-            }
+            let sum = held(al, c);
             for m in 0..nm {
                 let new = if sum > EMPTY {
                     al[m][c] * fr / sum

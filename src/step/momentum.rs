@@ -561,6 +561,33 @@ pub fn assemble<const D: usize>(
                 unsafe { nodal[q].write(node, nodal[q].read(node) + x) }
             };
             let pressure = |c: usize| fields.p[c] * grid.vol;
+            // one cell's mass, forces `fa` and pressure term `pc` on its corners `corners`,
+            // in the one-pass loop's order
+            let scatter = |nodes: &[usize; MAX_NODES],
+                           corners: std::ops::Range<usize>,
+                           lump: f64,
+                           flag: u8,
+                           pc: f64,
+                           fa: &[[f64; D]; MAX_NODES]| {
+                for &node in &nodes[corners.clone()] {
+                    add(0, node, lump);
+                }
+                if flag & 1 == 0 {
+                    return;
+                }
+                for a in corners.clone() {
+                    for i in 0..D {
+                        add(1 + i, nodes[a], fa[a][i]);
+                    }
+                }
+                if pc != 0.0 {
+                    for a in corners {
+                        for i in 0..D {
+                            add(1 + i, nodes[a], pc * grid.dn_c[a][i]);
+                        }
+                    }
+                }
+            };
             (0..nblocks).into_par_iter().for_each(|b| {
                 let (r0, r1) = (first_row(b), first_row(b + 1));
                 let (c0, len) = (r0 * n0, (r1 - r0) * n0);
@@ -602,24 +629,7 @@ pub fn assemble<const D: usize>(
                     } else {
                         0
                     };
-                    for &node in &nodes[lower..nn] {
-                        add(0, node, lump);
-                    }
-                    if flag & 1 == 0 {
-                        continue;
-                    }
-                    for a in lower..nn {
-                        for i in 0..D {
-                            add(1 + i, nodes[a], fa[a][i]);
-                        }
-                    }
-                    if pc != 0.0 {
-                        for a in lower..nn {
-                            for i in 0..D {
-                                add(1 + i, nodes[a], pc * grid.dn_c[a][i]);
-                            }
-                        }
-                    }
+                    scatter(&nodes, lower..nn, lump, flag, pc, &fa);
                 }
             });
             // 2. each block's first row adds to its lower node row, in cell order
@@ -632,25 +642,11 @@ pub fn assemble<const D: usize>(
                     let nodes = grid.cell_nodes(ijk);
                     grid.next_cell(&mut ijk);
                     let r = &df[j * rec..(j + 1) * rec];
-                    let (lump, flag, pc) = (r[0], r[1] as u8, r[2]);
-                    for &node in &nodes[..half] {
-                        add(0, node, lump);
+                    let mut fa = [[0.0; D]; MAX_NODES];
+                    for (a, f) in fa.iter_mut().enumerate().take(half) {
+                        f.copy_from_slice(&r[3 + a * D..3 + (a + 1) * D]);
                     }
-                    if flag & 1 == 0 {
-                        continue;
-                    }
-                    for a in 0..half {
-                        for i in 0..D {
-                            add(1 + i, nodes[a], r[3 + a * D + i]);
-                        }
-                    }
-                    if pc != 0.0 {
-                        for a in 0..half {
-                            for i in 0..D {
-                                add(1 + i, nodes[a], pc * grid.dn_c[a][i]);
-                            }
-                        }
-                    }
+                    scatter(&nodes, 0..half, r[0], r[1] as u8, r[2], &fa);
                 }
             });
         }

@@ -234,8 +234,8 @@ impl<const D: usize> Level<D> {
     /// Chunks of whole lines for the parallel kernels: about a quarter of the level,
     /// between [`LEVEL_CHUNK_MIN`] and [`CHUNK`] cells rounded down to whole lines (at
     /// least one), so that a coarse level above [`LEVEL_PAR_MIN`] splits over two threads
-    /// too. (No kernel of a V-cycle sums over
-    /// cells, so the chunks change no bit of its result.)
+    /// too. (No kernel of a V-cycle sums over cells, so the chunks change no bit of its
+    /// result.)
     fn line_chunk(&self) -> usize {
         let target = (self.ncells / 4).clamp(LEVEL_CHUNK_MIN, CHUNK);
         (target / self.n[0]).max(1) * self.n[0]
@@ -2461,18 +2461,11 @@ mod tests {
             "{with:?} {without:?}"
         );
         assert!(with[2] < 1000, "{with:?}");
-        // least-squares slope of log(count) against log(N) over the three slabs
+        // least-squares slope of log(count) against log(N) over the three slabs (the
+        // verification's fitted order, whose sign is that of a falling error)
         let slope = |c: &[u32]| {
-            let pts: Vec<(f64, f64)> = [16.0f64, 32.0, 48.0]
-                .iter()
-                .zip(c)
-                .map(|(&n, &k)| (n.ln(), (k as f64).ln()))
-                .collect();
-            let mx = pts.iter().map(|p| p.0).sum::<f64>() / 3.0;
-            let my = pts.iter().map(|p| p.1).sum::<f64>() / 3.0;
-            let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-            let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-            sxy / sxx
+            let counts: Vec<f64> = c.iter().map(|&k| f64::from(k)).collect();
+            -crate::verify::fitted_order_over(&[16, 32, 48], &counts)
         };
         let (sq, one, full) = (
             slope(&with[..3]),
