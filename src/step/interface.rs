@@ -118,11 +118,13 @@ pub struct TransportReport {
 pub struct InterfaceWork {
     /// Face Courant numbers per axis: `u dt / h_k` on the + face of each cell.
     pub cour: Vec<Vec<f64>>,
-    flux: Vec<Vec<f64>>,
-    qflux: Vec<Vec<f64>>,
     cind: Vec<Vec<f64>>,
     /// A second buffer per carried B: the sweeps write B to it and back in turn.
     spare: Vec<Vec<f64>>,
+    /// The same per deformable material's fraction.
+    aspare: Vec<Vec<f64>>,
+    /// Each sweep task's face fluxes of three layers ([`Transport::sweep`]).
+    faces: Vec<f64>,
     /// Fractions of the one deformable material when it is not stored (the free volume).
     pub vol: Vec<f64>,
 }
@@ -132,10 +134,10 @@ impl InterfaceWork {
     pub fn bytes(&self) -> usize {
         let s = |v: &Vec<Vec<f64>>| v.iter().map(|x| x.len()).sum::<usize>();
         8 * (s(&self.cour)
-            + s(&self.flux)
-            + s(&self.qflux)
             + s(&self.cind)
             + s(&self.spare)
+            + s(&self.aspare)
+            + self.faces.len()
             + self.vol.len())
     }
 }
@@ -304,6 +306,13 @@ fn limited_flux<const D: usize>(
 /// (the quickest scheme's third-order stencil needs three such cells).
 const FULL: f64 = 1.0 - 1e-9;
 
+/// About this many cells make one group of lines of a sweep ([`Transport::sweep`]).
+const GROUP_CELLS: usize = 2048;
+
+/// The fewest cells of a layer in a group of lines across the fastest axis (a run of
+/// consecutive cells in memory).
+const MIN_RUN: usize = 8;
+
 /// The third-order B flux of a face, `qf = sf B_f` with Leonard's QUICKEST face value
 /// `B_f = (B_d + B_a)/2 - nu/2 (B_a - B_d) - (1 - nu^2)/6 (B_a - 2 B_d + B_u)` per
 /// component (unlimited).
@@ -388,6 +397,18 @@ impl<const D: usize> Transport<'_, D> {
         carried: &mut [Carried],
         work: &mut InterfaceWork,
     ) -> TransportReport {
+        self.run_walking(al, carried, work, D == 3)
+    }
+
+    /// [`Transport::run`], its sweeps walking the layers ([`SweepCx::layer_walk`]) or
+    /// in two passes ([`SweepCx::two_passes`]): the same bits either way.
+    fn run_walking(
+        &self,
+        al: &mut [&mut [f64]],
+        carried: &mut [Carried],
+        work: &mut InterfaceWork,
+        layers: bool,
+    ) -> TransportReport {
         let grid = self.grid;
         let nm = al.len();
         assert!(
@@ -396,10 +417,8 @@ impl<const D: usize> Transport<'_, D> {
         );
         let nc = grid.ncells;
         let per = Grid::<D>::GPS * Grid::<D>::SYM;
-        work.flux.resize(nm, vec![]);
         work.cind.resize(nm, vec![]);
         for m in 0..nm {
-            work.flux[m].resize(nc, 0.0);
             work.cind[m].resize(nc, 0.0);
             let a = &*al[m];
             crate::par::for_each_chunk(&mut work.cind[m], |ci, out| {
@@ -407,10 +426,6 @@ impl<const D: usize> Transport<'_, D> {
                     *x = if a[ci * CHUNK + j] > 0.5 { 1.0 } else { 0.0 };
                 }
             });
-        }
-        work.qflux.resize(carried.len(), vec![]);
-        for q in work.qflux.iter_mut() {
-            q.resize(nc * per, 0.0);
         }
         let mut rep = TransportReport {
             max_courant: work
@@ -420,34 +435,51 @@ impl<const D: usize> Transport<'_, D> {
                 .fold(0.0f64, f64::max),
             ..Default::default()
         };
-        // B moves between the carried arrays and spare ones: even sweeps read the carried
-        // B and write the spare, odd sweeps the other way (no copy of the old values)
+        // the fractions and B move between the state's arrays and spare ones: even sweeps
+        // read the state and write the spares, odd sweeps the other way (no copy of the
+        // old values)
         let ncar = carried.len();
         let mut spare = std::mem::take(&mut work.spare);
         spare.resize(ncar, vec![]);
         for (s, car) in spare.iter_mut().zip(carried.iter()) {
             s.resize(car.b.len(), 0.0);
         }
+        let mut aspare = std::mem::take(&mut work.aspare);
+        aspare.resize(nm, vec![]);
+        for s in aspare.iter_mut() {
+            s.resize(nc, 0.0);
+        }
         let mats: [usize; 2] = std::array::from_fn(|i| carried.get(i).map_or(0, |c| c.material));
         for i in 0..D {
             let k = if self.reverse { D - 1 - i } else { i };
-            let mut src: [&[f64]; 2] = [&[], &[]];
-            let mut dst: [&mut [f64]; 2] = [&mut [], &mut []];
+            let mut bsrc: [&[f64]; 2] = [&[], &[]];
+            let mut bdst: [&mut [f64]; 2] = [&mut [], &mut []];
             for (ci, (car, s)) in carried.iter_mut().zip(spare.iter_mut()).enumerate() {
                 if i % 2 == 0 {
-                    (src[ci], dst[ci]) = (&*car.b, &mut s[..]);
+                    (bsrc[ci], bdst[ci]) = (&*car.b, &mut s[..]);
                 } else {
-                    (src[ci], dst[ci]) = (&s[..], &mut *car.b);
+                    (bsrc[ci], bdst[ci]) = (&s[..], &mut *car.b);
+                }
+            }
+            let mut asrc: [&[f64]; 2] = [&[], &[]];
+            let mut adst: [&mut [f64]; 2] = [&mut [], &mut []];
+            for (m, (a, s)) in al.iter_mut().zip(aspare.iter_mut()).enumerate() {
+                if i % 2 == 0 {
+                    (asrc[m], adst[m]) = (&**a, &mut s[..]);
+                } else {
+                    (asrc[m], adst[m]) = (&s[..], &mut **a);
                 }
             }
             self.sweep(
                 k,
-                al,
+                &asrc[..nm],
+                &mut adst[..nm],
                 &mats[..ncar],
-                &src[..ncar],
-                &mut dst[..ncar],
+                &bsrc[..ncar],
+                &mut bdst[..ncar],
                 work,
                 &mut rep,
+                layers,
             );
         }
         if D % 2 == 1 {
@@ -457,8 +489,14 @@ impl<const D: usize> Transport<'_, D> {
                     out.copy_from_slice(&s[c0 * per..c0 * per + out.len()]);
                 });
             }
+            for (a, s) in al.iter_mut().zip(&aspare) {
+                crate::par::for_each_chunk(a, |ci, out| {
+                    out.copy_from_slice(&s[ci * CHUNK..ci * CHUNK + out.len()]);
+                });
+            }
         }
         work.spare = spare;
+        work.aspare = aspare;
         // take the dilatation terms off again: pure flux form, conservative (each cell on
         // its own, in parallel; a cell is at most one material's)
         let walk = Walk::new(grid);
@@ -496,251 +534,485 @@ impl<const D: usize> Transport<'_, D> {
         rep
     }
 
-    /// One direction's sweep: the fractions `al` in place, and each carried B (of
-    /// material `mats[i]`) from `src[i]` into `dst[i]`, every cell written.
+    /// One direction's sweep: the fractions from `asrc` into `adst`, and each carried B
+    /// (of material `mats[i]`) from `bsrc[i]` into `bdst[i]`, every cell written. Each
+    /// face's fluxes are computed once ([`SweepCx::face`]) and each cell updated from its
+    /// two faces ([`SweepCx::update`]), in a walk along the axis (`layers`) or in two
+    /// passes over the grid.
     #[allow(clippy::too_many_arguments)]
     fn sweep(
         &self,
         k: usize,
-        al: &mut [&mut [f64]],
+        asrc: &[&[f64]],
+        adst: &mut [&mut [f64]],
         mats: &[usize],
-        src: &[&[f64]],
-        dst: &mut [&mut [f64]],
+        bsrc: &[&[f64]],
+        bdst: &mut [&mut [f64]],
         work: &mut InterfaceWork,
         rep: &mut TransportReport,
+        layers: bool,
     ) {
         let grid = self.grid;
-        let nm = al.len();
+        let nm = asrc.len();
         let nc = grid.ncells;
         let ng = Grid::<D>::GPS;
         let ns = Grid::<D>::SYM;
         let per = ng * ns;
         let ncar = mats.len();
-        // work blocks of a quarter CHUNK: nothing here sums floats over cells (the update's
-        // counts are integers), so the blocks change no bit, and the cells with PLIC
-        // planes and higher-order B fluxes, which lie in a band, spread over more of them
-        let bsize = CHUNK / 4;
-        let blocks = nc.div_ceil(bsize);
         let walk = Walk::new(grid);
         // tvd or quickest: face values above first order (quickest falls back to tvd's)
         let higher = self.scheme != Scheme::Upwind;
         let third = self.scheme == Scheme::Quickest;
         let cell_area = grid.h[0] * grid.h[1];
-        // 1. fluxes through the + face of every cell, in blocks of cells that each write
-        //    their own cells' fluxes (in parallel on large grids)
-        {
-            let cour = &work.cour[k];
-            let alr: [&[f64]; 2] = std::array::from_fn(|m| al.get(m).map_or(&[][..], |a| &**a));
-            let cars: [CarriedRef; 2] = std::array::from_fn(|i| CarriedRef {
-                material: mats.get(i).copied().unwrap_or(0),
-                b: src.get(i).copied().unwrap_or(&[]),
-            });
-            let (alr, cars) = (&alr[..nm], &cars[..ncar]);
-            let fsplit = Split::<f64, 2>::new(work.flux.iter_mut().map(|f| &mut f[..]), 1);
-            let qsplit = Split::<f64, 2>::new(work.qflux.iter_mut().map(|q| &mut q[..]), per);
-            let run = |blk: usize| {
-                let c0 = blk * bsize;
-                let cells = bsize.min(nc - c0);
-                // SAFETY: block blk alone takes cells c0..c0 + cells of the flux arrays,
-                // which nothing else reads or writes meanwhile
-                let (fo, mut qo) = unsafe { (fsplit.block(c0, cells), qsplit.block(c0, cells)) };
-                let qo = &mut qo[..ncar];
-                let mut ijk = grid.cell_ijk(c0);
-                for c in c0..c0 + cells {
-                    let s = cour[c];
-                    let nb = walk.neighbour(&ijk, c, k, 1);
-                    let (Some(cp), true) = (nb, s != 0.0) else {
-                        for m in 0..nm {
-                            fo[m][c - c0] = 0.0;
-                        }
-                        for q in qo.iter_mut() {
-                            q[(c - c0) * per..(c - c0 + 1) * per].fill(0.0);
-                        }
+        let cour = &work.cour[k];
+        let cind = &work.cind;
+        let cars: [CarriedRef; 2] = std::array::from_fn(|i| CarriedRef {
+            material: mats.get(i).copied().unwrap_or(0),
+            b: bsrc.get(i).copied().unwrap_or(&[]),
+        });
+        let cars = &cars[..ncar];
+        let cx = SweepCx {
+            grid,
+            rigid_frac: self.rigid_frac,
+            rigid: self.rigid,
+            walk,
+            k,
+            cour,
+            cind,
+            asrc,
+            bsrc,
+            mats,
+            cars,
+            nm,
+            ncar,
+            per,
+            higher,
+            third,
+            cell_area,
+        };
+
+        let parallel = nc >= crate::par::PAR_MIN;
+        let (fallbacks, kept) = if layers {
+            cx.layer_walk(adst, bdst, &mut work.faces, parallel)
+        } else {
+            cx.two_passes(adst, bdst, &mut work.faces, parallel)
+        };
+        rep.b_fallbacks += fallbacks;
+        rep.b_kept += kept;
+    }
+}
+
+/// What the cells and faces of one sweep read ([`Transport::sweep`]).
+struct SweepCx<'a, const D: usize> {
+    grid: &'a Grid<D>,
+    rigid_frac: Option<&'a [f64]>,
+    rigid: RigidShapes,
+    walk: Walk<D>,
+    /// The sweep's axis.
+    k: usize,
+    /// Face Courant numbers along k.
+    cour: &'a [f64],
+    /// The frozen indicators of the dilatation term, per material.
+    cind: &'a [Vec<f64>],
+    /// The fractions and the carried B of the sweep's start.
+    asrc: &'a [&'a [f64]],
+    bsrc: &'a [&'a [f64]],
+    /// The material of each carried B, and the two as one.
+    mats: &'a [usize],
+    cars: &'a [CarriedRef<'a>],
+    nm: usize,
+    ncar: usize,
+    /// Values of B per cell.
+    per: usize,
+    /// Face values above first order (tvd or quickest), and third order (quickest).
+    higher: bool,
+    third: bool,
+    cell_area: f64,
+}
+
+impl<const D: usize> SweepCx<'_, D> {
+    /// The sweep in two passes over the grid: every cell's + face into `faces_buf`, then
+    /// every cell's update, in blocks of cells (in 2D, where B is small, faster than
+    /// [`SweepCx::layer_walk`]; docs/performance.md, "The sweep's faces"). Returns the
+    /// counts of [`SweepCx::update`].
+    fn two_passes(
+        &self,
+        adst: &mut [&mut [f64]],
+        bdst: &mut [&mut [f64]],
+        faces_buf: &mut Vec<f64>,
+        parallel: bool,
+    ) -> (u64, u64) {
+        let (grid, walk, k, per) = (self.grid, &self.walk, self.k, self.per);
+        let nc = grid.ncells;
+        let fs = self.nm + self.ncar * per;
+        let add = |x: (u64, u64), y: (u64, u64)| (x.0 + y.0, x.1 + y.1);
+        let bsize = CHUNK / 4;
+        if faces_buf.len() < nc * fs {
+            faces_buf.resize(nc * fs, 0.0);
+        }
+        let faces = &mut faces_buf[..nc * fs];
+        crate::par::for_each_chunk_when(faces, bsize * fs, parallel, |blk, out| {
+            let c0 = blk * bsize;
+            let mut ijk = grid.cell_ijk(c0);
+            for (j, f) in out.chunks_exact_mut(fs).enumerate() {
+                self.face(c0 + j, &ijk, f);
+                grid.next_cell(&mut ijk);
+            }
+        });
+        let faces = &*faces;
+        let asplit = Split::<f64, 2>::new(adst.iter_mut().map(|a| &mut a[..]), 1);
+        let bsplit = Split::<f64, 2>::new(bdst.iter_mut().map(|b| &mut b[..]), per);
+        let run = |blk: usize| -> (u64, u64) {
+            let c0 = blk * bsize;
+            let cells = bsize.min(nc - c0);
+            // SAFETY: block blk alone takes cells c0..c0 + cells of the destination
+            // arrays, which nothing else reads or writes meanwhile
+            let (mut ao, mut bo) = unsafe { (asplit.block(c0, cells), bsplit.block(c0, cells)) };
+            let mut counts = (0u64, 0u64);
+            let mut ijk = grid.cell_ijk(c0);
+            for c in c0..c0 + cells {
+                let cm = walk.neighbour(&ijk, c, k, -1);
+                let fin = cm.map(|n| &faces[n * fs..(n + 1) * fs]);
+                let fout = &faces[c * fs..(c + 1) * fs];
+                let r = self.update(c, cm, &ijk, fin, fout, &mut ao, &mut bo, c - c0);
+                counts = add(counts, r);
+                grid.next_cell(&mut ijk);
+            }
+            counts
+        };
+        let blocks = nc.div_ceil(bsize);
+        if parallel {
+            crate::par::tree_sum(0, blocks, &run, &add)
+        } else {
+            (0..blocks).map(run).fold((0, 0), add)
+        }
+    }
+
+    /// The sweep as a walk along k, layer by layer, in groups of neighbouring lines: a
+    /// face's fluxes go into a buffer of the group's faces of one layer and are taken by
+    /// the two cells on either side of it, so that no whole-grid array of face fluxes is
+    /// written and read back. The cells of layer t are updated as soon as the + faces of
+    /// layer t are known, from those and the + faces of layer t - 1 (on a periodic axis,
+    /// the last layer's + faces first). Everything reads the fractions and B of the
+    /// sweep's start, so the groups are independent (in parallel on large grids), and
+    /// each face and cell gets the operations of [`SweepCx::two_passes`]: the same bits.
+    fn layer_walk(
+        &self,
+        adst: &mut [&mut [f64]],
+        bdst: &mut [&mut [f64]],
+        faces_buf: &mut Vec<f64>,
+        parallel: bool,
+    ) -> (u64, u64) {
+        let (grid, walk, k, per) = (self.grid, &self.walk, self.k, self.per);
+        let nc = grid.ncells;
+        let fs = self.nm + self.ncar * per;
+        let add = |x: (u64, u64), y: (u64, u64)| (x.0 + y.0, x.1 + y.1);
+        // the lines along k: `sk` apart, `nk` cells each, in slabs of sk nk cells. A group
+        // is the lines through a run of w consecutive cells of a slab's first layer (about
+        // GROUP_CELLS cells in all); along x a line is contiguous, a group is one line and a
+        // task takes several
+        let (sk, nk) = (walk.stride[k], grid.n[k]);
+        let nouter = nc / (sk * nk);
+        // (on one thread, whole layers: the longest runs in memory)
+        let (w, pieces, lines_per_task) = if sk == 1 {
+            let lines = if parallel { GROUP_CELLS / nk } else { nouter };
+            (1, 1, lines.max(1))
+        } else {
+            let w = if parallel { GROUP_CELLS / nk } else { sk };
+            let w = w.clamp(MIN_RUN.min(sk), sk);
+            (w, sk.div_ceil(w), 1)
+        };
+        let ntasks = if sk == 1 {
+            nouter.div_ceil(lines_per_task)
+        } else {
+            nouter * pieces
+        };
+        // per task: the faces of one layer before (- faces), of this layer (+ faces), and
+        // on a periodic axis those of the last layer
+        let slot = w * fs;
+        let tbuf = 3 * slot;
+        if faces_buf.len() < ntasks * tbuf {
+            faces_buf.resize(ntasks * tbuf, 0.0);
+        }
+        let periodic = walk.periodic[k];
+        let asplit = Split::<f64, 2>::new(adst.iter_mut().map(|a| &mut a[..]), 1);
+        let bsplit = Split::<f64, 2>::new(bdst.iter_mut().map(|b| &mut b[..]), per);
+        let run = |(task, buf): (usize, &mut [f64])| -> (u64, u64) {
+            let (lines, r0, r1) = if sk == 1 {
+                let l0 = task * lines_per_task;
+                (l0..(l0 + lines_per_task).min(nouter), 0, 1)
+            } else {
+                let (o, p) = (task / pieces, task % pieces);
+                (o..o + 1, p * w, ((p + 1) * w).min(sk))
+            };
+            let width = r1 - r0;
+            let (s01, wrap) = buf.split_at_mut(2 * slot);
+            let (s0, s1) = s01.split_at_mut(slot);
+            let slots = [s0, s1];
+            let mut counts = (0u64, 0u64);
+            for o in lines {
+                let base = o * sk * nk + r0;
+                let ijk0 = grid.cell_ijk(base);
+                let faces_of = |t: usize, out: &mut [f64]| {
+                    let mut ijk = ijk0;
+                    ijk[k] = t;
+                    for j in 0..width {
+                        self.face(base + t * sk + j, &ijk, &mut out[j * fs..(j + 1) * fs]);
                         grid.next_cell(&mut ijk);
+                    }
+                };
+                // SAFETY: along x the line's cells are contiguous and this task's alone
+                let mut line =
+                    (sk == 1).then(|| unsafe { (asplit.block(base, nk), bsplit.block(base, nk)) });
+                let (mut prev, mut cur) = (0, 1);
+                // on a periodic axis a first step takes the last layer's + faces
+                let pre = usize::from(periodic);
+                for step in 0..nk + pre {
+                    let into_wrap = step < pre;
+                    let t = if into_wrap { nk - 1 } else { step - pre };
+                    let last_wrapped = periodic && !into_wrap && t + 1 == nk;
+                    if !last_wrapped {
+                        let out: &mut [f64] = if into_wrap { wrap } else { slots[cur] };
+                        faces_of(t, out);
+                    }
+                    if into_wrap {
                         continue;
-                    };
-                    let (d, a) = if s > 0.0 { (c, cp) } else { (cp, c) };
-                    let nu = s.abs();
-                    let mut dijk = ijk;
-                    if s <= 0.0 {
-                        dijk[k] = if ijk[k] + 1 < grid.n[k] {
-                            ijk[k] + 1
-                        } else {
-                            0
-                        };
                     }
-                    let free: f64 = (0..nm).map(|m| alr[m][d]).sum();
-                    // deformable part of the swept slab
-                    let rf = self.rigid_frac.map_or(0.0, |r| r[d]);
-                    let fdef = if rf <= 0.0 {
-                        nu
-                    } else if rf >= 1.0 - EMPTY {
-                        0.0
-                    } else if k < 2 {
-                        let lo = if s > 0.0 { 1.0 - nu } else { 0.0 };
-                        let x0 = grid.min[0] + dijk[0] as f64 * grid.h[0];
-                        let y0 = grid.min[1] + dijk[1] as f64 * grid.h[1];
-                        let (mut r0, mut r1) = ([x0, y0], [x0 + grid.h[0], y0 + grid.h[1]]);
-                        r0[k] += lo * grid.h[k];
-                        r1[k] = r0[k] + nu * grid.h[k];
-                        nu - self.rigid.area(r0[0], r1[0], r0[1], r1[1]) / cell_area
-                    } else {
-                        // along z the cross-section does not change
-                        nu * (1.0 - rf)
-                    };
-                    let fdef = fdef.clamp(0.0, nu.min(free.max(0.0)));
-                    let sign = s.signum();
-                    let mut fm = [0.0; 2];
-                    if nm == 1 {
-                        fm[0] = fdef;
-                    } else {
-                        let (a0, a1) = (alr[0][d], alr[1][d]);
-                        let f0 = if a0 <= EMPTY {
-                            0.0
-                        } else if a1 <= EMPTY {
-                            fdef
-                        } else {
-                            let mv = normal(grid, alr[0], dijk);
-                            if mv.iter().all(|x| x.abs() < 1e-14) {
-                                fdef * a0 / (a0 + a1)
-                            } else {
-                                let alpha = plic::plane_constant(mv, a0.clamp(0.0, 1.0));
-                                let lo = if s > 0.0 { 1.0 - nu } else { 0.0 };
-                                slab(mv, alpha, k, lo, nu)
-                            }
-                        };
-                        fm[0] = f0.max((fdef - a1).max(0.0)).min(fdef.min(a0));
-                        fm[1] = fdef - fm[0];
-                    }
-                    for m in 0..nm {
-                        fo[m][c - c0] = sign * fm[m];
-                    }
-                    // B flux: upwind or limited second-order face value
-                    let uu = if s > 0.0 {
-                        walk.neighbour(&dijk, d, k, -1)
-                    } else {
-                        walk.neighbour(&dijk, d, k, 1)
-                    };
-                    for (ci, car) in cars.iter().enumerate() {
-                        let mm = car.material;
-                        let f = fm[mm];
-                        let qf = &mut qo[ci][(c - c0) * per..(c - c0 + 1) * per];
-                        if f <= 0.0 {
-                            qf.fill(0.0);
-                            continue;
+                    let first = base + t * sk;
+                    // the destination's cells of this layer (along x: of the whole line),
+                    // from item `off`
+                    let mut layer;
+                    let ((ao, bo), off) = match &mut line {
+                        Some(l) => (l, t),
+                        None => {
+                            // SAFETY: cells first..first + width of the destination arrays
+                            // are this task's alone (tasks take disjoint runs of lines)
+                            layer =
+                                unsafe { (asplit.block(first, width), bsplit.block(first, width)) };
+                            (&mut layer, 0)
                         }
-                        let bd = &car.b[d * per..(d + 1) * per];
-                        let up = uu.filter(|&u| higher && alr[mm][a] > EMPTY && alr[mm][u] > EMPTY);
-                        let Some(u) = up else {
-                            scaled(qf, bd, sign * f);
-                            continue;
-                        };
-                        let ba = &car.b[a * per..(a + 1) * per];
-                        let bu = &car.b[u * per..(u + 1) * per];
-                        // third order where the stencil's three cells hold no other
-                        // deformable material; at interfaces the bounded tvd value
-                        let full = |c: usize| {
-                            let all: f64 = (0..nm).map(|m| alr[m][c]).sum();
-                            alr[mm][c] >= FULL * all
-                        };
-                        if third && full(d) && full(a) && full(u) {
-                            quickest_flux(qf, bd, ba, bu, sign * f, nu);
-                        } else {
-                            limited_flux::<D>(qf, bd, ba, bu, sign * f, nu);
-                        }
+                    };
+                    let minus: Option<&[f64]> = if t > 0 {
+                        Some(&*slots[prev])
+                    } else if periodic {
+                        Some(&*wrap)
+                    } else {
+                        None
+                    };
+                    let plus: &[f64] = if last_wrapped { wrap } else { &*slots[cur] };
+                    let mut ijk = ijk0;
+                    ijk[k] = t;
+                    for j in 0..width {
+                        let fin = minus.map(|f| &f[j * fs..(j + 1) * fs]);
+                        let fout = &plus[j * fs..(j + 1) * fs];
+                        let c = first + j;
+                        let cm = walk.neighbour(&ijk, c, k, -1);
+                        let r = self.update(c, cm, &ijk, fin, fout, ao, bo, off + j);
+                        counts.0 += r.0;
+                        counts.1 += r.1;
+                        grid.next_cell(&mut ijk);
                     }
-                    grid.next_cell(&mut ijk);
+                    // this layer's + faces are the next layer's - faces
+                    std::mem::swap(&mut prev, &mut cur);
+                }
+            }
+            counts
+        };
+        let bufs = &mut faces_buf[..ntasks * tbuf];
+        if parallel {
+            bufs.par_chunks_mut(tbuf)
+                .enumerate()
+                .map(run)
+                .reduce(|| (0, 0), add)
+        } else {
+            bufs.chunks_mut(tbuf).enumerate().map(run).fold((0, 0), add)
+        }
+    }
+
+    /// The fluxes through the + face of cell c (multi-index ijk) into `out`: each
+    /// material's volume flux, then each carried B's flux.
+    #[inline(always)]
+    fn face(&self, c: usize, ijk: &[usize; D], out: &mut [f64]) {
+        let (grid, walk, k, cour, asrc, cars) = (
+            self.grid, &self.walk, self.k, self.cour, self.asrc, self.cars,
+        );
+        let (nm, per, higher, third, cell_area) =
+            (self.nm, self.per, self.higher, self.third, self.cell_area);
+        let s = cour[c];
+        let nb = walk.neighbour(ijk, c, k, 1);
+        let (Some(cp), true) = (nb, s != 0.0) else {
+            out.fill(0.0);
+            return;
+        };
+        let (d, a) = if s > 0.0 { (c, cp) } else { (cp, c) };
+        let nu = s.abs();
+        let mut dijk = *ijk;
+        if s <= 0.0 {
+            dijk[k] = if ijk[k] + 1 < grid.n[k] {
+                ijk[k] + 1
+            } else {
+                0
+            };
+        }
+        let free: f64 = (0..nm).map(|m| asrc[m][d]).sum();
+        // deformable part of the swept slab
+        let rf = self.rigid_frac.map_or(0.0, |r| r[d]);
+        let fdef = if rf <= 0.0 {
+            nu
+        } else if rf >= 1.0 - EMPTY {
+            0.0
+        } else if k < 2 {
+            let lo = if s > 0.0 { 1.0 - nu } else { 0.0 };
+            let x0 = grid.min[0] + dijk[0] as f64 * grid.h[0];
+            let y0 = grid.min[1] + dijk[1] as f64 * grid.h[1];
+            let (mut r0, mut r1) = ([x0, y0], [x0 + grid.h[0], y0 + grid.h[1]]);
+            r0[k] += lo * grid.h[k];
+            r1[k] = r0[k] + nu * grid.h[k];
+            nu - self.rigid.area(r0[0], r1[0], r0[1], r1[1]) / cell_area
+        } else {
+            // along z the cross-section does not change
+            nu * (1.0 - rf)
+        };
+        let fdef = fdef.clamp(0.0, nu.min(free.max(0.0)));
+        let sign = s.signum();
+        let mut fm = [0.0; 2];
+        if nm == 1 {
+            fm[0] = fdef;
+        } else {
+            let (a0, a1) = (asrc[0][d], asrc[1][d]);
+            let f0 = if a0 <= EMPTY {
+                0.0
+            } else if a1 <= EMPTY {
+                fdef
+            } else {
+                let mv = normal(grid, asrc[0], dijk);
+                if mv.iter().all(|x| x.abs() < 1e-14) {
+                    fdef * a0 / (a0 + a1)
+                } else {
+                    let alpha = plic::plane_constant(mv, a0.clamp(0.0, 1.0));
+                    let lo = if s > 0.0 { 1.0 - nu } else { 0.0 };
+                    slab(mv, alpha, k, lo, nu)
                 }
             };
-            if nc < crate::par::PAR_MIN {
-                (0..blocks).for_each(run);
+            fm[0] = f0.max((fdef - a1).max(0.0)).min(fdef.min(a0));
+            fm[1] = fdef - fm[0];
+        }
+        for m in 0..nm {
+            out[m] = sign * fm[m];
+        }
+        // B flux: upwind or limited second-order face value
+        let uu = if s > 0.0 {
+            walk.neighbour(&dijk, d, k, -1)
+        } else {
+            walk.neighbour(&dijk, d, k, 1)
+        };
+        for (ci, car) in cars.iter().enumerate() {
+            let mm = car.material;
+            let f = fm[mm];
+            let qf = &mut out[nm + ci * per..nm + (ci + 1) * per];
+            if f <= 0.0 {
+                qf.fill(0.0);
+                continue;
+            }
+            let bd = &car.b[d * per..(d + 1) * per];
+            let up = uu.filter(|&u| higher && asrc[mm][a] > EMPTY && asrc[mm][u] > EMPTY);
+            let Some(u) = up else {
+                scaled(qf, bd, sign * f);
+                continue;
+            };
+            let ba = &car.b[a * per..(a + 1) * per];
+            let bu = &car.b[u * per..(u + 1) * per];
+            // third order where the stencil's three cells hold no other deformable
+            // material; at interfaces the bounded tvd value
+            let full = |c: usize| {
+                let all: f64 = (0..nm).map(|m| asrc[m][c]).sum();
+                asrc[mm][c] >= FULL * all
+            };
+            if third && full(d) && full(a) && full(u) {
+                quickest_flux(qf, bd, ba, bu, sign * f, nu);
             } else {
-                (0..blocks).into_par_iter().for_each(run);
+                limited_flux::<D>(qf, bd, ba, bu, sign * f, nu);
             }
         }
-        // 2. update: flux difference plus the dilatation term
-        {
-            let cour = &work.cour[k];
-            let (flux, cind, qflux, bold) = (&work.flux, &work.cind, &work.qflux, src);
-            let asplit = Split::<f64, 2>::new(al.iter_mut().map(|a| &mut a[..]), 1);
-            let bsplit = Split::<f64, 2>::new(dst.iter_mut().map(|b| &mut b[..]), per);
-            let run = |blk: usize| -> (u64, u64) {
-                let c0 = blk * bsize;
-                let cells = bsize.min(nc - c0);
-                // SAFETY: block blk alone takes cells c0..c0 + cells of the fractions and
-                // of the carried B, which nothing else reads or writes meanwhile
-                let (ao, mut bo) = unsafe { (asplit.block(c0, cells), bsplit.block(c0, cells)) };
-                let bo = &mut bo[..ncar];
-                let mut counts = (0u64, 0u64);
-                let mut ijk = grid.cell_ijk(c0);
-                for c in c0..c0 + cells {
-                    let cm = walk.neighbour(&ijk, c, k, -1);
-                    let sm = cm.map_or(0.0, |n| cour[n]);
-                    let dil = cour[c] - sm;
-                    let mut anew = [0.0; 2];
-                    let mut aold = [0.0; 2];
-                    for m in 0..nm {
-                        let fin = cm.map_or(0.0, |n| flux[m][n]);
-                        aold[m] = ao[m][c - c0];
-                        anew[m] = aold[m] + fin - flux[m][c] + cind[m][c] * dil;
-                        ao[m][c - c0] = anew[m];
-                    }
-                    for (ci, bo) in bo.iter_mut().enumerate() {
-                        let mm = mats[ci];
-                        let b = &mut bo[(c - c0) * per..(c - c0 + 1) * per];
-                        let bold = bold[ci];
-                        if anew[mm] <= EMPTY {
-                            // emptied: B keeps the last material's value (it carries nothing
-                            // until material comes back)
-                            b.copy_from_slice(&bold[c * per..(c + 1) * per]);
-                            continue;
-                        }
-                        let qf = &qflux[ci];
-                        let inv = 1.0 / anew[mm];
-                        let keep = aold[mm] + cind[mm][c] * dil;
-                        let own = &bold[c * per..(c + 1) * per];
-                        let qout = &qf[c * per..(c + 1) * per];
-                        let qin = cm.map(|n| &qf[n * per..(n + 1) * per]);
-                        flux_update(b, own, qin, qout, keep, inv);
-                        let mut ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
-                        if higher && !ok {
-                            // this cell takes first-order fluxes on its two faces
-                            counts.0 += 1;
-                            let fin = cm.map_or(0.0, |n| flux[mm][n]);
-                            let fout = flux[mm][c];
-                            let din = if fin > 0.0 { cm.unwrap_or(c) } else { c };
-                            let dout = if fout < 0.0 {
-                                walk.neighbour(&ijk, c, k, 1).unwrap_or(c)
-                            } else {
-                                c
-                            };
-                            for j in 0..per {
-                                let qin = fin * bold[din * per + j];
-                                let qout = fout * bold[dout * per + j];
-                                b[j] = (keep * own[j] + qin - qout) * inv;
-                            }
-                            ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
-                        }
-                        if !ok {
-                            // not even the first-order update is positive definite (a step past
-                            // the transport's Courant limit): the cell keeps its B, counted
-                            counts.1 += 1;
-                            b.copy_from_slice(own);
-                        }
-                    }
-                    grid.next_cell(&mut ijk);
-                }
-                counts
-            };
-            let add = |x: (u64, u64), y: (u64, u64)| (x.0 + y.0, x.1 + y.1);
-            let (fallbacks, kept) = if nc < crate::par::PAR_MIN {
-                (0..blocks).map(run).fold((0, 0), add)
-            } else {
-                crate::par::tree_sum(0, blocks, &run, &add)
-            };
-            rep.b_fallbacks += fallbacks;
-            rep.b_kept += kept;
+    }
+
+    /// The update of cell c (its - neighbour cm, item j of the blocks ao, bo) from the
+    /// fluxes of its - face (None at a wall) and of its + face: the flux difference plus
+    /// the dilatation term. Returns the counts of first-order fallbacks and of kept B.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn update(
+        &self,
+        c: usize,
+        cm: Option<usize>,
+        ijk: &[usize; D],
+        fin: Option<&[f64]>,
+        fout: &[f64],
+        ao: &mut [&mut [f64]; 2],
+        bo: &mut [&mut [f64]; 2],
+        j: usize,
+    ) -> (u64, u64) {
+        let (walk, k, cour, cind, asrc, bsrc, mats) = (
+            &self.walk, self.k, self.cour, self.cind, self.asrc, self.bsrc, self.mats,
+        );
+        let (nm, ncar, per, higher) = (self.nm, self.ncar, self.per, self.higher);
+        let ng = Grid::<D>::GPS;
+        let ns = Grid::<D>::SYM;
+        let sm = cm.map_or(0.0, |n| cour[n]);
+        let dil = cour[c] - sm;
+        let mut anew = [0.0; 2];
+        let mut aold = [0.0; 2];
+        for m in 0..nm {
+            let fi = fin.map_or(0.0, |f| f[m]);
+            aold[m] = asrc[m][c];
+            anew[m] = aold[m] + fi - fout[m] + cind[m][c] * dil;
+            ao[m][j] = anew[m];
         }
+        let mut counts = (0u64, 0u64);
+        for ci in 0..ncar {
+            let mm = mats[ci];
+            let b = &mut bo[ci][j * per..(j + 1) * per];
+            let bold = bsrc[ci];
+            if anew[mm] <= EMPTY {
+                // emptied: B keeps the last material's value (it carries nothing
+                // until material comes back)
+                b.copy_from_slice(&bold[c * per..(c + 1) * per]);
+                continue;
+            }
+            let inv = 1.0 / anew[mm];
+            let keep = aold[mm] + cind[mm][c] * dil;
+            let own = &bold[c * per..(c + 1) * per];
+            let q = nm + ci * per;
+            let qout = &fout[q..q + per];
+            let qin = fin.map(|f| &f[q..q + per]);
+            flux_update(b, own, qin, qout, keep, inv);
+            let mut ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
+            if higher && !ok {
+                // this cell takes first-order fluxes on its two faces
+                counts.0 += 1;
+                let fi = fin.map_or(0.0, |f| f[mm]);
+                let fo = fout[mm];
+                let din = if fi > 0.0 { cm.unwrap_or(c) } else { c };
+                let dout = if fo < 0.0 {
+                    walk.neighbour(ijk, c, k, 1).unwrap_or(c)
+                } else {
+                    c
+                };
+                for jj in 0..per {
+                    let qin = fi * bold[din * per + jj];
+                    let qout = fo * bold[dout * per + jj];
+                    b[jj] = (keep * own[jj] + qin - qout) * inv;
+                }
+                ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
+            }
+            if !ok {
+                // not even the first-order update is positive definite (a step past
+                // the transport's Courant limit): the cell keeps its B, counted
+                counts.1 += 1;
+                b.copy_from_slice(own);
+            }
+        }
+        counts
     }
 }
 
@@ -1161,6 +1433,124 @@ mod tests {
         assert!(((total(&a1) - v1) / v1).abs() < 1e-13);
         assert!(a0.iter().chain(&a1).all(|&a| a >= 0.0));
         assert!(b.chunks(3).all(spd::<2>));
+    }
+
+    /// One transport step (x, y[, z], or reversed) of two materials around a rigid disc,
+    /// with random face Courant numbers (some zero) and a random SPD B, by both
+    /// traversals of the sweeps: the fractions, B and the counts must be the same bits.
+    /// Returns the counts of first-order fallbacks and of kept B, summed.
+    fn both_traversals<const D: usize>(n: [usize; D], periodic: [bool; D], seed: u64) -> u64 {
+        let h = [1.0 / n[0] as f64; D];
+        let grid = Grid::<D>::new(n, h, [0.0; D], periodic);
+        let nc = grid.ncells;
+        let mut rng = Lcg(seed);
+        let shaft = ([0.52, 0.47], 0.21);
+        let rigid = RigidShapes {
+            shaft: Some(shaft),
+            housing: None,
+        };
+        let cell_rect = |c: usize| {
+            let ijk = grid.cell_ijk(c);
+            let (x0, y0) = (ijk[0] as f64 * h[0], ijk[1] as f64 * h[1]);
+            (x0 - shaft.0[0], y0 - shaft.0[1])
+        };
+        let rigid_frac: Vec<f64> = (0..nc)
+            .map(|c| {
+                let (x0, y0) = cell_rect(c);
+                disc_rect_area(shaft.1, x0, x0 + h[0], y0, y0 + h[1]) / (h[0] * h[1])
+            })
+            .collect();
+        // material 0 below a wavy line, 1 above it, both filling what the disc leaves
+        let a0: Vec<f64> = (0..nc)
+            .map(|c| {
+                let (x0, y0) = cell_rect(c);
+                let s = (0.5 + 4.0 * (0.1 - y0 - 0.05 * (9.0 * x0).sin())).clamp(0.0, 1.0);
+                s * (1.0 - rigid_frac[c])
+            })
+            .collect();
+        let a1: Vec<f64> = (0..nc).map(|c| 1.0 - rigid_frac[c] - a0[c]).collect();
+        let b: Vec<f64> = (0..nc * Grid::<D>::GPS)
+            .flat_map(|_| {
+                let mut t = [0.0; 6];
+                for (j, x) in t.iter_mut().enumerate().take(Grid::<D>::SYM) {
+                    *x = if j < D {
+                        1.0 + 0.4 * rng.next()
+                    } else {
+                        0.15 * (rng.next() - 0.5)
+                    };
+                }
+                t.into_iter().take(Grid::<D>::SYM)
+            })
+            .collect();
+        let cour: Vec<Vec<f64>> = (0..D)
+            .map(|_| {
+                (0..nc)
+                    .map(|_| {
+                        let r = rng.next();
+                        if r < 0.1 {
+                            0.0
+                        } else {
+                            0.6 * (r - 0.55)
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut counted = 0;
+        for scheme in [Scheme::Upwind, Scheme::Tvd, Scheme::Quickest] {
+            for reverse in [false, true] {
+                let tr = Transport {
+                    grid: &grid,
+                    scheme,
+                    rigid_frac: Some(&rigid_frac),
+                    rigid,
+                    reverse,
+                };
+                let out: Vec<_> = [false, true]
+                    .into_iter()
+                    .map(|layers| {
+                        let (mut f0, mut f1, mut bb) = (a0.clone(), a1.clone(), b.clone());
+                        let mut work = InterfaceWork {
+                            cour: cour.clone(),
+                            ..Default::default()
+                        };
+                        let mut al: Vec<&mut [f64]> = vec![&mut f0[..], &mut f1[..]];
+                        let mut car = [Carried {
+                            material: 0,
+                            b: &mut bb[..],
+                        }];
+                        let rep = tr.run_walking(&mut al, &mut car, &mut work, layers);
+                        (f0, f1, bb, rep)
+                    })
+                    .collect();
+                let (p, w) = (&out[0], &out[1]);
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                let what = format!("{n:?} {scheme:?} reverse {reverse}");
+                assert_eq!(bits(&p.0), bits(&w.0), "material 0, {what}");
+                assert_eq!(bits(&p.1), bits(&w.1), "material 1, {what}");
+                assert_eq!(bits(&p.2), bits(&w.2), "B, {what}");
+                assert_eq!(p.3, w.3, "counts, {what}");
+                assert!(bits(&p.0) != bits(&a0) && bits(&p.2) != bits(&b), "{what}");
+                counted += p.3.b_fallbacks + p.3.b_kept;
+            }
+        }
+        counted
+    }
+
+    /// The sweeps' two traversals ([`SweepCx::two_passes`], [`SweepCx::layer_walk`]) give
+    /// the same bits: 2D and 3D, walls and periodic axes (one of two cells), on one thread
+    /// and (above the parallel threshold) in parallel.
+    #[test]
+    fn two_passes_and_the_layer_walk_give_the_same_bits() {
+        let counted = both_traversals([20, 17], [true, false], 3)
+            + both_traversals([13, 16], [false, true], 4)
+            + both_traversals([9, 8, 5], [false, false, true], 5)
+            + both_traversals([10, 9, 2], [true, false, true], 6)
+            + both_traversals([12, 11, 1], [false, true, false], 7)
+            + both_traversals([26, 26, 25], [false, false, false], 8)
+            + both_traversals([130, 129], [false, true], 9);
+        // the random fields reach the first-order fallback and the kept B (measured 34)
+        assert!(counted > 0);
     }
 
     /// The fill rule's diffusion passes move volume conservatively; what the rescale then
