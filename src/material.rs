@@ -140,6 +140,18 @@ pub fn set_identity<const D: usize>(b: &mut [f64]) {
     }
 }
 
+/// Whether det B is positive and finite: the B that [`normalise_det`] can scale.
+#[inline]
+pub fn has_positive_det<const D: usize>(b: &[f64]) -> bool {
+    positive(det::<D>(&sym_to_full::<D>(b)))
+}
+
+/// The determinants [`normalise_det`] takes.
+#[inline]
+fn positive(d: f64) -> bool {
+    d > 0.0 && d.is_finite()
+}
+
 /// Scales B so that det B = 1 (incompressibility of the rubber). Returns false, leaving B
 /// as it is, when det B <= 0 (or is not finite): no deformation has that B, and the
 /// caller counts it.
@@ -147,7 +159,7 @@ pub fn set_identity<const D: usize>(b: &mut [f64]) {
 #[must_use]
 pub fn normalise_det<const D: usize>(b: &mut [f64]) -> bool {
     let d = det::<D>(&sym_to_full::<D>(b));
-    if d > 0.0 && d.is_finite() {
+    if positive(d) {
         let inv = if D == 2 { 1.0 / d.sqrt() } else { inv_cbrt(d) };
         for x in b.iter_mut().take(D * (D + 1) / 2) {
             *x *= inv;

@@ -1429,35 +1429,40 @@ impl<const D: usize> Sim<D> {
             rigid_frac: has_rigid.then_some(&rf[..]),
             rigid,
             reverse: self.stats.steps % 2 == 1,
+            normalise: true,
         };
         let rep = tr.run(&mut al[..nm], &mut carried[..ncar], &mut self.iwork);
-        // B of the cells that hold the material has det 1; a cell without it carries
-        // nothing, and a B it kept that is not positive definite is reset to I
+        // B has det 1 (the transport's last sweep scaled it) but where its det was not
+        // positive: a cell without the material carries nothing, and such a B there is
+        // reset to I; in a cell that holds the material it is counted
         let bad = std::sync::atomic::AtomicU64::new(0);
-        let mut bs = std::mem::take(&mut self.fields.b);
-        let elastic = self.mats.iter().enumerate().filter(|(_, x)| x.is_elastic());
-        let (fields, ndef) = (&self.fields, self.mats.len());
-        for ((m, _), b) in elastic.zip(bs.iter_mut()) {
-            let per = Grid::<D>::GPS * Grid::<D>::SYM;
-            crate::par::for_each_item_block(b, per, |c0, block| {
-                let mut n = 0;
-                for (j, cell) in block.chunks_mut(per).enumerate() {
-                    let holds = momentum::fractions(fields, ndef, c0 + j).def[m] > interface::EMPTY;
-                    for blk in cell.chunks_mut(Grid::<D>::SYM) {
-                        if !crate::material::normalise_det::<D>(blk) {
-                            if holds {
-                                n += 1;
-                            } else {
-                                crate::material::set_identity::<D>(blk);
+        if rep.det_failed > 0 {
+            let mut bs = std::mem::take(&mut self.fields.b);
+            let elastic = self.mats.iter().enumerate().filter(|(_, x)| x.is_elastic());
+            let (fields, ndef) = (&self.fields, self.mats.len());
+            for ((m, _), b) in elastic.zip(bs.iter_mut()) {
+                let per = Grid::<D>::GPS * Grid::<D>::SYM;
+                crate::par::for_each_item_block(b, per, |c0, block| {
+                    let mut n = 0;
+                    for (j, cell) in block.chunks_mut(per).enumerate() {
+                        let holds =
+                            momentum::fractions(fields, ndef, c0 + j).def[m] > interface::EMPTY;
+                        for blk in cell.chunks_mut(Grid::<D>::SYM) {
+                            if !crate::material::has_positive_det::<D>(blk) {
+                                if holds {
+                                    n += 1;
+                                } else {
+                                    crate::material::set_identity::<D>(blk);
+                                }
                             }
                         }
                     }
-                }
-                bad.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
-            });
+                    bad.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+                });
+            }
+            self.fields.b = bs;
         }
         let bad = bad.into_inner();
-        self.fields.b = bs;
         self.work.qtmp = single;
         self.iwork.vol = rf;
         (rep, bad)

@@ -1215,6 +1215,7 @@ pub mod vof {
                 rigid_frac: None,
                 rigid: RigidShapes::default(),
                 reverse: s % 2 == 1,
+                normalise: false,
             };
             let mut al: Vec<&mut [f64]> = vec![&mut a0[..], &mut a1[..]];
             tr.run(&mut al, &mut [], &mut work);

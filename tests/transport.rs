@@ -477,3 +477,67 @@ shear_modulus = 1.0e-3
     assert!(dv < 1e-7, "max |v - U| = {dv:e}");
     assert!(worst < 1e-6, "max |B - B0| = {worst:e}");
 }
+
+/// A B whose det is not positive (no deformation has it) where no rubber holds it, inside
+/// the shaft, is reset to I after the transport, and the run goes on; in a cell of
+/// rubber it stops the run with an error that says so. (The transport's last sweep
+/// scales B to det 1 and leaves such a B for this check.)
+#[test]
+fn b_without_a_positive_determinant_is_reset_or_reported() {
+    let text = r#"
+name = "bad-b"
+dimension = 2
+background = "rubber"
+[grid]
+cells = 24
+min = [0.0, 0.0]
+max = [0.064, 0.064]
+[boundary]
+x = "periodic"
+y = "periodic"
+[shaft]
+material = "shaft"
+centre = [0.032, 0.032]
+radius = 0.012
+[drive]
+amplitude = 1e-4
+frequency = 200.0
+[materials.shaft]
+model = "rigid"
+density = 5000.0
+[materials.rubber]
+model = "neo-hookean"
+density = 1000.0
+shear_modulus = 1.0e5
+"#;
+    let sc = Scene::from_toml("bad-b", text, &[]).unwrap();
+    let bad = [1.0, -1.0, 0.0];
+    for in_rubber in [false, true] {
+        let mut sim = Sim::<2>::new(&sc).unwrap();
+        let free: Vec<f64> = (0..sim.grid.ncells)
+            .map(|c| 1.0 - sim.fields.phi_shaft.as_ref().unwrap()[c])
+            .collect();
+        // the shaft's centre cell, or a cell of rubber at the domain's corner
+        let c = if in_rubber {
+            0
+        } else {
+            sim.grid.ncells / 2 + 12
+        };
+        assert_eq!(free[c] <= 1e-12, !in_rubber, "cell {c}: free {}", free[c]);
+        sim.fields.b[0][c * 12..c * 12 + 3].copy_from_slice(&bad);
+        let dt = sim.stable_dt();
+        let r = sim.step_dt(dt);
+        if in_rubber {
+            let e = r.expect_err("a B with det < 0 in rubber stops the run");
+            assert!(e.to_string().contains("positive determinant"), "{e}");
+        } else {
+            r.unwrap();
+            assert_eq!(&sim.fields.b[0][c * 12..c * 12 + 3], &[1.0, 1.0, 0.0]);
+            // and every other B has det 1
+            for blk in sim.fields.b[0].chunks(3) {
+                let d = blk[0] * blk[1] - blk[2] * blk[2];
+                assert!((d - 1.0).abs() < 1e-12, "det {d}");
+            }
+        }
+    }
+}

@@ -111,6 +111,9 @@ pub struct TransportReport {
     pub clipped: u64,
     /// Volume (as cell fractions, summed) added by clipping negative fractions.
     pub clip_volume: f64,
+    /// Gauss points whose B was left with det B not positive (or not finite) where
+    /// [`Transport::normalise`] scales B to det 1: left as they are, for the caller.
+    pub det_failed: u64,
 }
 
 /// Scratch space of the transport (sized once).
@@ -386,6 +389,11 @@ pub struct Transport<'a, const D: usize> {
     pub rigid: RigidShapes,
     /// Reverse the sweep order (alternate every step).
     pub reverse: bool,
+    /// Scale each carried B to det B = 1 ([`crate::material::normalise_det`]) as the last
+    /// sweep writes it, instead of in a pass of its own after the transport; a Gauss
+    /// point whose det B is not positive is left as it is and counted
+    /// ([`TransportReport::det_failed`]).
+    pub normalise: bool,
 }
 
 impl<const D: usize> Transport<'_, D> {
@@ -480,6 +488,7 @@ impl<const D: usize> Transport<'_, D> {
                 work,
                 &mut rep,
                 layers,
+                i + 1 == D,
             );
         }
         if D % 2 == 1 {
@@ -538,7 +547,7 @@ impl<const D: usize> Transport<'_, D> {
     /// (of material `mats[i]`) from `bsrc[i]` into `bdst[i]`, every cell written. Each
     /// face's fluxes are computed once ([`SweepCx::face`]) and each cell updated from its
     /// two faces ([`SweepCx::update`]), in a walk along the axis (`layers`) or in two
-    /// passes over the grid.
+    /// passes over the grid; the `last` sweep of a normalising transport also scales B.
     #[allow(clippy::too_many_arguments)]
     fn sweep(
         &self,
@@ -551,6 +560,7 @@ impl<const D: usize> Transport<'_, D> {
         work: &mut InterfaceWork,
         rep: &mut TransportReport,
         layers: bool,
+        last: bool,
     ) {
         let grid = self.grid;
         let nm = asrc.len();
@@ -589,16 +599,18 @@ impl<const D: usize> Transport<'_, D> {
             higher,
             third,
             cell_area,
+            normalise: last && self.normalise,
         };
 
         let parallel = nc >= crate::par::PAR_MIN;
-        let (fallbacks, kept) = if layers {
+        let [fallbacks, kept, det_failed] = if layers {
             cx.layer_walk(adst, bdst, &mut work.faces, parallel)
         } else {
             cx.two_passes(adst, bdst, &mut work.faces, parallel)
         };
         rep.b_fallbacks += fallbacks;
         rep.b_kept += kept;
+        rep.det_failed += det_failed;
     }
 }
 
@@ -628,6 +640,8 @@ struct SweepCx<'a, const D: usize> {
     higher: bool,
     third: bool,
     cell_area: f64,
+    /// det B = 1 after the update (the last sweep of a normalising transport).
+    normalise: bool,
 }
 
 impl<const D: usize> SweepCx<'_, D> {
@@ -641,11 +655,11 @@ impl<const D: usize> SweepCx<'_, D> {
         bdst: &mut [&mut [f64]],
         faces_buf: &mut Vec<f64>,
         parallel: bool,
-    ) -> (u64, u64) {
+    ) -> [u64; 3] {
         let (grid, walk, k, per) = (self.grid, &self.walk, self.k, self.per);
         let nc = grid.ncells;
         let fs = self.nm + self.ncar * per;
-        let add = |x: (u64, u64), y: (u64, u64)| (x.0 + y.0, x.1 + y.1);
+        let add = |x: [u64; 3], y: [u64; 3]| [x[0] + y[0], x[1] + y[1], x[2] + y[2]];
         let bsize = CHUNK / 4;
         if faces_buf.len() < nc * fs {
             faces_buf.resize(nc * fs, 0.0);
@@ -662,13 +676,13 @@ impl<const D: usize> SweepCx<'_, D> {
         let faces = &*faces;
         let asplit = Split::<f64, 2>::new(adst.iter_mut().map(|a| &mut a[..]), 1);
         let bsplit = Split::<f64, 2>::new(bdst.iter_mut().map(|b| &mut b[..]), per);
-        let run = |blk: usize| -> (u64, u64) {
+        let run = |blk: usize| -> [u64; 3] {
             let c0 = blk * bsize;
             let cells = bsize.min(nc - c0);
             // SAFETY: block blk alone takes cells c0..c0 + cells of the destination
             // arrays, which nothing else reads or writes meanwhile
             let (mut ao, mut bo) = unsafe { (asplit.block(c0, cells), bsplit.block(c0, cells)) };
-            let mut counts = (0u64, 0u64);
+            let mut counts = [0u64; 3];
             let mut ijk = grid.cell_ijk(c0);
             for c in c0..c0 + cells {
                 let cm = walk.neighbour(&ijk, c, k, -1);
@@ -684,7 +698,7 @@ impl<const D: usize> SweepCx<'_, D> {
         if parallel {
             crate::par::tree_sum(0, blocks, &run, &add)
         } else {
-            (0..blocks).map(run).fold((0, 0), add)
+            (0..blocks).map(run).fold([0; 3], add)
         }
     }
 
@@ -702,11 +716,11 @@ impl<const D: usize> SweepCx<'_, D> {
         bdst: &mut [&mut [f64]],
         faces_buf: &mut Vec<f64>,
         parallel: bool,
-    ) -> (u64, u64) {
+    ) -> [u64; 3] {
         let (grid, walk, k, per) = (self.grid, &self.walk, self.k, self.per);
         let nc = grid.ncells;
         let fs = self.nm + self.ncar * per;
-        let add = |x: (u64, u64), y: (u64, u64)| (x.0 + y.0, x.1 + y.1);
+        let add = |x: [u64; 3], y: [u64; 3]| [x[0] + y[0], x[1] + y[1], x[2] + y[2]];
         // the lines along k: `sk` apart, `nk` cells each, in slabs of sk nk cells. A group
         // is the lines through a run of w consecutive cells of a slab's first layer (about
         // GROUP_CELLS cells in all); along x a line is contiguous, a group is one line and a
@@ -737,7 +751,7 @@ impl<const D: usize> SweepCx<'_, D> {
         let periodic = walk.periodic[k];
         let asplit = Split::<f64, 2>::new(adst.iter_mut().map(|a| &mut a[..]), 1);
         let bsplit = Split::<f64, 2>::new(bdst.iter_mut().map(|b| &mut b[..]), per);
-        let run = |(task, buf): (usize, &mut [f64])| -> (u64, u64) {
+        let run = |(task, buf): (usize, &mut [f64])| -> [u64; 3] {
             let (lines, r0, r1) = if sk == 1 {
                 let l0 = task * lines_per_task;
                 (l0..(l0 + lines_per_task).min(nouter), 0, 1)
@@ -749,7 +763,7 @@ impl<const D: usize> SweepCx<'_, D> {
             let (s01, wrap) = buf.split_at_mut(2 * slot);
             let (s0, s1) = s01.split_at_mut(slot);
             let slots = [s0, s1];
-            let mut counts = (0u64, 0u64);
+            let mut counts = [0u64; 3];
             for o in lines {
                 let base = o * sk * nk + r0;
                 let ijk0 = grid.cell_ijk(base);
@@ -808,8 +822,7 @@ impl<const D: usize> SweepCx<'_, D> {
                         let c = first + j;
                         let cm = walk.neighbour(&ijk, c, k, -1);
                         let r = self.update(c, cm, &ijk, fin, fout, ao, bo, off + j);
-                        counts.0 += r.0;
-                        counts.1 += r.1;
+                        counts = add(counts, r);
                         grid.next_cell(&mut ijk);
                     }
                     // this layer's + faces are the next layer's - faces
@@ -823,9 +836,9 @@ impl<const D: usize> SweepCx<'_, D> {
             bufs.par_chunks_mut(tbuf)
                 .enumerate()
                 .map(run)
-                .reduce(|| (0, 0), add)
+                .reduce(|| [0; 3], add)
         } else {
-            bufs.chunks_mut(tbuf).enumerate().map(run).fold((0, 0), add)
+            bufs.chunks_mut(tbuf).enumerate().map(run).fold([0; 3], add)
         }
     }
 
@@ -938,7 +951,9 @@ impl<const D: usize> SweepCx<'_, D> {
 
     /// The update of cell c (its - neighbour cm, item j of the blocks ao, bo) from the
     /// fluxes of its - face (None at a wall) and of its + face: the flux difference plus
-    /// the dilatation term. Returns the counts of first-order fallbacks and of kept B.
+    /// the dilatation term, and in the last sweep det B = 1 ([`Transport::normalise`]).
+    /// Returns the counts of first-order fallbacks, of kept B and of Gauss points whose det
+    /// B is not positive.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn update(
@@ -951,7 +966,7 @@ impl<const D: usize> SweepCx<'_, D> {
         ao: &mut [&mut [f64]; 2],
         bo: &mut [&mut [f64]; 2],
         j: usize,
-    ) -> (u64, u64) {
+    ) -> [u64; 3] {
         let (walk, k, cour, cind, asrc, bsrc, mats) = (
             &self.walk, self.k, self.cour, self.cind, self.asrc, self.bsrc, self.mats,
         );
@@ -968,48 +983,57 @@ impl<const D: usize> SweepCx<'_, D> {
             anew[m] = aold[m] + fi - fout[m] + cind[m][c] * dil;
             ao[m][j] = anew[m];
         }
-        let mut counts = (0u64, 0u64);
+        let mut counts = [0u64; 3];
         for ci in 0..ncar {
             let mm = mats[ci];
             let b = &mut bo[ci][j * per..(j + 1) * per];
             let bold = bsrc[ci];
-            if anew[mm] <= EMPTY {
-                // emptied: B keeps the last material's value (it carries nothing
-                // until material comes back)
-                b.copy_from_slice(&bold[c * per..(c + 1) * per]);
-                continue;
-            }
-            let inv = 1.0 / anew[mm];
-            let keep = aold[mm] + cind[mm][c] * dil;
-            let own = &bold[c * per..(c + 1) * per];
-            let q = nm + ci * per;
-            let qout = &fout[q..q + per];
-            let qin = fin.map(|f| &f[q..q + per]);
-            flux_update(b, own, qin, qout, keep, inv);
-            let mut ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
-            if higher && !ok {
-                // this cell takes first-order fluxes on its two faces
-                counts.0 += 1;
-                let fi = fin.map_or(0.0, |f| f[mm]);
-                let fo = fout[mm];
-                let din = if fi > 0.0 { cm.unwrap_or(c) } else { c };
-                let dout = if fo < 0.0 {
-                    walk.neighbour(ijk, c, k, 1).unwrap_or(c)
-                } else {
-                    c
-                };
-                for jj in 0..per {
-                    let qin = fi * bold[din * per + jj];
-                    let qout = fo * bold[dout * per + jj];
-                    b[jj] = (keep * own[jj] + qin - qout) * inv;
+            'cell: {
+                if anew[mm] <= EMPTY {
+                    // emptied: B keeps the last material's value (it carries nothing
+                    // until material comes back)
+                    b.copy_from_slice(&bold[c * per..(c + 1) * per]);
+                    break 'cell;
                 }
-                ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
+                let inv = 1.0 / anew[mm];
+                let keep = aold[mm] + cind[mm][c] * dil;
+                let own = &bold[c * per..(c + 1) * per];
+                let q = nm + ci * per;
+                let qout = &fout[q..q + per];
+                let qin = fin.map(|f| &f[q..q + per]);
+                flux_update(b, own, qin, qout, keep, inv);
+                let mut ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
+                if higher && !ok {
+                    // this cell takes first-order fluxes on its two faces
+                    counts[0] += 1;
+                    let fi = fin.map_or(0.0, |f| f[mm]);
+                    let fo = fout[mm];
+                    let din = if fi > 0.0 { cm.unwrap_or(c) } else { c };
+                    let dout = if fo < 0.0 {
+                        walk.neighbour(ijk, c, k, 1).unwrap_or(c)
+                    } else {
+                        c
+                    };
+                    for jj in 0..per {
+                        let qin = fi * bold[din * per + jj];
+                        let qout = fo * bold[dout * per + jj];
+                        b[jj] = (keep * own[jj] + qin - qout) * inv;
+                    }
+                    ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
+                }
+                if !ok {
+                    // not even the first-order update is positive definite (a step past
+                    // the transport's Courant limit): the cell keeps its B, counted
+                    counts[1] += 1;
+                    b.copy_from_slice(own);
+                }
             }
-            if !ok {
-                // not even the first-order update is positive definite (a step past
-                // the transport's Courant limit): the cell keeps its B, counted
-                counts.1 += 1;
-                b.copy_from_slice(own);
+            if self.normalise {
+                for g in b.chunks_exact_mut(ns) {
+                    if !crate::material::normalise_det::<D>(g) {
+                        counts[2] += 1;
+                    }
+                }
             }
         }
         counts
@@ -1295,6 +1319,7 @@ mod tests {
                 rigid_frac: None,
                 rigid: RigidShapes::default(),
                 reverse: s % 2 == 1,
+                normalise: false,
             };
             let mut al: Vec<&mut [f64]> = vec![&mut vol[..]];
             let mut car = [Carried {
@@ -1416,6 +1441,7 @@ mod tests {
                     rigid_frac: None,
                     rigid: RigidShapes::default(),
                     reverse: s % 2 == 1,
+                    normalise: false,
                 };
                 let mut al: Vec<&mut [f64]> = vec![&mut a0[..], &mut a1[..]];
                 let mut car = [Carried {
@@ -1497,14 +1523,19 @@ mod tests {
             })
             .collect();
         let mut counted = 0;
-        for scheme in [Scheme::Upwind, Scheme::Tvd, Scheme::Quickest] {
-            for reverse in [false, true] {
+        let mut out_plain: Option<Vec<f64>> = None;
+        for (scheme, reverse, normalise) in [Scheme::Upwind, Scheme::Tvd, Scheme::Quickest]
+            .into_iter()
+            .flat_map(|s| [(s, false, false), (s, true, false), (s, false, true)])
+        {
+            {
                 let tr = Transport {
                     grid: &grid,
                     scheme,
                     rigid_frac: Some(&rigid_frac),
                     rigid,
                     reverse,
+                    normalise,
                 };
                 let out: Vec<_> = [false, true]
                     .into_iter()
@@ -1525,13 +1556,23 @@ mod tests {
                     .collect();
                 let (p, w) = (&out[0], &out[1]);
                 let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                let what = format!("{n:?} {scheme:?} reverse {reverse}");
+                let what = format!("{n:?} {scheme:?} reverse {reverse} normalise {normalise}");
                 assert_eq!(bits(&p.0), bits(&w.0), "material 0, {what}");
                 assert_eq!(bits(&p.1), bits(&w.1), "material 1, {what}");
                 assert_eq!(bits(&p.2), bits(&w.2), "B, {what}");
                 assert_eq!(p.3, w.3, "counts, {what}");
                 assert!(bits(&p.0) != bits(&a0) && bits(&p.2) != bits(&b), "{what}");
                 counted += p.3.b_fallbacks + p.3.b_kept;
+                if normalise {
+                    // as the pass after the transport would have scaled it
+                    let mut once = out_plain.take().expect("the plain run first");
+                    for g in once.chunks_exact_mut(Grid::<D>::SYM) {
+                        let _ = crate::material::normalise_det::<D>(g);
+                    }
+                    assert_eq!(bits(&once), bits(&p.2), "normalised B, {what}");
+                } else if !reverse {
+                    out_plain = Some(p.2.clone());
+                }
             }
         }
         counted
