@@ -122,10 +122,11 @@ pub struct InterfaceWork {
     /// Face Courant numbers per axis: `u dt / h_k` on the + face of each cell.
     pub cour: Vec<Vec<f64>>,
     cind: Vec<Vec<f64>>,
-    /// A second buffer per carried B: the sweeps write B to it and back in turn.
-    spare: Vec<Vec<f64>>,
+    /// Spare buffers per carried B (one in 2D, two in 3D): the sweeps write B through them
+    /// and back to the state.
+    spare: [Vec<Vec<f64>>; 2],
     /// The same per deformable material's fraction.
-    aspare: Vec<Vec<f64>>,
+    aspare: [Vec<Vec<f64>>; 2],
     /// Each sweep task's face fluxes of three layers ([`Transport::sweep`]).
     faces: Vec<f64>,
     /// Fractions of the one deformable material when it is not stored (the free volume).
@@ -138,8 +139,8 @@ impl InterfaceWork {
         let s = |v: &Vec<Vec<f64>>| v.iter().map(|x| x.len()).sum::<usize>();
         8 * (s(&self.cour)
             + s(&self.cind)
-            + s(&self.spare)
-            + s(&self.aspare)
+            + self.spare.iter().map(s).sum::<usize>()
+            + self.aspare.iter().map(s).sum::<usize>()
             + self.faces.len()
             + self.vol.len())
     }
@@ -424,7 +425,6 @@ impl<const D: usize> Transport<'_, D> {
             "Transport::run: one or two deformable materials, at most one B each"
         );
         let nc = grid.ncells;
-        let per = Grid::<D>::GPS * Grid::<D>::SYM;
         work.cind.resize(nm, vec![]);
         for m in 0..nm {
             work.cind[m].resize(nc, 0.0);
@@ -447,36 +447,46 @@ impl<const D: usize> Transport<'_, D> {
         // read the state and write the spares, odd sweeps the other way (no copy of the
         // old values)
         let ncar = carried.len();
+        // the fractions and B move through the state's arrays and D - 1 spare ones: sweep i
+        // reads buffer i and writes buffer i + 1 (mod D), buffer 0 the state's, so the
+        // last sweep writes the state (no copy of old values, and none at the end)
         let mut spare = std::mem::take(&mut work.spare);
-        spare.resize(ncar, vec![]);
-        for (s, car) in spare.iter_mut().zip(carried.iter()) {
-            s.resize(car.b.len(), 0.0);
-        }
         let mut aspare = std::mem::take(&mut work.aspare);
-        aspare.resize(nm, vec![]);
-        for s in aspare.iter_mut() {
-            s.resize(nc, 0.0);
+        for s in 0..2 {
+            // (in 2D the second spares stay empty)
+            let used = s < D - 1;
+            spare[s].resize(ncar, vec![]);
+            for (v, car) in spare[s].iter_mut().zip(carried.iter()) {
+                v.resize(if used { car.b.len() } else { 0 }, 0.0);
+            }
+            aspare[s].resize(nm, vec![]);
+            for v in aspare[s].iter_mut() {
+                v.resize(if used { nc } else { 0 }, 0.0);
+            }
         }
         let mats: [usize; 2] = std::array::from_fn(|i| carried.get(i).map_or(0, |c| c.material));
         for i in 0..D {
             let k = if self.reverse { D - 1 - i } else { i };
+            let (from, to) = (i, (i + 1) % D);
+            let [s0, s1] = &mut spare;
             let mut bsrc: [&[f64]; 2] = [&[], &[]];
             let mut bdst: [&mut [f64]; 2] = [&mut [], &mut []];
-            for (ci, (car, s)) in carried.iter_mut().zip(spare.iter_mut()).enumerate() {
-                if i % 2 == 0 {
-                    (bsrc[ci], bdst[ci]) = (&*car.b, &mut s[..]);
-                } else {
-                    (bsrc[ci], bdst[ci]) = (&s[..], &mut *car.b);
-                }
+            for (ci, (car, (x, y))) in carried
+                .iter_mut()
+                .zip(s0.iter_mut().zip(s1.iter_mut()))
+                .enumerate()
+            {
+                (bsrc[ci], bdst[ci]) = buffers(&mut *car.b, x, y, from, to);
             }
+            let [s0, s1] = &mut aspare;
             let mut asrc: [&[f64]; 2] = [&[], &[]];
             let mut adst: [&mut [f64]; 2] = [&mut [], &mut []];
-            for (m, (a, s)) in al.iter_mut().zip(aspare.iter_mut()).enumerate() {
-                if i % 2 == 0 {
-                    (asrc[m], adst[m]) = (&**a, &mut s[..]);
-                } else {
-                    (asrc[m], adst[m]) = (&s[..], &mut **a);
-                }
+            for (m, (a, (x, y))) in al
+                .iter_mut()
+                .zip(s0.iter_mut().zip(s1.iter_mut()))
+                .enumerate()
+            {
+                (asrc[m], adst[m]) = buffers(&mut **a, x, y, from, to);
             }
             self.sweep(
                 k,
@@ -490,19 +500,6 @@ impl<const D: usize> Transport<'_, D> {
                 layers,
                 i + 1 == D,
             );
-        }
-        if D % 2 == 1 {
-            // an odd number of sweeps ends in the spare arrays
-            for (car, s) in carried.iter_mut().zip(&spare) {
-                crate::par::for_each_item_block(car.b, per, |c0, out| {
-                    out.copy_from_slice(&s[c0 * per..c0 * per + out.len()]);
-                });
-            }
-            for (a, s) in al.iter_mut().zip(&aspare) {
-                crate::par::for_each_chunk(a, |ci, out| {
-                    out.copy_from_slice(&s[ci * CHUNK..ci * CHUNK + out.len()]);
-                });
-            }
         }
         work.spare = spare;
         work.aspare = aspare;
@@ -1037,6 +1034,24 @@ impl<const D: usize> SweepCx<'_, D> {
             }
         }
         counts
+    }
+}
+
+/// Buffer `from` to read and buffer `to` to write of the three a sweep cycles through:
+/// 0 the state's, 1 and 2 the spares.
+fn buffers<'a>(
+    state: &'a mut [f64],
+    s1: &'a mut [f64],
+    s2: &'a mut [f64],
+    from: usize,
+    to: usize,
+) -> (&'a [f64], &'a mut [f64]) {
+    match (from, to) {
+        (0, 1) => (state, s1),
+        (1, 0) => (s1, state),
+        (1, 2) => (s1, s2),
+        (2, 0) => (s2, state),
+        _ => unreachable!("sweep buffers {from} -> {to}"),
     }
 }
 
