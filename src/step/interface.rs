@@ -486,7 +486,7 @@ impl<const D: usize> Transport<'_, D> {
                 .zip(s0.iter_mut().zip(s1.iter_mut()))
                 .enumerate()
             {
-                (asrc[m], adst[m]) = buffers(&mut **a, x, y, from, to);
+                (asrc[m], adst[m]) = buffers(a, x, y, from, to);
             }
             self.sweep(
                 k,
