@@ -1434,7 +1434,10 @@ impl<const D: usize> Sim<D> {
         let rep = tr.run(&mut al[..nm], &mut carried[..ncar], &mut self.iwork);
         // B has det 1 (the transport's last sweep scaled it) but where its det was not
         // positive: a cell without the material carries nothing, and such a B there is
-        // reset to I; in a cell that holds the material it is counted
+        // reset to I; in a cell that holds the material it is counted. (The check reads
+        // the scaled B elsewhere: a B whose det is at round-off of |B|^3 might now read
+        // as not positive after scaling where the pass before the scaling found it
+        // positive; only in a step where another Gauss point failed.)
         let bad = std::sync::atomic::AtomicU64::new(0);
         if rep.det_failed > 0 {
             let mut bs = std::mem::take(&mut self.fields.b);

@@ -480,8 +480,9 @@ shear_modulus = 1.0e-3
 
 /// A B whose det is not positive (no deformation has it) where no rubber holds it, inside
 /// the shaft, is reset to I after the transport, and the run goes on; in a cell of
-/// rubber it stops the run with an error that says so. (The transport's last sweep
-/// scales B to det 1 and leaves such a B for this check.)
+/// rubber it stops the run with an error that says so, counted by the B source and by the
+/// transport. (The transport's last sweep scales B to det 1 and leaves such a B for the
+/// check after it.)
 #[test]
 fn b_without_a_positive_determinant_is_reset_or_reported() {
     let text = r#"
@@ -530,6 +531,9 @@ shear_modulus = 1.0e5
         if in_rubber {
             let e = r.expect_err("a B with det < 0 in rubber stops the run");
             assert!(e.to_string().contains("positive determinant"), "{e}");
+            // counted twice: by the B source, and by the transport (its last sweep leaves
+            // the B, and the check after it finds it in rubber)
+            assert_eq!(sim.stats.b_det_nonpositive, 2, "{e}");
         } else {
             r.unwrap();
             assert_eq!(&sim.fields.b[0][c * 12..c * 12 + 3], &[1.0, 1.0, 0.0]);

@@ -127,7 +127,8 @@ pub struct InterfaceWork {
     spare: [Vec<Vec<f64>>; 2],
     /// The same per deformable material's fraction.
     aspare: [Vec<Vec<f64>>; 2],
-    /// Each sweep task's face fluxes of three layers ([`Transport::sweep`]).
+    /// Face fluxes of the sweeps: every cell's in 2D ([`SweepCx::two_passes`]), each
+    /// task's of three layers in 3D ([`SweepCx::layer_walk`]).
     faces: Vec<f64>,
     /// Fractions of the one deformable material when it is not stored (the free volume).
     pub vol: Vec<f64>,
@@ -443,9 +444,6 @@ impl<const D: usize> Transport<'_, D> {
                 .fold(0.0f64, f64::max),
             ..Default::default()
         };
-        // the fractions and B move between the state's arrays and spare ones: even sweeps
-        // read the state and write the spares, odd sweeps the other way (no copy of the
-        // old values)
         let ncar = carried.len();
         // the fractions and B move through the state's arrays and D - 1 spare ones: sweep i
         // reads buffer i and writes buffer i + 1 (mod D), buffer 0 the state's, so the
@@ -657,6 +655,9 @@ impl<const D: usize> SweepCx<'_, D> {
         let nc = grid.ncells;
         let fs = self.nm + self.ncar * per;
         let add = |x: [u64; 3], y: [u64; 3]| [x[0] + y[0], x[1] + y[1], x[2] + y[2]];
+        // blocks of a quarter CHUNK: nothing here sums floats over cells (the counts are
+        // integers), so the blocks change no bit, and the cells with PLIC planes and
+        // higher-order B fluxes, which lie in a band, spread over more of them
         let bsize = CHUNK / 4;
         if faces_buf.len() < nc * fs {
             faces_buf.resize(nc * fs, 0.0);
@@ -724,7 +725,7 @@ impl<const D: usize> SweepCx<'_, D> {
         // task takes several
         let (sk, nk) = (walk.stride[k], grid.n[k]);
         let nouter = nc / (sk * nk);
-        // (on one thread, whole layers: the longest runs in memory)
+        // (below the parallel threshold, whole layers: the longest runs in memory)
         let (w, pieces, lines_per_task) = if sk == 1 {
             let lines = if parallel { GROUP_CELLS / nk } else { nouter };
             (1, 1, lines.max(1))
@@ -1477,8 +1478,9 @@ mod tests {
     }
 
     /// One transport step (x, y[, z], or reversed) of two materials around a rigid disc,
-    /// with random face Courant numbers (some zero) and a random SPD B, by both
-    /// traversals of the sweeps: the fractions, B and the counts must be the same bits.
+    /// and of one, with random face Courant numbers (some zero) and a random SPD B but at
+    /// one Gauss point, whose det is negative, by both traversals of the sweeps: the
+    /// fractions, B and the counts must be the same bits.
     /// Returns the counts of first-order fallbacks and of kept B, summed.
     fn both_traversals<const D: usize>(n: [usize; D], periodic: [bool; D], seed: u64) -> u64 {
         let h = [1.0 / n[0] as f64; D];
@@ -1510,7 +1512,7 @@ mod tests {
             })
             .collect();
         let a1: Vec<f64> = (0..nc).map(|c| 1.0 - rigid_frac[c] - a0[c]).collect();
-        let b: Vec<f64> = (0..nc * Grid::<D>::GPS)
+        let mut b: Vec<f64> = (0..nc * Grid::<D>::GPS)
             .flat_map(|_| {
                 let mut t = [0.0; 6];
                 for (j, x) in t.iter_mut().enumerate().take(Grid::<D>::SYM) {
@@ -1523,6 +1525,14 @@ mod tests {
                 t.into_iter().take(Grid::<D>::SYM)
             })
             .collect();
+        // one Gauss point no deformation has (det B = -1), in a cell of material 0
+        let bad = (0..nc)
+            .find(|&c| a0[c] > 0.9 && rigid_frac[c] == 0.0)
+            .expect("a cell of material 0")
+            * Grid::<D>::GPS
+            * Grid::<D>::SYM;
+        b[bad + 1] = -b[bad + 1];
+        assert!(!crate::material::has_positive_det::<D>(&b[bad..]));
         let cour: Vec<Vec<f64>> = (0..D)
             .map(|_| {
                 (0..nc)
@@ -1537,13 +1547,15 @@ mod tests {
                     .collect()
             })
             .collect();
+        // one material: what the disc leaves
+        let single: Vec<f64> = (0..nc).map(|c| 1.0 - rigid_frac[c]).collect();
         let mut counted = 0;
         let mut out_plain: Option<Vec<f64>> = None;
         for (scheme, reverse, normalise) in [Scheme::Upwind, Scheme::Tvd, Scheme::Quickest]
             .into_iter()
             .flat_map(|s| [(s, false, false), (s, true, false), (s, false, true)])
         {
-            {
+            for two in [true, false] {
                 let tr = Transport {
                     grid: &grid,
                     scheme,
@@ -1555,12 +1567,20 @@ mod tests {
                 let out: Vec<_> = [false, true]
                     .into_iter()
                     .map(|layers| {
-                        let (mut f0, mut f1, mut bb) = (a0.clone(), a1.clone(), b.clone());
+                        let (mut f0, mut f1, mut bb) = if two {
+                            (a0.clone(), a1.clone(), b.clone())
+                        } else {
+                            (single.clone(), vec![], b.clone())
+                        };
                         let mut work = InterfaceWork {
                             cour: cour.clone(),
                             ..Default::default()
                         };
-                        let mut al: Vec<&mut [f64]> = vec![&mut f0[..], &mut f1[..]];
+                        let mut al: Vec<&mut [f64]> = if two {
+                            vec![&mut f0[..], &mut f1[..]]
+                        } else {
+                            vec![&mut f0[..]]
+                        };
                         let mut car = [Carried {
                             material: 0,
                             b: &mut bb[..],
@@ -1571,21 +1591,27 @@ mod tests {
                     .collect();
                 let (p, w) = (&out[0], &out[1]);
                 let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                let what = format!("{n:?} {scheme:?} reverse {reverse} normalise {normalise}");
+                let what =
+                    format!("{n:?} {scheme:?} reverse {reverse} normalise {normalise} two {two}");
                 assert_eq!(bits(&p.0), bits(&w.0), "material 0, {what}");
                 assert_eq!(bits(&p.1), bits(&w.1), "material 1, {what}");
                 assert_eq!(bits(&p.2), bits(&w.2), "B, {what}");
                 assert_eq!(p.3, w.3, "counts, {what}");
-                assert!(bits(&p.0) != bits(&a0) && bits(&p.2) != bits(&b), "{what}");
+                let start = if two { &a0 } else { &single };
+                assert!(
+                    bits(&p.0) != bits(start) && bits(&p.2) != bits(&b),
+                    "{what}"
+                );
+                assert_eq!(p.3.det_failed > 0, normalise, "{what}");
                 counted += p.3.b_fallbacks + p.3.b_kept;
-                if normalise {
+                if normalise && two {
                     // as the pass after the transport would have scaled it
                     let mut once = out_plain.take().expect("the plain run first");
                     for g in once.chunks_exact_mut(Grid::<D>::SYM) {
                         let _ = crate::material::normalise_det::<D>(g);
                     }
                     assert_eq!(bits(&once), bits(&p.2), "normalised B, {what}");
-                } else if !reverse {
+                } else if !reverse && two {
                     out_plain = Some(p.2.clone());
                 }
             }
@@ -1594,8 +1620,9 @@ mod tests {
     }
 
     /// The sweeps' two traversals ([`SweepCx::two_passes`], [`SweepCx::layer_walk`]) give
-    /// the same bits: 2D and 3D, walls and periodic axes (one of two cells), on one thread
-    /// and (above the parallel threshold) in parallel.
+    /// the same bits: 2D and 3D, walls and periodic axes (one, two and more cells), on one
+    /// thread and (above the parallel threshold) in parallel, with groups of lines that
+    /// do not divide a layer.
     #[test]
     fn two_passes_and_the_layer_walk_give_the_same_bits() {
         let counted = both_traversals([20, 17], [true, false], 3)
@@ -1603,9 +1630,12 @@ mod tests {
             + both_traversals([9, 8, 5], [false, false, true], 5)
             + both_traversals([10, 9, 2], [true, false, true], 6)
             + both_traversals([12, 11, 1], [false, true, false], 7)
+            + both_traversals([9, 8, 1], [true, false, true], 10)
             + both_traversals([26, 26, 25], [false, false, false], 8)
+            + both_traversals([70, 40, 6], [false, true, true], 11)
             + both_traversals([130, 129], [false, true], 9);
-        // the random fields reach the first-order fallback and the kept B (measured 34)
+        // the random fields and the bad Gauss point reach the first-order fallback and the
+        // kept B (804 counted)
         assert!(counted > 0);
     }
 
