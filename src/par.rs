@@ -64,6 +64,43 @@ where
     }
 }
 
+/// [`for_each_item_block`] returning the sum of what `f(first_item, block)` returns, the
+/// blocks' values added as [`sum_ranges`] adds its blocks' (in order on the serial path,
+/// along [`tree_sum`]'s tree on the parallel one): with `f` returning its block's part of
+/// a [`sum_ranges`] over the items, the same bits, in one pass with the update.
+pub fn update_item_blocks_and_sum<F>(out: &mut [f64], per_item: usize, f: F) -> f64
+where
+    F: Fn(usize, &mut [f64]) -> f64 + Sync + Send,
+{
+    let block = CHUNK * per_item;
+    if out.len() < PAR_MIN * per_item {
+        return out
+            .chunks_mut(block)
+            .enumerate()
+            .map(|(i, c)| f(i * CHUNK, c))
+            .sum();
+    }
+    fn tree<F: Fn(usize, &mut [f64]) -> f64 + Sync>(
+        first: usize,
+        out: &mut [f64],
+        block: usize,
+        f: &F,
+    ) -> f64 {
+        let blocks = out.len().div_ceil(block);
+        if blocks <= 1 {
+            return f(first * CHUNK, out);
+        }
+        let mid = blocks / 2;
+        let (a, b) = out.split_at_mut(mid * block);
+        let (x, y) = rayon::join(
+            || tree(first, a, block, f),
+            || tree(first + mid, b, block, f),
+        );
+        x + y
+    }
+    tree(0, out, block, &f)
+}
+
 /// Runs `f(range)` over 0..n in blocks of [`CHUNK`], in parallel when n is large enough.
 pub fn for_each_range<F>(n: usize, f: F)
 where
@@ -496,6 +533,45 @@ mod job_tests {
                     chunk_dot(&r1[ci * CHUNK..ci * CHUNK + xs.len()], xs)
                 });
                 assert_eq!(got1.to_bits(), want1.to_bits(), "{n}");
+            }
+        });
+    }
+
+    /// [`update_item_blocks_and_sum`] updates every item and returns the bits of
+    /// [`sum_ranges`] over the updated items: serial and parallel paths, a short last
+    /// block and several blocks, items of 3 values, on two threads.
+    #[test]
+    fn update_item_blocks_and_sum_matches_sum_ranges() {
+        let pool = two_threads();
+        pool.install(|| {
+            for n in [3 * CHUNK + 17, PAR_MIN + 1234, 5 * PAR_MIN + 7] {
+                let v: Vec<f64> = (0..3 * n).map(|i| (i as f64 * 0.37).sin()).collect();
+                let mut want = v.clone();
+                for x in want.iter_mut() {
+                    *x = *x * 1.5 + 0.25;
+                }
+                let term = |c: usize, x: &[f64]| x[3 * c] * x[3 * c + 1] - x[3 * c + 2];
+                let sum = sum_ranges(n, |r| {
+                    let mut s = 0.0;
+                    for c in r {
+                        s += term(c, &want);
+                    }
+                    0.5 * s
+                });
+                let mut got = v.clone();
+                let fused = update_item_blocks_and_sum(&mut got, 3, |first, block| {
+                    let mut s = 0.0;
+                    for (j, item) in block.chunks_mut(3).enumerate() {
+                        for x in item.iter_mut() {
+                            *x = *x * 1.5 + 0.25;
+                        }
+                        assert_eq!(item[0], want[3 * (first + j)]);
+                        s += term(0, item);
+                    }
+                    0.5 * s
+                });
+                assert_eq!(got, want, "{n}");
+                assert_eq!(fused.to_bits(), sum.to_bits(), "{n}");
             }
         });
     }

@@ -1038,15 +1038,20 @@ impl<const D: usize> Sim<D> {
         let hybrid = self.fields.map_u.is_some() && !self.fields.phi.is_empty();
         let mapped = self.fields.map_u.is_some() && !hybrid;
         let mut power0 = 0.0;
+        // (the elastic energy after the B source, summed by it where it runs)
+        let mut e_source = None;
         if !mapped {
-            bad_det = momentum::update_b(
+            let (bad, e) = momentum::update_b(
                 &self.grid,
                 &self.mats,
                 self.rule,
                 &mut self.fields,
                 dt,
                 &self.edges,
+                on,
             );
+            bad_det = bad;
+            e_source = on.then_some(e);
         }
         if on {
             ee[1] = if mapped {
@@ -1060,7 +1065,7 @@ impl<const D: usize> Sim<D> {
                 );
                 ee[0]
             } else {
-                energy::elastic(&self.grid, &self.mats, rule, &self.fields)
+                e_source.expect("the B source's energy")
             };
         }
         let t_e = Instant::now();

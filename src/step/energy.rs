@@ -195,6 +195,43 @@ pub fn strain_rate_squared<const D: usize>(l: &[[f64; D]; D]) -> f64 {
     dd
 }
 
+/// Cell c's part of [`elastic`] for elastic material m (B of the cell `cell`), before the
+/// factor G w / 2: its energy weight times tr B - D at each Gauss point, summed; None
+/// where the cell holds none of the material. Shared with the B source, which sums it as
+/// it updates B ([`crate::step::momentum::update_b`]), so that the two give the same bits.
+#[inline]
+pub fn cell_elastic_term<const D: usize>(
+    rule: &CutCellRule,
+    fields: &Fields<D>,
+    ndef: usize,
+    m: usize,
+    c: usize,
+    cell: &[f64],
+) -> Option<f64> {
+    let ng = Grid::<D>::GPS;
+    let nsym = Grid::<D>::SYM;
+    // the fractions read directly (as `fractions` does), for the speed of a pass over
+    // every cell
+    let (own, rest) = if ndef == 1 {
+        let (sh, ho) = (fields.phi_shaft.as_deref(), fields.phi_housing.as_deref());
+        let def = 1.0 - sh.map_or(0.0, |p| p[c]) - ho.map_or(0.0, |p| p[c]);
+        (def, def)
+    } else {
+        (fields.phi[m][c], fields.phi[0][c] + fields.phi[1][c])
+    };
+    if own <= 0.0 {
+        return None;
+    }
+    let wt = elastic_energy_weight(rule, own, rest);
+    let mut tr = 0.0;
+    for q in cell.chunks_exact(nsym) {
+        for x in &q[..D] {
+            tr += x;
+        }
+    }
+    Some(wt * (tr - (ng * D) as f64))
+}
+
 /// Elastic energy of the neo-Hookean materials, G/2 (tr B - D) per unit volume of the
 /// material, with the weights the cut-cell rule gives the stress: a material's share of a
 /// cell's deformable part times the floored deformable fraction (with the Voigt rule, its
@@ -218,30 +255,13 @@ pub fn elastic<const D: usize>(
         };
         let b = &fields.b[bi];
         bi += 1;
-        let (sh, ho) = (fields.phi_shaft.as_deref(), fields.phi_housing.as_deref());
         total += crate::par::sum_ranges(grid.ncells, |r| {
             let mut s = 0.0;
             for c in r {
-                // the fractions read directly (as `fractions` does), for the speed of a
-                // pass over every cell
-                let (own, rest) = if ndef == 1 {
-                    let def = 1.0 - sh.map_or(0.0, |p| p[c]) - ho.map_or(0.0, |p| p[c]);
-                    (def, def)
-                } else {
-                    (fields.phi[m][c], fields.phi[0][c] + fields.phi[1][c])
-                };
-                if own <= 0.0 {
-                    continue;
-                }
-                let wt = elastic_energy_weight(&rule, own, rest);
                 let cell = &b[c * ng * nsym..(c + 1) * ng * nsym];
-                let mut tr = 0.0;
-                for q in cell.chunks_exact(nsym) {
-                    for x in &q[..D] {
-                        tr += x;
-                    }
+                if let Some(t) = cell_elastic_term::<D>(&rule, fields, ndef, m, c, cell) {
+                    s += t;
                 }
-                s += wt * (tr - (ng * D) as f64);
             }
             0.5 * g * w * s
         });

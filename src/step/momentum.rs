@@ -855,7 +855,9 @@ pub fn predict<const D: usize>(work: &Work<D>, v: &mut [Vec<f64>; D], dt: f64) {
 /// Upper-convected source of B at every Gauss point: B <- F B F^T, F = I + dt (W + s D)
 /// with W and D the spin and rate of strain of v (with the edge rule's scales, `edges`)
 /// and s the cut-cell rule's rate factor ([`elastic_weights`]), then det B = 1. Cells without the material keep their B (the
-/// last material's; it carries nothing until material comes back).
+/// last material's; it carries nothing until material comes back). Returns the Gauss
+/// points whose det B was not positive, and with `energy` the elastic energy after the
+/// update, the bits of [`crate::step::energy::elastic`] (summed in the same pass).
 pub fn update_b<const D: usize>(
     grid: &Grid<D>,
     mats: &[Material],
@@ -863,30 +865,32 @@ pub fn update_b<const D: usize>(
     fields: &mut Fields<D>,
     dt: f64,
     edges: &WallEdges<D>,
-) -> u64 {
+    energy: bool,
+) -> (u64, f64) {
     let bad = std::sync::atomic::AtomicU64::new(0);
     let ng = Grid::<D>::GPS;
     let nsym = Grid::<D>::SYM;
     let ndef = mats.len();
     let mut nb = 0;
+    let w = grid.vol / ng as f64;
+    let mut total = 0.0;
     for (m, mat) in mats.iter().enumerate() {
-        if !mat.is_elastic() {
+        let Law::NeoHookean { g: gm, .. } = mat.law else {
             continue;
-        }
+        };
         let bi = nb;
         nb += 1;
         let mut b_all = std::mem::take(&mut fields.b[bi]);
         let fr: &Fields<D> = fields;
-        crate::par::for_each_item_block(&mut b_all, ng * nsym, |first, block| {
-            for (ci, bc) in block.chunks_mut(ng * nsym).enumerate() {
-                let c = first + ci;
+        let cell_update = |c: usize, bc: &mut [f64]| {
+            {
                 let cf = fractions(fr, ndef, c);
                 let frac = cf.def[m];
                 // a cell without the material (round-off traces of it count as none, as
                 // in the transport) has no B to deform: strain from another material
                 // would pile up in it without bound
                 if frac <= crate::step::interface::EMPTY {
-                    continue;
+                    return;
                 }
                 let (_, rate) = elastic_weights(&rule, &cf);
                 let nodes = grid.cell_nodes(grid.cell_ijk(c));
@@ -929,8 +933,32 @@ pub fn update_b<const D: usize>(
                     }
                 }
             }
-        });
+        };
+        // the cells of one block, and their part of the elastic energy (as
+        // `energy::elastic` sums it)
+        let block_run = |first: usize, block: &mut [f64]| -> f64 {
+            let mut s = 0.0;
+            for (ci, bc) in block.chunks_mut(ng * nsym).enumerate() {
+                let c = first + ci;
+                cell_update(c, bc);
+                if energy {
+                    if let Some(t) =
+                        crate::step::energy::cell_elastic_term::<D>(&rule, fr, ndef, m, c, bc)
+                    {
+                        s += t;
+                    }
+                }
+            }
+            0.5 * gm * w * s
+        };
+        if energy {
+            total += crate::par::update_item_blocks_and_sum(&mut b_all, ng * nsym, block_run);
+        } else {
+            crate::par::for_each_item_block(&mut b_all, ng * nsym, |first, block| {
+                block_run(first, block);
+            });
+        }
         fields.b[bi] = b_all;
     }
-    bad.into_inner()
+    (bad.into_inner(), total)
 }
