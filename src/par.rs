@@ -545,12 +545,17 @@ mod job_tests {
         let pool = two_threads();
         pool.install(|| {
             for n in [3 * CHUNK + 17, PAR_MIN + 1234, 5 * PAR_MIN + 7] {
-                let v: Vec<f64> = (0..3 * n).map(|i| (i as f64 * 0.37).sin()).collect();
+                // blocks of very different magnitudes, so that the order of their
+                // additions shows in the bits
+                let scale = [1e16, 1.0, -1e16, 1.0];
+                let v: Vec<f64> = (0..3 * n)
+                    .map(|i| (i as f64 * 0.37).sin() * scale[(i / 3 / CHUNK) % 4])
+                    .collect();
                 let mut want = v.clone();
                 for x in want.iter_mut() {
                     *x = *x * 1.5 + 0.25;
                 }
-                let term = |c: usize, x: &[f64]| x[3 * c] * x[3 * c + 1] - x[3 * c + 2];
+                let term = |c: usize, x: &[f64]| x[3 * c] + 0.5 * x[3 * c + 1] - x[3 * c + 2];
                 let sum = sum_ranges(n, |r| {
                     let mut s = 0.0;
                     for c in r {
@@ -572,6 +577,19 @@ mod job_tests {
                 });
                 assert_eq!(got, want, "{n}");
                 assert_eq!(fused.to_bits(), sum.to_bits(), "{n}");
+                // the two ways of adding the blocks differ here, so the bits can tell
+                // which one was taken
+                let parts: Vec<f64> = (0..n.div_ceil(CHUNK))
+                    .map(|b| {
+                        let mut s = 0.0;
+                        for c in b * CHUNK..((b + 1) * CHUNK).min(n) {
+                            s += term(c, &want);
+                        }
+                        0.5 * s
+                    })
+                    .collect();
+                let in_order: f64 = parts.iter().sum();
+                assert_ne!(in_order.to_bits(), tree_add(&parts).to_bits(), "{n}");
             }
         });
     }

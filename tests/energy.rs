@@ -108,3 +108,42 @@ fn budget_is_left_out_when_not_wanted() {
     );
     assert!(o.energy.is_none() && o.numerical_share_of_c().is_nan());
 }
+
+/// The B source sums the elastic energy after its update (the budget's energy before the
+/// transport) with the bits of `energy::elastic` over the updated B: the hydro bush (two
+/// deformable materials) above the parallel threshold on two threads, the annulus (one)
+/// below it on one.
+#[test]
+fn the_b_source_sums_the_energy_of_energy_elastic() {
+    use eulerbush::step::{energy, momentum};
+    use eulerbush::Sim;
+    for (preset, cells, threads) in [("bush-model1", 128, 2), ("annulus-elastic", 48, 1)] {
+        let sc = Scene::load(preset, &[format!("grid.cells={cells}")]).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut sim = Sim::<2>::new(&sc).unwrap();
+            for _ in 0..30 {
+                let dt = sim.stable_dt();
+                sim.step_dt(dt).unwrap();
+            }
+            assert!(sim.grid.ncells >= eulerbush::par::PAR_MIN || threads == 1);
+            let dt = sim.stable_dt();
+            let (bad, e) = momentum::update_b(
+                &sim.grid,
+                &sim.mats,
+                sim.rule,
+                &mut sim.fields,
+                dt,
+                &sim.edges,
+                true,
+            );
+            assert_eq!(bad, 0);
+            let want = energy::elastic(&sim.grid, &sim.mats, sim.rule, &sim.fields);
+            assert!(want > 0.0, "{preset}: a strained bush");
+            assert_eq!(e.to_bits(), want.to_bits(), "{preset}: {e} against {want}");
+        });
+    }
+}

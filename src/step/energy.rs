@@ -197,7 +197,8 @@ pub fn strain_rate_squared<const D: usize>(l: &[[f64; D]; D]) -> f64 {
 
 /// Cell c's part of [`elastic`] for elastic material m (B of the cell `cell`), before the
 /// factor G w / 2: its energy weight times tr B - D at each Gauss point, summed; None
-/// where the cell holds none of the material. Shared with the B source, which sums it as
+/// where the material's fraction is not positive (and 0 where the cell's deformable part
+/// is at most [`crate::step::interface::EMPTY`], which has no energy weight). Shared with the B source, which sums it as
 /// it updates B ([`crate::step::momentum::update_b`]), so that the two give the same bits.
 #[inline]
 pub fn cell_elastic_term<const D: usize>(

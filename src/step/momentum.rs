@@ -872,7 +872,8 @@ pub fn update_b<const D: usize>(
     let nsym = Grid::<D>::SYM;
     let ndef = mats.len();
     let mut nb = 0;
-    let w = grid.vol / ng as f64;
+    // a Gauss point's weight, for the energy
+    let w_gp = grid.vol / ng as f64;
     let mut total = 0.0;
     for (m, mat) in mats.iter().enumerate() {
         let Law::NeoHookean { g: gm, .. } = mat.law else {
@@ -883,54 +884,52 @@ pub fn update_b<const D: usize>(
         let mut b_all = std::mem::take(&mut fields.b[bi]);
         let fr: &Fields<D> = fields;
         let cell_update = |c: usize, bc: &mut [f64]| {
-            {
-                let cf = fractions(fr, ndef, c);
-                let frac = cf.def[m];
-                // a cell without the material (round-off traces of it count as none, as
-                // in the transport) has no B to deform: strain from another material
-                // would pile up in it without bound
-                if frac <= crate::step::interface::EMPTY {
-                    return;
+            let cf = fractions(fr, ndef, c);
+            let frac = cf.def[m];
+            // a cell without the material (round-off traces of it count as none, as
+            // in the transport) has no B to deform: strain from another material
+            // would pile up in it without bound
+            if frac <= crate::step::interface::EMPTY {
+                return;
+            }
+            let (_, rate) = elastic_weights(&rule, &cf);
+            let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            let vel = grid.cell_velocities(&fr.v, &nodes);
+            let dns = edges.gradients(grid, c);
+            for (g, dn) in dns.iter().enumerate().take(ng) {
+                let b = &mut bc[g * nsym..(g + 1) * nsym];
+                let l = walls::gradient(dn, &vel);
+                // F = I + dt (W + rate D)
+                let mut f = [[0.0; D]; D];
+                for i in 0..D {
+                    for j in 0..D {
+                        let d = 0.5 * (l[i][j] + l[j][i]);
+                        let w = 0.5 * (l[i][j] - l[j][i]);
+                        f[i][j] = dt * (w + rate * d);
+                    }
+                    f[i][i] += 1.0;
                 }
-                let (_, rate) = elastic_weights(&rule, &cf);
-                let nodes = grid.cell_nodes(grid.cell_ijk(c));
-                let vel = grid.cell_velocities(&fr.v, &nodes);
-                let dns = edges.gradients(grid, c);
-                for (g, dn) in dns.iter().enumerate().take(ng) {
-                    let b = &mut bc[g * nsym..(g + 1) * nsym];
-                    let l = walls::gradient(dn, &vel);
-                    // F = I + dt (W + rate D)
-                    let mut f = [[0.0; D]; D];
-                    for i in 0..D {
-                        for j in 0..D {
-                            let d = 0.5 * (l[i][j] + l[j][i]);
-                            let w = 0.5 * (l[i][j] - l[j][i]);
-                            f[i][j] = dt * (w + rate * d);
-                        }
-                        f[i][i] += 1.0;
-                    }
-                    let bf = crate::material::sym_to_full::<D>(b);
-                    // F B F^T
-                    let mut fb = [[0.0; D]; D];
-                    for i in 0..D {
-                        for j in 0..D {
-                            for k in 0..D {
-                                fb[i][j] += f[i][k] * bf[k][j];
-                            }
+                let bf = crate::material::sym_to_full::<D>(b);
+                // F B F^T
+                let mut fb = [[0.0; D]; D];
+                for i in 0..D {
+                    for j in 0..D {
+                        for k in 0..D {
+                            fb[i][j] += f[i][k] * bf[k][j];
                         }
                     }
-                    for i in 0..D {
-                        for j in i..D {
-                            let mut s = 0.0;
-                            for k in 0..D {
-                                s += fb[i][k] * f[j][k];
-                            }
-                            b[crate::material::sym_index::<D>(i, j)] = s;
+                }
+                for i in 0..D {
+                    for j in i..D {
+                        let mut s = 0.0;
+                        for k in 0..D {
+                            s += fb[i][k] * f[j][k];
                         }
+                        b[crate::material::sym_index::<D>(i, j)] = s;
                     }
-                    if !normalise_det::<D>(b) {
-                        bad.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                    }
+                }
+                if !normalise_det::<D>(b) {
+                    bad.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 }
             }
         };
@@ -949,7 +948,7 @@ pub fn update_b<const D: usize>(
                     }
                 }
             }
-            0.5 * gm * w * s
+            0.5 * gm * w_gp * s
         };
         if energy {
             total += crate::par::update_item_blocks_and_sum(&mut b_all, ng * nsym, block_run);
