@@ -388,16 +388,8 @@ fn bush_models_build_and_keep_their_fluid() {
     }
 }
 
-/// Rubber pre-strained uniformly (B0 != I, det 1) carried with a shaft at constant
-/// velocity through a periodic box, the rubber so soft (G = 1e-3 Pa) that its stress
-/// cannot disturb the uniform velocity: B must stay B0 to round-off in every cell that
-/// holds rubber, as the shaft crosses cells. Before per-material transport the shaft's
-/// cells held B = I and upwinded it into the bonded rubber at the shaft's leading face;
-/// and a cell the shaft had emptied and then left again must not start from B = I.
-#[test]
-fn no_b_comes_out_of_the_shaft() {
-    use eulerbush::step::shaft::Motion;
-    let text = r#"
+/// A rigid shaft in a periodic square of soft rubber, for the tests of B at the shaft.
+const SHAFT_IN_RUBBER: &str = r#"
 name = "carried-shaft"
 dimension = 2
 background = "rubber"
@@ -423,7 +415,17 @@ model = "neo-hookean"
 density = 1000.0
 shear_modulus = 1.0e-3
 "#;
-    let sc = Scene::from_toml("carried-shaft", text, &[]).unwrap();
+
+/// Rubber pre-strained uniformly (B0 != I, det 1) carried with a shaft at constant
+/// velocity through a periodic box, the rubber so soft (G = 1e-3 Pa) that its stress
+/// cannot disturb the uniform velocity: B must stay B0 to round-off in every cell that
+/// holds rubber, as the shaft crosses cells. Before per-material transport the shaft's
+/// cells held B = I and upwinded it into the bonded rubber at the shaft's leading face;
+/// and a cell the shaft had emptied and then left again must not start from B = I.
+#[test]
+fn no_b_comes_out_of_the_shaft() {
+    use eulerbush::step::shaft::Motion;
+    let sc = Scene::from_toml("carried-shaft", SHAFT_IN_RUBBER, &[]).unwrap();
     let mut sim = Sim::<2>::new(&sc).unwrap();
     let u = [3.0, 1.0];
     // x(t) = u t over a long interval
@@ -485,33 +487,15 @@ shear_modulus = 1.0e-3
 /// check after it.)
 #[test]
 fn b_without_a_positive_determinant_is_reset_or_reported() {
-    let text = r#"
-name = "bad-b"
-dimension = 2
-background = "rubber"
-[grid]
-cells = 24
-min = [0.0, 0.0]
-max = [0.064, 0.064]
-[boundary]
-x = "periodic"
-y = "periodic"
-[shaft]
-material = "shaft"
-centre = [0.032, 0.032]
-radius = 0.012
-[drive]
-amplitude = 1e-4
-frequency = 200.0
-[materials.shaft]
-model = "rigid"
-density = 5000.0
-[materials.rubber]
-model = "neo-hookean"
-density = 1000.0
-shear_modulus = 1.0e5
-"#;
-    let sc = Scene::from_toml("bad-b", text, &[]).unwrap();
+    let sets: Vec<String> = [
+        "grid.cells=24",
+        "shaft.radius=0.012",
+        "drive.amplitude=1e-4",
+        "materials.rubber.shear_modulus=1.0e5",
+    ]
+    .map(String::from)
+    .to_vec();
+    let sc = Scene::from_toml("bad-b", SHAFT_IN_RUBBER, &sets).unwrap();
     let bad = [1.0, -1.0, 0.0];
     for in_rubber in [false, true] {
         let mut sim = Sim::<2>::new(&sc).unwrap();

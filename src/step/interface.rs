@@ -640,6 +640,11 @@ struct SweepCx<'a, const D: usize> {
 }
 
 impl<const D: usize> SweepCx<'_, D> {
+    /// Values of one face: each material's volume flux, then each carried B's flux.
+    fn face_len(&self) -> usize {
+        self.nm + self.ncar * self.per
+    }
+
     /// The sweep in two passes over the grid: every cell's + face into `faces_buf`, then
     /// every cell's update, in blocks of cells (in 2D, where B is small, faster than
     /// [`SweepCx::layer_walk`]; docs/performance.md, "The sweep's faces"). Returns the
@@ -653,8 +658,7 @@ impl<const D: usize> SweepCx<'_, D> {
     ) -> [u64; 3] {
         let (grid, walk, k, per) = (self.grid, &self.walk, self.k, self.per);
         let nc = grid.ncells;
-        let fs = self.nm + self.ncar * per;
-        let add = |x: [u64; 3], y: [u64; 3]| [x[0] + y[0], x[1] + y[1], x[2] + y[2]];
+        let fs = self.face_len();
         // blocks of a quarter CHUNK: nothing here sums floats over cells (the counts are
         // integers), so the blocks change no bit, and the cells with PLIC planes and
         // higher-order B fluxes, which lie in a band, spread over more of them
@@ -687,16 +691,16 @@ impl<const D: usize> SweepCx<'_, D> {
                 let fin = cm.map(|n| &faces[n * fs..(n + 1) * fs]);
                 let fout = &faces[c * fs..(c + 1) * fs];
                 let r = self.update(c, cm, &ijk, fin, fout, &mut ao, &mut bo, c - c0);
-                counts = add(counts, r);
+                counts = add_counts(counts, r);
                 grid.next_cell(&mut ijk);
             }
             counts
         };
         let blocks = nc.div_ceil(bsize);
         if parallel {
-            crate::par::tree_sum(0, blocks, &run, &add)
+            crate::par::tree_sum(0, blocks, &run, &add_counts)
         } else {
-            (0..blocks).map(run).fold([0; 3], add)
+            (0..blocks).map(run).fold([0; 3], add_counts)
         }
     }
 
@@ -717,8 +721,7 @@ impl<const D: usize> SweepCx<'_, D> {
     ) -> [u64; 3] {
         let (grid, walk, k, per) = (self.grid, &self.walk, self.k, self.per);
         let nc = grid.ncells;
-        let fs = self.nm + self.ncar * per;
-        let add = |x: [u64; 3], y: [u64; 3]| [x[0] + y[0], x[1] + y[1], x[2] + y[2]];
+        let fs = self.face_len();
         // the lines along k: `sk` apart, `nk` cells each, in slabs of sk nk cells. A group
         // is the lines through a run of w consecutive cells of a slab's first layer (about
         // GROUP_CELLS cells in all); along x a line is contiguous, a group is one line and a
@@ -820,7 +823,7 @@ impl<const D: usize> SweepCx<'_, D> {
                         let c = first + j;
                         let cm = walk.neighbour(&ijk, c, k, -1);
                         let r = self.update(c, cm, &ijk, fin, fout, ao, bo, off + j);
-                        counts = add(counts, r);
+                        counts = add_counts(counts, r);
                         grid.next_cell(&mut ijk);
                     }
                     // this layer's + faces are the next layer's - faces
@@ -834,9 +837,12 @@ impl<const D: usize> SweepCx<'_, D> {
             bufs.par_chunks_mut(tbuf)
                 .enumerate()
                 .map(run)
-                .reduce(|| [0; 3], add)
+                .reduce(|| [0; 3], add_counts)
         } else {
-            bufs.chunks_mut(tbuf).enumerate().map(run).fold([0; 3], add)
+            bufs.chunks_mut(tbuf)
+                .enumerate()
+                .map(run)
+                .fold([0; 3], add_counts)
         }
     }
 
@@ -1054,6 +1060,11 @@ fn buffers<'a>(
         (2, 0) => (s2, state),
         _ => unreachable!("sweep buffers {from} -> {to}"),
     }
+}
+
+/// The counts of [`SweepCx::update`] (fallbacks, kept B, det B not positive), added.
+fn add_counts(x: [u64; 3], y: [u64; 3]) -> [u64; 3] {
+    [x[0] + y[0], x[1] + y[1], x[2] + y[2]]
 }
 
 /// A carried B, read-only.

@@ -651,17 +651,11 @@ pub fn assemble<const D: usize>(
             });
         }
         // the viscous power by blocks of CHUNK cells, each summed in cell order, then along
-        // the tree (the one-pass loop's bits)
-        let nchunks = grid.ncells.div_ceil(CHUNK);
-        work.block_power.resize(nchunks, 0.0);
+        // the tree (this path runs above the parallel threshold only): the one-pass loop's
+        // bits
         let pw = &work.cell_power;
-        let parallel = grid.ncells >= crate::par::PAR_MIN;
-        crate::par::for_each_chunk_when(&mut work.block_power, 1, parallel, |b, out| {
-            out[0] = pw[b * CHUNK..((b + 1) * CHUNK).min(pw.len())]
-                .iter()
-                .fold(0.0, |s, x| s + x);
-        });
-        sums.viscous_power = crate::par::tree_add(&work.block_power);
+        sums.viscous_power =
+            crate::par::sum_ranges(grid.ncells, |r| pw[r].iter().fold(0.0, |s, x| s + x));
         shaft_sums_in_order(grid, work, &shaft_sums, &mut sums);
         mixture_mass_where_empty(grid, work);
         return sums;
