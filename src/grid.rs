@@ -146,6 +146,12 @@ pub struct Grid<const D: usize> {
     pub dn_c: [[f64; D]; MAX_NODES],
     /// Gauss point offsets from the cell centre (m): `gp_off[g][k]`.
     pub gp_off: [[f64; D]; MAX_NODES],
+    /// The 1D linear shape functions at the 1D Gauss points, over h per axis:
+    /// `tp[k][0]` where the node's and the Gauss point's sides along an axis agree,
+    /// `tp[k][1]` where they differ, each divided by `h[k]` (see [`Grid::gp_gradients`]).
+    tp: [[f64; 2]; D],
+    /// The same without the division by h.
+    tw: [f64; 2],
 }
 
 impl<const D: usize> Grid<D> {
@@ -202,6 +208,127 @@ impl<const D: usize> Grid<D> {
             dn_gp,
             dn_c,
             gp_off,
+            tp: std::array::from_fn(|k| [0.5 * (1.0 + q) / h[k], 0.5 * (1.0 - q) / h[k]]),
+            tw: [0.5 * (1.0 + q), 0.5 * (1.0 - q)],
+        }
+    }
+
+    /// The velocity gradient L[i][k] = d v_i / d x_k at every Gauss point of a cell whose
+    /// nodes have the velocities `vel` (the cell's nodes in [`Grid::cell_nodes`] order):
+    /// the same as `sum_a vel[a][i] dn_gp[g][a][k]`, by sum factorisation. The Q1
+    /// derivative along k is the difference across each edge along k, interpolated
+    /// linearly along the other axes to the Gauss point (and constant along k), so a cell
+    /// costs 2^(D-1) differences and two (3D: three) short interpolations per component
+    /// and axis instead of 2^D products at each of the 2^D Gauss points. A constant field
+    /// has exactly no gradient.
+    #[inline]
+    pub fn gp_gradients(&self, vel: &[[f64; D]; MAX_NODES]) -> [[[f64; D]; D]; MAX_NODES] {
+        let mut out = [[[0.0; D]; D]; MAX_NODES];
+        for k in 0..D {
+            let [same, diff] = self.tp[k];
+            let e = 1 << k;
+            if D == 2 {
+                // the other axis o; the edges along k at o = 0 and o = 1
+                let o = 1 - k;
+                let f = 1 << o;
+                for i in 0..D {
+                    let d0 = vel[e][i] - vel[0][i];
+                    let d1 = vel[f + e][i] - vel[f][i];
+                    let lo = same * d0 + diff * d1;
+                    let hi = diff * d0 + same * d1;
+                    out[0][i][k] = lo;
+                    out[e][i][k] = lo;
+                    out[f][i][k] = hi;
+                    out[f + e][i][k] = hi;
+                }
+            } else {
+                // the other axes o1 < o2; the four edges along k at (o1, o2) = (b1, b2)
+                let (o1, o2) = match k {
+                    0 => (1, 2),
+                    1 => (0, 2),
+                    _ => (0, 1),
+                };
+                let (f1, f2) = (1 << o1, 1 << o2);
+                for i in 0..D {
+                    let d00 = vel[e][i] - vel[0][i];
+                    let d10 = vel[f1 + e][i] - vel[f1][i];
+                    let d01 = vel[f2 + e][i] - vel[f2][i];
+                    let d11 = vel[f1 + f2 + e][i] - vel[f1 + f2][i];
+                    // along o1 to the Gauss point's side g1, then along o2
+                    let t00 = same * d00 + diff * d10;
+                    let t10 = diff * d00 + same * d10;
+                    let t01 = same * d01 + diff * d11;
+                    let t11 = diff * d01 + same * d11;
+                    // (the first interpolation carries 1 / h_k, the second none)
+                    let [s2, d2] = self.tw;
+                    let v00 = s2 * t00 + d2 * t01;
+                    let v10 = s2 * t10 + d2 * t11;
+                    let v01 = d2 * t00 + s2 * t01;
+                    let v11 = d2 * t10 + s2 * t11;
+                    for (g1, g2, v) in [(0, 0, v00), (1, 0, v10), (0, 1, v01), (1, 1, v11)] {
+                        let g = g1 * f1 + g2 * f2;
+                        out[g][i][k] = v;
+                        out[g + e][i][k] = v;
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// Subtracts `w sum_g sig[g] . grad N_a(g)` from `fa[a]` for every node a of a cell: the
+    /// nodal forces of the stresses `sig[g][i][k]` at its Gauss points, each weighted by
+    /// `w`; the transpose of [`Grid::gp_gradients`], by the same sum factorisation.
+    #[inline]
+    pub fn gp_forces(
+        &self,
+        sig: &[[[f64; D]; D]; MAX_NODES],
+        w: f64,
+        fa: &mut [[f64; D]; MAX_NODES],
+    ) {
+        for k in 0..D {
+            let [same, diff] = self.tp[k];
+            let e = 1 << k;
+            if D == 2 {
+                let o = 1 - k;
+                let f = 1 << o;
+                for i in 0..D {
+                    // the stresses summed along k, at the Gauss point's side along o
+                    let lo = sig[0][i][k] + sig[e][i][k];
+                    let hi = sig[f][i][k] + sig[f + e][i][k];
+                    let d0 = w * (same * lo + diff * hi);
+                    let d1 = w * (diff * lo + same * hi);
+                    fa[0][i] += d0;
+                    fa[e][i] -= d0;
+                    fa[f][i] += d1;
+                    fa[f + e][i] -= d1;
+                }
+            } else {
+                let (o1, o2) = match k {
+                    0 => (1, 2),
+                    1 => (0, 2),
+                    _ => (0, 1),
+                };
+                let (f1, f2) = (1 << o1, 1 << o2);
+                let [s2, d2] = self.tw;
+                for i in 0..D {
+                    let sg = |g: usize| sig[g][i][k] + sig[g + e][i][k];
+                    let (v00, v10, v01, v11) = (sg(0), sg(f1), sg(f2), sg(f1 + f2));
+                    // back along o2 to the edges' side b2, then along o1
+                    let t00 = s2 * v00 + d2 * v01;
+                    let t10 = s2 * v10 + d2 * v11;
+                    let t01 = d2 * v00 + s2 * v01;
+                    let t11 = d2 * v10 + s2 * v11;
+                    let d00 = w * (same * t00 + diff * t10);
+                    let d10 = w * (diff * t00 + same * t10);
+                    let d01 = w * (same * t01 + diff * t11);
+                    let d11 = w * (diff * t01 + same * t11);
+                    for (b, d) in [(0, d00), (f1, d10), (f2, d01), (f1 + f2, d11)] {
+                        fa[b][i] += d;
+                        fa[b + e][i] -= d;
+                    }
+                }
+            }
         }
     }
 
@@ -287,10 +414,30 @@ impl<const D: usize> Grid<D> {
     /// The 2^D nodes of a cell (entries past 2^D unused).
     #[inline]
     pub fn cell_nodes(&self, ijk: [usize; D]) -> [usize; MAX_NODES] {
+        // the first node, and the step to the next node along each axis (back to the
+        // axis's first node where a periodic axis wraps)
+        let mut base = 0;
+        let mut step = [0usize; D];
+        let mut stride = 1;
+        for k in 0..D {
+            base += ijk[k] * stride;
+            step[k] = if self.periodic[k] && ijk[k] + 1 >= self.nn[k] {
+                // (wrapping_neg: the node index goes back by (nn - 1) strides)
+                ((self.nn[k] - 1) * stride).wrapping_neg()
+            } else {
+                stride
+            };
+            stride *= self.nn[k];
+        }
         let mut out = [0; MAX_NODES];
         for (a, o) in out.iter_mut().enumerate().take(Self::NODES) {
-            let nijk: [usize; D] = std::array::from_fn(|k| ijk[k] + (a >> k & 1));
-            *o = self.node_index(nijk);
+            let mut x = base;
+            for (k, s) in step.iter().enumerate() {
+                if a >> k & 1 == 1 {
+                    x = x.wrapping_add(*s);
+                }
+            }
+            *o = x;
         }
         out
     }
@@ -456,6 +603,78 @@ impl<const D: usize> Grid<D> {
 mod tests {
     use super::*;
 
+    /// The factorised Gauss-point gradients and forces against the sums over `dn_gp`
+    /// that they replace (random nodal values, unequal spacings), to round-off; and a
+    /// constant field has exactly no gradient.
+    #[test]
+    fn factorised_gradients_and_forces_match_the_shape_function_sums() {
+        fn check<const D: usize>(h: [f64; D]) {
+            let g = Grid::<D>::new([3; D], h, [0.0; D], [false; D]);
+            let (nn, ng) = (Grid::<D>::NODES, Grid::<D>::GPS);
+            let mut seed = 12345u64;
+            let mut rnd = || {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            };
+            for _ in 0..20 {
+                let mut vel = [[0.0; D]; MAX_NODES];
+                for v in vel.iter_mut().take(nn) {
+                    for x in v.iter_mut() {
+                        *x = rnd();
+                    }
+                }
+                let fast = g.gp_gradients(&vel);
+                let mut sig = [[[0.0; D]; D]; MAX_NODES];
+                for gp in 0..ng {
+                    let want = crate::step::walls::gradient(&g.dn_gp[gp], &vel);
+                    for i in 0..D {
+                        for k in 0..D {
+                            let scale = 1.0 / h[k];
+                            assert!(
+                                (fast[gp][i][k] - want[i][k]).abs() <= 1e-14 * scale,
+                                "D = {D}, gp {gp}, L[{i}][{k}]: {} against {}",
+                                fast[gp][i][k],
+                                want[i][k]
+                            );
+                            sig[gp][i][k] = rnd();
+                        }
+                    }
+                }
+                let w = 0.37;
+                let mut fa = [[0.0; D]; MAX_NODES];
+                g.gp_forces(&sig, w, &mut fa);
+                for a in 0..nn {
+                    for i in 0..D {
+                        let mut want = 0.0;
+                        for gp in 0..ng {
+                            for k in 0..D {
+                                want -= w * sig[gp][i][k] * g.dn_gp[gp][a][k];
+                            }
+                        }
+                        let scale = w * ng as f64 / h.iter().fold(f64::MAX, |m, &x| m.min(x));
+                        assert!(
+                            (fa[a][i] - want).abs() <= 1e-14 * scale,
+                            "D = {D}, node {a}, f[{i}]: {} against {want}",
+                            fa[a][i]
+                        );
+                    }
+                }
+                // a constant field
+                let c = [[0.3; D]; MAX_NODES];
+                assert!(g
+                    .gp_gradients(&c)
+                    .iter()
+                    .flatten()
+                    .flatten()
+                    .all(|&x| x == 0.0));
+            }
+        }
+        check::<2>([0.3, 0.7]);
+        check::<3>([0.3, 0.7, 1.3]);
+    }
+
     #[test]
     fn gradients_partition_of_unity_and_exactness() {
         let g = Grid::<3>::new([3, 4, 2], [0.1, 0.2, 0.3], [0.0; 3], [false, false, true]);
@@ -497,5 +716,32 @@ mod tests {
                 assert_eq!(g.cell_nodes(g.cell_ijk(c))[o], a);
             }
         }
+    }
+
+    /// The cell's nodes by steps from its first node are the nodes of its corners'
+    /// multi-indices (periodic axes wrapped, also one cell thick).
+    #[test]
+    fn cell_nodes_are_the_corners_node_indices() {
+        fn check<const D: usize>(n: [usize; D], periodic: [bool; D]) {
+            let g = Grid::<D>::new(n, [1.0; D], [0.0; D], periodic);
+            for c in 0..g.ncells {
+                let ijk = g.cell_ijk(c);
+                let got = g.cell_nodes(ijk);
+                for (a, &node) in got.iter().enumerate().take(Grid::<D>::NODES) {
+                    let corner: [usize; D] = std::array::from_fn(|k| ijk[k] + (a >> k & 1));
+                    assert_eq!(
+                        node,
+                        g.node_index(corner),
+                        "{n:?} {periodic:?} cell {c} corner {a}"
+                    );
+                }
+            }
+        }
+        check::<2>([3, 4], [false, false]);
+        check::<2>([3, 4], [true, false]);
+        check::<2>([3, 1], [false, true]);
+        check::<3>([3, 4, 2], [true, false, true]);
+        check::<3>([2, 3, 1], [false, true, true]);
+        check::<3>([1, 3, 2], [true, true, false]);
     }
 }

@@ -30,7 +30,7 @@ use crate::fields::{Fields, FREE};
 use crate::grid::Grid;
 use crate::material::{Law, Material};
 use crate::step::momentum::{elastic_energy_weight, fractions, stress_weights, CutCellRule};
-use crate::step::walls::{self, WallEdges};
+use crate::step::walls::WallEdges;
 
 /// Energy a step (or a run) lost to the numerics, by phase (J; positive: dissipated).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -300,9 +300,9 @@ pub fn viscous_power<const D: usize>(
                 continue;
             }
             let vel = grid.cell_velocities(&fields.v, &grid.cell_nodes(grid.cell_ijk(c)));
-            let dns = edges.gradients(grid, c);
-            for dn in dns.iter().take(ng) {
-                s += 2.0 * mu * strain_rate_squared(&walls::gradient(dn, &vel));
+            // the assembly's gradients
+            for l in edges.cell_gradients(grid, c, &vel).iter().take(ng) {
+                s += 2.0 * mu * strain_rate_squared(l);
             }
         }
         w * s
@@ -348,9 +348,8 @@ pub fn elastic_power<const D: usize>(
                 continue;
             }
             let vel = grid.cell_velocities(v, &grid.cell_nodes(grid.cell_ijk(c)));
-            let dns = edges.gradients(grid, c);
-            for (g, dn) in dns.iter().enumerate().take(ng) {
-                let l = walls::gradient(dn, &vel);
+            let lg = edges.cell_gradients(grid, c, &vel);
+            for (g, l) in lg.iter().enumerate().take(ng) {
                 for (bi, &(m, gm)) in elastic.iter().enumerate() {
                     if fr.def[m] <= 0.0 {
                         continue;

@@ -10,7 +10,7 @@ use crate::grid::{Grid, MAX_NODES};
 use crate::material::{neo_hookean_dev, normalise_det, Law, Material};
 use crate::par::{SharedMut, Split, CHUNK};
 use crate::step::interface::EMPTY;
-use crate::step::walls::{self, WallEdges};
+use crate::step::walls::WallEdges;
 
 /// Volume fractions of one cell.
 #[derive(Debug, Clone, Copy)]
@@ -389,11 +389,16 @@ pub fn assemble<const D: usize>(
         let mut power = 0.0;
         let vel = grid.cell_velocities(&fields.v, nodes);
         let dns = edges.gradients(grid, c);
+        // with the grid's own shape functions the forces of all Gauss points are taken at
+        // once ([`Grid::gp_forces`])
+        let fast = matches!(dns, std::borrow::Cow::Borrowed(_));
+        let lg = (mu > 0.0).then(|| edges.cell_gradients(grid, c, &vel));
+        let mut sg = [[[0.0; D]; D]; MAX_NODES];
         for (g, dn) in dns.iter().enumerate().take(ng) {
             let mut sig = [0.0; 6];
-            if mu > 0.0 {
+            if let Some(lg) = &lg {
                 // sigma = mu (L + L^T)
-                let l = walls::gradient(dn, &vel);
+                let l = lg[g];
                 power += 2.0 * mu * crate::step::energy::strain_rate_squared(&l);
                 for i in 0..D {
                     sig[i] = 2.0 * mu * l[i][i];
@@ -420,6 +425,10 @@ pub fn assemble<const D: usize>(
                 }
             }
             let full = crate::material::sym_to_full::<D>(&sig);
+            if fast {
+                sg[g] = full;
+                continue;
+            }
             for a in 0..nn {
                 for i in 0..D {
                     let mut s = 0.0;
@@ -429,6 +438,9 @@ pub fn assemble<const D: usize>(
                     fa[a][i] -= w * s;
                 }
             }
+        }
+        if fast {
+            grid.gp_forces(&sg, w, fa);
         }
         (rho, rho_def, flag, w * power)
     };
@@ -889,10 +901,9 @@ pub fn update_b<const D: usize>(
             let (_, rate) = elastic_weights(&rule, &cf);
             let nodes = grid.cell_nodes(grid.cell_ijk(c));
             let vel = grid.cell_velocities(&fr.v, &nodes);
-            let dns = edges.gradients(grid, c);
-            for (g, dn) in dns.iter().enumerate().take(ng) {
+            let lg = edges.cell_gradients(grid, c, &vel);
+            for (g, l) in lg.iter().enumerate().take(ng) {
                 let b = &mut bc[g * nsym..(g + 1) * nsym];
-                let l = walls::gradient(dn, &vel);
                 // F = I + dt (W + rate D)
                 let mut f = [[0.0; D]; D];
                 for i in 0..D {

@@ -506,9 +506,10 @@ pub fn set_b<const D: usize>(
                 continue;
             }
             let uv = grid.cell_velocities(u, &nodes);
-            for (g, dn) in grid.dn_gp.iter().enumerate().take(ng) {
+            let grads = grid.gp_gradients(&uv);
+            for (g, grad) in grads.iter().enumerate().take(ng) {
                 // H = grad xi = I - grad u
-                let mut h = crate::step::walls::gradient(dn, &uv);
+                let mut h = *grad;
                 for (i, row) in h.iter_mut().enumerate() {
                     for (j, x) in row.iter_mut().enumerate() {
                         *x = if i == j { 1.0 } else { 0.0 } - *x;

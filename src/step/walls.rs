@@ -92,6 +92,30 @@ impl<const D: usize> WallEdges<D> {
         }
     }
 
+    /// The velocity gradient at every Gauss point of cell `c`, whose nodes have the
+    /// velocities `vel`, with the shape-function gradients of [`WallEdges::gradients`]:
+    /// the grid's own by sum factorisation ([`Grid::gp_gradients`]) where the cell has no
+    /// scaled edge, else Gauss point by Gauss point.
+    #[inline]
+    pub fn cell_gradients(
+        &self,
+        grid: &Grid<D>,
+        c: usize,
+        vel: &[[f64; D]; MAX_NODES],
+    ) -> [[[f64; D]; D]; MAX_NODES] {
+        match self.scales(c) {
+            None => grid.gp_gradients(vel),
+            Some(sc) => {
+                let dn = scaled_gradients(grid, sc);
+                let mut out = [[[0.0; D]; D]; MAX_NODES];
+                for (o, d) in out.iter_mut().zip(dn.iter()).take(Grid::<D>::GPS) {
+                    *o = gradient(d, vel);
+                }
+                out
+            }
+        }
+    }
+
     /// Number of cells with scaled edges.
     pub fn len(&self) -> usize {
         self.listed.len()
