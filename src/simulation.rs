@@ -1098,7 +1098,13 @@ impl<const D: usize> Sim<D> {
             });
         }
         if on && !mapped {
-            ee[2] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
+            ee[2] = energy::elastic_keeping_traces(
+                &self.grid,
+                &self.mats,
+                rule,
+                &self.fields,
+                &mut self.work.energy_traces,
+            );
         }
         let t_f = Instant::now();
         advection::advect_velocity(
@@ -1183,7 +1189,14 @@ impl<const D: usize> Sim<D> {
             if mapped {
                 ee[3] = ee[2];
             } else if !hybrid {
-                ee[3] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
+                // B is the transport's, whose traces ee[2] kept: only the fractions moved
+                ee[3] = energy::elastic_from_traces(
+                    &self.grid,
+                    &self.mats,
+                    rule,
+                    &self.fields,
+                    &self.work.energy_traces,
+                );
             }
             // the shaft's displacement over the step, by the velocity at t0 where the
             // reaction force is, as the fit pairs them (the left-point x1 - x0 would add

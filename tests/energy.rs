@@ -109,6 +109,76 @@ fn budget_is_left_out_when_not_wanted() {
     assert!(o.energy.is_none() && o.numerical_share_of_c().is_nan());
 }
 
+/// The budget's measure after the shaft's move sums the traces its measure after the
+/// transport kept (`energy::elastic_keeping_traces`, `elastic_from_traces`): the bits of
+/// `energy::elastic` of the same B, also with fractions changed in between (the hydro
+/// bush above the parallel threshold on two threads, the annulus on one).
+#[test]
+fn the_energy_from_kept_traces_has_the_bits_of_energy_elastic() {
+    use eulerbush::step::energy;
+    use eulerbush::Sim;
+    for (preset, cells, threads) in [("bush-model1", 128, 2), ("annulus-elastic", 48, 1)] {
+        let sc = Scene::load(preset, &[format!("grid.cells={cells}")]).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut sim = Sim::<2>::new(&sc).unwrap();
+            for _ in 0..30 {
+                let dt = sim.stable_dt();
+                sim.step_dt(dt).unwrap();
+            }
+            let mut traces = vec![];
+            let kept = energy::elastic_keeping_traces(
+                &sim.grid,
+                &sim.mats,
+                sim.rule,
+                &sim.fields,
+                &mut traces,
+            );
+            let want = energy::elastic(&sim.grid, &sim.mats, sim.rule, &sim.fields);
+            assert!(want > 0.0, "{preset}: a strained bush");
+            assert_eq!(
+                kept.to_bits(),
+                want.to_bits(),
+                "{preset}: {kept} against {want}"
+            );
+            // the shaft's fraction moved in every cell it cuts (B the same)
+            let cut: Vec<usize> = {
+                let phi = sim.fields.phi_shaft.as_ref().expect("a shaft");
+                (0..phi.len())
+                    .filter(|&c| phi[c] > 0.0 && phi[c] < 1.0)
+                    .collect()
+            };
+            assert!(cut.len() > 10, "{preset}: cells cut by the shaft");
+            let ndef = sim.mats.len();
+            for &c in &cut {
+                let phi = sim.fields.phi_shaft.as_mut().unwrap();
+                let old = phi[c];
+                phi[c] = 0.5 * old;
+                if ndef >= 2 {
+                    // the freed volume to the first deformable material
+                    sim.fields.phi[0][c] += 0.5 * old;
+                }
+            }
+            let from =
+                energy::elastic_from_traces(&sim.grid, &sim.mats, sim.rule, &sim.fields, &traces);
+            let want2 = energy::elastic(&sim.grid, &sim.mats, sim.rule, &sim.fields);
+            assert_ne!(
+                want2.to_bits(),
+                want.to_bits(),
+                "{preset}: the fractions matter"
+            );
+            assert_eq!(
+                from.to_bits(),
+                want2.to_bits(),
+                "{preset}: {from} against {want2}"
+            );
+        });
+    }
+}
+
 /// The B source sums the elastic energy after its update (the budget's energy before the
 /// transport) with the bits of `energy::elastic` over the updated B: the hydro bush (two
 /// deformable materials) above the parallel threshold on two threads, the annulus (one)

@@ -209,8 +209,20 @@ pub fn cell_elastic_term<const D: usize>(
     c: usize,
     cell: &[f64],
 ) -> Option<f64> {
-    let ng = Grid::<D>::GPS;
-    let nsym = Grid::<D>::SYM;
+    let wt = cell_energy_weight(rule, fields, ndef, m, c)?;
+    Some(wt * cell_trace_excess::<D>(cell))
+}
+
+/// The energy weight of elastic material m in cell c ([`elastic_energy_weight`]); None
+/// where its fraction is not positive.
+#[inline]
+fn cell_energy_weight<const D: usize>(
+    rule: &CutCellRule,
+    fields: &Fields<D>,
+    ndef: usize,
+    m: usize,
+    c: usize,
+) -> Option<f64> {
     // the fractions read directly (as `fractions` does), for the speed of a pass over
     // every cell
     let (own, rest) = if ndef == 1 {
@@ -223,14 +235,94 @@ pub fn cell_elastic_term<const D: usize>(
     if own <= 0.0 {
         return None;
     }
-    let wt = elastic_energy_weight(rule, own, rest);
+    Some(elastic_energy_weight(rule, own, rest))
+}
+
+/// tr B - D summed over the Gauss points of one cell's B (`cell`).
+#[inline]
+fn cell_trace_excess<const D: usize>(cell: &[f64]) -> f64 {
+    let (ng, nsym) = (Grid::<D>::GPS, Grid::<D>::SYM);
     let mut tr = 0.0;
     for q in cell.chunks_exact(nsym) {
         for x in &q[..D] {
             tr += x;
         }
     }
-    Some(wt * (tr - (ng * D) as f64))
+    tr - (ng * D) as f64
+}
+
+/// [`elastic`], keeping every cell's tr B - D (summed over its Gauss points) of each
+/// elastic material in `traces` (one per cell, material after material), so that
+/// [`elastic_from_traces`] can sum the energy of the same B again with other fractions
+/// without reading B. The same bits as [`elastic`].
+pub fn elastic_keeping_traces<const D: usize>(
+    grid: &Grid<D>,
+    mats: &[Material],
+    rule: CutCellRule,
+    fields: &Fields<D>,
+    traces: &mut Vec<f64>,
+) -> f64 {
+    let (ng, nsym, ndef, nc) = (Grid::<D>::GPS, Grid::<D>::SYM, mats.len(), grid.ncells);
+    let w = grid.vol / ng as f64;
+    let nb = fields.b.len();
+    if traces.len() != nb * nc {
+        traces.resize(nb * nc, 0.0);
+    }
+    let mut total = 0.0;
+    let mut bi = 0;
+    for (m, mat) in mats.iter().enumerate() {
+        let Law::NeoHookean { g, .. } = mat.law else {
+            continue;
+        };
+        let b = &fields.b[bi];
+        let tr = &mut traces[bi * nc..(bi + 1) * nc];
+        bi += 1;
+        total += crate::par::update_item_blocks_and_sum(tr, 1, |first, block| {
+            let mut s = 0.0;
+            for (j, t) in block.iter_mut().enumerate() {
+                let c = first + j;
+                *t = cell_trace_excess::<D>(&b[c * ng * nsym..(c + 1) * ng * nsym]);
+                if let Some(wt) = cell_energy_weight(&rule, fields, ndef, m, c) {
+                    s += wt * *t;
+                }
+            }
+            0.5 * g * w * s
+        });
+    }
+    total
+}
+
+/// [`elastic`] of the B whose traces [`elastic_keeping_traces`] kept, with the fractions
+/// of `fields` now (the same bits as [`elastic`] of that B with these fractions).
+pub fn elastic_from_traces<const D: usize>(
+    grid: &Grid<D>,
+    mats: &[Material],
+    rule: CutCellRule,
+    fields: &Fields<D>,
+    traces: &[f64],
+) -> f64 {
+    let (ng, ndef, nc) = (Grid::<D>::GPS, mats.len(), grid.ncells);
+    let w = grid.vol / ng as f64;
+    assert_eq!(traces.len(), fields.b.len() * nc, "traces of every B kept");
+    let mut total = 0.0;
+    let mut bi = 0;
+    for (m, mat) in mats.iter().enumerate() {
+        let Law::NeoHookean { g, .. } = mat.law else {
+            continue;
+        };
+        let tr = &traces[bi * nc..(bi + 1) * nc];
+        bi += 1;
+        total += crate::par::sum_ranges(nc, |r| {
+            let mut s = 0.0;
+            for c in r {
+                if let Some(wt) = cell_energy_weight(&rule, fields, ndef, m, c) {
+                    s += wt * tr[c];
+                }
+            }
+            0.5 * g * w * s
+        });
+    }
+    total
 }
 
 /// Elastic energy of the neo-Hookean materials, G/2 (tr B - D) per unit volume of the
