@@ -158,10 +158,6 @@ pub struct Work<const D: usize> {
     /// The reference map's fitted values before they are written (scratch of
     /// [`crate::step::reference_map::fill_fluid`]).
     pub map_ghosts: Vec<(usize, [f64; D])>,
-    /// Every cell's tr B - D of each elastic material after the transport, for the
-    /// energy budget's measure after the shaft's move
-    /// ([`crate::step::energy::elastic_keeping_traces`]; empty until the budget runs).
-    pub energy_traces: Vec<f64>,
 }
 
 impl<const D: usize> Work<D> {
@@ -184,7 +180,6 @@ impl<const D: usize> Work<D> {
             block_power: Vec::with_capacity(grid.ncells.div_ceil(crate::par::CHUNK)),
             map_roles: vec![],
             map_ghosts: vec![],
-            energy_traces: vec![],
         }
     }
 

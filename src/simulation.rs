@@ -1074,10 +1074,15 @@ impl<const D: usize> Sim<D> {
         //    step and the rigid geometry at its start, then the velocity itself
         let scheme = solver.scheme;
         let mut trep = interface::TransportReport::default();
+        // the transport's last sweep keeps the traces of B that the budget sums
+        self.iwork.keep_traces = on;
+        let mut traces_kept = false;
         if mapped {
             trep.max_courant = self.advect_reference_map(dt, t1, scheme);
         } else if self.needs_transport() {
             let (rep, bad) = self.transport_materials(dt, k0.x, scheme);
+            // (a B whose det was not positive was changed after the sweep)
+            traces_kept = on && rep.det_failed == 0;
             trep = rep;
             bad_det += bad;
             if hybrid {
@@ -1098,13 +1103,23 @@ impl<const D: usize> Sim<D> {
             });
         }
         if on && !mapped {
-            ee[2] = energy::elastic_keeping_traces(
-                &self.grid,
-                &self.mats,
-                rule,
-                &self.fields,
-                &mut self.work.energy_traces,
-            );
+            ee[2] = if traces_kept {
+                energy::elastic_from_traces(
+                    &self.grid,
+                    &self.mats,
+                    rule,
+                    &self.fields,
+                    &self.iwork.traces,
+                )
+            } else {
+                energy::elastic_keeping_traces(
+                    &self.grid,
+                    &self.mats,
+                    rule,
+                    &self.fields,
+                    &mut self.iwork.traces,
+                )
+            };
         }
         let t_f = Instant::now();
         advection::advect_velocity(
@@ -1195,7 +1210,7 @@ impl<const D: usize> Sim<D> {
                     &self.mats,
                     rule,
                     &self.fields,
-                    &self.work.energy_traces,
+                    &self.iwork.traces,
                 );
             }
             // the shaft's displacement over the step, by the velocity at t0 where the

@@ -240,7 +240,7 @@ fn cell_energy_weight<const D: usize>(
 
 /// tr B - D summed over the Gauss points of one cell's B (`cell`).
 #[inline]
-fn cell_trace_excess<const D: usize>(cell: &[f64]) -> f64 {
+pub fn cell_trace_excess<const D: usize>(cell: &[f64]) -> f64 {
     let (ng, nsym) = (Grid::<D>::GPS, Grid::<D>::SYM);
     let mut tr = 0.0;
     for q in cell.chunks_exact(nsym) {

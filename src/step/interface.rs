@@ -132,6 +132,13 @@ pub struct InterfaceWork {
     faces: Vec<f64>,
     /// Fractions of the one deformable material when it is not stored (the free volume).
     pub vol: Vec<f64>,
+    /// Whether a normalising transport's last sweep keeps, in `traces`, each cell's
+    /// tr B - D summed over its Gauss points, of every carried B (one per cell, B after
+    /// B), as [`crate::step::energy::elastic_keeping_traces`] keeps them: for the energy
+    /// budget, which then need not read B again.
+    pub keep_traces: bool,
+    /// Those traces (see `keep_traces`); what they were where the last transport kept none.
+    pub traces: Vec<f64>,
 }
 
 impl InterfaceWork {
@@ -143,7 +150,8 @@ impl InterfaceWork {
             + self.spare.iter().map(s).sum::<usize>()
             + self.aspare.iter().map(s).sum::<usize>()
             + self.faces.len()
-            + self.vol.len())
+            + self.vol.len()
+            + self.traces.len())
     }
 }
 
@@ -463,6 +471,9 @@ impl<const D: usize> Transport<'_, D> {
             }
         }
         let mats: [usize; 2] = std::array::from_fn(|i| carried.get(i).map_or(0, |c| c.material));
+        if work.keep_traces && self.normalise {
+            work.traces.resize(ncar * nc, 0.0);
+        }
         for i in 0..D {
             let k = if self.reverse { D - 1 - i } else { i };
             let (from, to) = (i, (i + 1) % D);
@@ -595,6 +606,8 @@ impl<const D: usize> Transport<'_, D> {
             third,
             cell_area,
             normalise: last && self.normalise,
+            traces: (last && self.normalise && work.keep_traces)
+                .then_some(crate::par::SharedMut(work.traces.as_mut_ptr())),
         };
 
         let parallel = nc >= crate::par::PAR_MIN;
@@ -637,6 +650,9 @@ struct SweepCx<'a, const D: usize> {
     cell_area: f64,
     /// det B = 1 after the update (the last sweep of a normalising transport).
     normalise: bool,
+    /// Where that sweep writes each cell's trace of each carried B
+    /// ([`InterfaceWork::keep_traces`]; B after B, `ncells` each).
+    traces: Option<crate::par::SharedMut>,
 }
 
 impl<const D: usize> SweepCx<'_, D> {
@@ -1037,6 +1053,16 @@ impl<const D: usize> SweepCx<'_, D> {
                     if !crate::material::normalise_det::<D>(g) {
                         counts[2] += 1;
                     }
+                }
+            }
+            if let Some(t) = self.traces {
+                // SAFETY: the sweep updates each cell once, so no other task writes this
+                // entry, and nothing reads the traces during the sweep
+                unsafe {
+                    t.write(
+                        ci * self.grid.ncells + c,
+                        crate::step::energy::cell_trace_excess::<D>(b),
+                    );
                 }
             }
         }
@@ -1585,6 +1611,7 @@ mod tests {
                         };
                         let mut work = InterfaceWork {
                             cour: cour.clone(),
+                            keep_traces: true,
                             ..Default::default()
                         };
                         let mut al: Vec<&mut [f64]> = if two {
@@ -1597,7 +1624,7 @@ mod tests {
                             b: &mut bb[..],
                         }];
                         let rep = tr.run_walking(&mut al, &mut car, &mut work, layers);
-                        (f0, f1, bb, rep)
+                        (f0, f1, bb, rep, work.traces)
                     })
                     .collect();
                 let (p, w) = (&out[0], &out[1]);
@@ -1608,6 +1635,20 @@ mod tests {
                 assert_eq!(bits(&p.1), bits(&w.1), "material 1, {what}");
                 assert_eq!(bits(&p.2), bits(&w.2), "B, {what}");
                 assert_eq!(p.3, w.3, "counts, {what}");
+                // the last sweep of a normalising transport keeps each cell's trace of B
+                // as the energy budget sums it; the others keep none
+                if normalise {
+                    let per = Grid::<D>::GPS * Grid::<D>::SYM;
+                    let want: Vec<f64> = p
+                        .2
+                        .chunks_exact(per)
+                        .map(crate::step::energy::cell_trace_excess::<D>)
+                        .collect();
+                    assert_eq!(bits(&p.4), bits(&want), "traces, {what}");
+                    assert_eq!(bits(&w.4), bits(&want), "traces, {what}");
+                } else {
+                    assert!(p.4.is_empty() && w.4.is_empty(), "{what}");
+                }
                 let start = if two { &a0 } else { &single };
                 assert!(
                     bits(&p.0) != bits(start) && bits(&p.2) != bits(&b),
