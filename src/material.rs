@@ -158,7 +158,14 @@ fn positive(d: f64) -> bool {
 #[inline]
 #[must_use]
 pub fn normalise_det<const D: usize>(b: &mut [f64]) -> bool {
-    let d = det::<D>(&sym_to_full::<D>(b));
+    normalise_det_by::<D>(b, det::<D>(&sym_to_full::<D>(b)))
+}
+
+/// [`normalise_det`] of a B whose determinant `d` is known (as [`det`] of it takes it):
+/// the same result without taking the determinant again.
+#[inline]
+#[must_use]
+pub fn normalise_det_by<const D: usize>(b: &mut [f64], d: f64) -> bool {
     if positive(d) {
         let inv = if D == 2 { 1.0 / d.sqrt() } else { inv_cbrt(d) };
         for x in b.iter_mut().take(D * (D + 1) / 2) {

@@ -374,16 +374,22 @@ fn van_leer(r: f64) -> f64 {
     }
 }
 
-/// True if the symmetric tensor (components as in [`crate::material`]) is positive definite.
+/// The determinant of a symmetric tensor (components as in [`crate::material`]) that is
+/// positive definite (as [`crate::material::det`] takes it), None where it is not.
 #[inline]
-fn spd<const D: usize>(b: &[f64]) -> bool {
+fn spd_det<const D: usize>(b: &[f64]) -> Option<f64> {
     if D == 2 {
-        b[0] > 0.0 && b[0] * b[1] - b[2] * b[2] > 0.0
+        // (det of the full 2 x 2 matrix: the same products)
+        let d = b[0] * b[1] - b[2] * b[2];
+        (b[0] > 0.0 && d > 0.0).then_some(d)
     } else {
         let m = crate::material::sym_to_full::<3>(b);
-        m[0][0] > 0.0
-            && m[0][0] * m[1][1] - m[0][1] * m[0][1] > 0.0
-            && crate::material::det::<3>(&m) > 0.0
+        if m[0][0] > 0.0 && m[0][0] * m[1][1] - m[0][1] * m[0][1] > 0.0 {
+            let d = crate::material::det::<3>(&m);
+            (d > 0.0).then_some(d)
+        } else {
+            None
+        }
     }
 }
 
@@ -1008,6 +1014,10 @@ impl<const D: usize> SweepCx<'_, D> {
             let mm = mats[ci];
             let b = &mut bo[ci][j * per..(j + 1) * per];
             let bold = bsrc[ci];
+            // the determinants of the updated B's Gauss points, where the check found them
+            // all positive definite (the last sweep scales by them)
+            let mut dets = [0.0; crate::grid::MAX_NODES];
+            let mut have_dets = false;
             'cell: {
                 if anew[mm] <= EMPTY {
                     // emptied: B keeps the last material's value (it carries nothing
@@ -1022,7 +1032,14 @@ impl<const D: usize> SweepCx<'_, D> {
                 let qout = &fout[q..q + per];
                 let qin = fin.map(|f| &f[q..q + per]);
                 flux_update(b, own, qin, qout, keep, inv);
-                let mut ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
+                let check = |b: &[f64], dets: &mut [f64; crate::grid::MAX_NODES]| {
+                    (0..ng).all(|g| {
+                        spd_det::<D>(&b[g * ns..(g + 1) * ns])
+                            .map(|d| dets[g] = d)
+                            .is_some()
+                    })
+                };
+                let mut ok = check(b, &mut dets);
                 if higher && !ok {
                     // this cell takes first-order fluxes on its two faces
                     counts[0] += 1;
@@ -1039,7 +1056,7 @@ impl<const D: usize> SweepCx<'_, D> {
                         let qout = fo * bold[dout * per + jj];
                         b[jj] = (keep * own[jj] + qin - qout) * inv;
                     }
-                    ok = (0..ng).all(|g| spd::<D>(&b[g * ns..(g + 1) * ns]));
+                    ok = check(b, &mut dets);
                 }
                 if !ok {
                     // not even the first-order update is positive definite (a step past
@@ -1047,10 +1064,16 @@ impl<const D: usize> SweepCx<'_, D> {
                     counts[1] += 1;
                     b.copy_from_slice(own);
                 }
+                have_dets = ok;
             }
             if self.normalise {
-                for g in b.chunks_exact_mut(ns) {
-                    if !crate::material::normalise_det::<D>(g) {
+                for (g, x) in b.chunks_exact_mut(ns).enumerate() {
+                    let scaled = if have_dets {
+                        crate::material::normalise_det_by::<D>(x, dets[g])
+                    } else {
+                        crate::material::normalise_det::<D>(x)
+                    };
+                    if !scaled {
                         counts[2] += 1;
                     }
                 }
@@ -1511,7 +1534,7 @@ mod tests {
         assert!(((total(&a0) - v0) / v0).abs() < 1e-13);
         assert!(((total(&a1) - v1) / v1).abs() < 1e-13);
         assert!(a0.iter().chain(&a1).all(|&a| a >= 0.0));
-        assert!(b.chunks(3).all(spd::<2>));
+        assert!(b.chunks(3).all(|t| spd_det::<2>(t).is_some()));
     }
 
     /// One transport step (x, y[, z], or reversed) of two materials around a rigid disc,
