@@ -1662,11 +1662,10 @@ mod tests {
                 // as the energy budget sums it; the others keep none
                 if normalise {
                     let per = Grid::<D>::GPS * Grid::<D>::SYM;
-                    let want: Vec<f64> = p
-                        .2
-                        .chunks_exact(per)
-                        .map(crate::step::energy::cell_trace_excess::<D>)
-                        .collect();
+                    let want: Vec<f64> =
+                        p.2.chunks_exact(per)
+                            .map(crate::step::energy::cell_trace_excess::<D>)
+                            .collect();
                     assert_eq!(bits(&p.4), bits(&want), "traces, {what}");
                     assert_eq!(bits(&w.4), bits(&want), "traces, {what}");
                 } else {
