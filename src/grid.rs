@@ -218,9 +218,9 @@ impl<const D: usize> Grid<D> {
     /// the same as `sum_a vel[a][i] dn_gp[g][a][k]`, by sum factorisation. The Q1
     /// derivative along k is the difference across each edge along k, interpolated
     /// linearly along the other axes to the Gauss point (and constant along k), so a cell
-    /// costs 2^(D-1) differences and two (3D: three) short interpolations per component
-    /// and axis instead of 2^D products at each of the 2^D Gauss points. A constant field
-    /// has exactly no gradient.
+    /// costs, per component and axis, 2^(D-1) differences and one round (3D: two rounds)
+    /// of two-point interpolations instead of 2^D products at each of the 2^D Gauss
+    /// points. A constant field has exactly no gradient.
     #[inline]
     pub fn gp_gradients(&self, vel: &[[f64; D]; MAX_NODES]) -> [[[f64; D]; D]; MAX_NODES] {
         let mut out = [[[0.0; D]; D]; MAX_NODES];
@@ -661,15 +661,15 @@ mod tests {
                         );
                     }
                 }
-                // a constant field
-                let c = [[0.3; D]; MAX_NODES];
-                assert!(g
-                    .gp_gradients(&c)
-                    .iter()
-                    .flatten()
-                    .flatten()
-                    .all(|&x| x == 0.0));
             }
+            // a constant field
+            let c = [[0.3; D]; MAX_NODES];
+            assert!(g
+                .gp_gradients(&c)
+                .iter()
+                .flatten()
+                .flatten()
+                .all(|&x| x == 0.0));
         }
         check::<2>([0.3, 0.7]);
         check::<3>([0.3, 0.7, 1.3]);

@@ -217,3 +217,58 @@ fn the_b_source_sums_the_energy_of_energy_elastic() {
         });
     }
 }
+
+/// The budget's elastic energy at the end of each step (the traces the transport kept,
+/// summed with the fractions after the shaft's move) is the energy of the state: the
+/// steps' elastic changes add up to `energy::elastic` of the last state less that of
+/// the first (the hydro bush above the parallel threshold on two threads, and the 3D
+/// annulus, whose sweeps walk the layers).
+#[test]
+fn the_budgets_elastic_changes_add_up_to_the_states_energy() {
+    use eulerbush::step::energy;
+    use eulerbush::Sim;
+    fn check<const D: usize>(sc: &Scene, threads: usize, steps: usize) {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut sim = Sim::<D>::new(sc).unwrap();
+            // strain the bush first
+            for _ in 0..20 {
+                let dt = sim.stable_dt();
+                sim.step_dt(dt).unwrap();
+            }
+            let e0 = energy::elastic(&sim.grid, &sim.mats, sim.rule, &sim.fields);
+            let mut sum = 0.0;
+            let mut most = e0.abs();
+            for _ in 0..steps {
+                let dt = sim.stable_dt();
+                sim.step_dt(dt).unwrap();
+                sum += sim.energy.elastic_change;
+                let e = energy::elastic(&sim.grid, &sim.mats, sim.rule, &sim.fields);
+                most = most.max(e.abs());
+            }
+            let e1 = energy::elastic(&sim.grid, &sim.mats, sim.rule, &sim.fields);
+            assert!(
+                (e1 - e0).abs() > 1e-6 * most,
+                "{}: the energy changed",
+                sc.name
+            );
+            assert!(
+                (sum - (e1 - e0)).abs() <= 1e-12 * most * steps as f64,
+                "{}: the budget's changes add to {sum}, the state's energy changed by {}",
+                sc.name,
+                e1 - e0
+            );
+        });
+    }
+    let bush = Scene::load("bush-model1", &["grid.cells=128".to_string()]).unwrap();
+    check::<2>(&bush, 2, 30);
+    let ann = Scene::load(
+        "annulus-elastic",
+        &["dimension=3", "grid.cells=16", "grid.cells_z=4"].map(String::from),
+    )
+    .unwrap();
+    check::<3>(&ann, 1, 30);
+}
