@@ -154,6 +154,16 @@ pub struct Grid<const D: usize> {
     tw: [f64; 2],
 }
 
+/// The two axes other than k in 3D, in increasing order.
+#[inline]
+fn other_axes(k: usize) -> (usize, usize) {
+    match k {
+        0 => (1, 2),
+        1 => (0, 2),
+        _ => (0, 1),
+    }
+}
+
 impl<const D: usize> Grid<D> {
     /// Nodes per cell, 2^D.
     pub const NODES: usize = 1 << D;
@@ -243,11 +253,7 @@ impl<const D: usize> Grid<D> {
                 }
             } else {
                 // the other axes o1 < o2; the four edges along k at (o1, o2) = (b1, b2)
-                let (o1, o2) = match k {
-                    0 => (1, 2),
-                    1 => (0, 2),
-                    _ => (0, 1),
-                };
+                let (o1, o2) = other_axes(k);
                 let (f1, f2) = (1 << o1, 1 << o2);
                 for i in 0..D {
                     let d00 = vel[e][i] - vel[0][i];
@@ -304,11 +310,7 @@ impl<const D: usize> Grid<D> {
                     fa[f + e][i] -= d1;
                 }
             } else {
-                let (o1, o2) = match k {
-                    0 => (1, 2),
-                    1 => (0, 2),
-                    _ => (0, 1),
-                };
+                let (o1, o2) = other_axes(k);
                 let (f1, f2) = (1 << o1, 1 << o2);
                 let [s2, d2] = self.tw;
                 for i in 0..D {

@@ -109,6 +109,28 @@ fn budget_is_left_out_when_not_wanted() {
     assert!(o.energy.is_none() && o.numerical_share_of_c().is_nan());
 }
 
+/// `f` on `preset` at `cells` cells after 30 steps from rest, in a pool of `threads`.
+fn after_30_steps(
+    preset: &str,
+    cells: usize,
+    threads: usize,
+    f: impl FnOnce(&mut eulerbush::Sim<2>) + Send,
+) {
+    let sc = Scene::load(preset, &[format!("grid.cells={cells}")]).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let mut sim = eulerbush::Sim::<2>::new(&sc).unwrap();
+        for _ in 0..30 {
+            let dt = sim.stable_dt();
+            sim.step_dt(dt).unwrap();
+        }
+        f(&mut sim);
+    });
+}
+
 /// The budget's measure after the shaft's move sums the traces its measure after the
 /// transport kept (`energy::elastic_keeping_traces`, `elastic_from_traces`): the bits of
 /// `energy::elastic` of the same B, also with fractions changed in between (the hydro
@@ -116,19 +138,8 @@ fn budget_is_left_out_when_not_wanted() {
 #[test]
 fn the_energy_from_kept_traces_has_the_bits_of_energy_elastic() {
     use eulerbush::step::energy;
-    use eulerbush::Sim;
     for (preset, cells, threads) in [("bush-model1", 128, 2), ("annulus-elastic", 48, 1)] {
-        let sc = Scene::load(preset, &[format!("grid.cells={cells}")]).unwrap();
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let mut sim = Sim::<2>::new(&sc).unwrap();
-            for _ in 0..30 {
-                let dt = sim.stable_dt();
-                sim.step_dt(dt).unwrap();
-            }
+        after_30_steps(preset, cells, threads, |sim| {
             let mut traces = vec![];
             let kept = energy::elastic_keeping_traces(
                 &sim.grid,
@@ -186,19 +197,8 @@ fn the_energy_from_kept_traces_has_the_bits_of_energy_elastic() {
 #[test]
 fn the_b_source_sums_the_energy_of_energy_elastic() {
     use eulerbush::step::{energy, momentum};
-    use eulerbush::Sim;
     for (preset, cells, threads) in [("bush-model1", 128, 2), ("annulus-elastic", 48, 1)] {
-        let sc = Scene::load(preset, &[format!("grid.cells={cells}")]).unwrap();
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
-            let mut sim = Sim::<2>::new(&sc).unwrap();
-            for _ in 0..30 {
-                let dt = sim.stable_dt();
-                sim.step_dt(dt).unwrap();
-            }
+        after_30_steps(preset, cells, threads, |sim| {
             assert!(sim.grid.ncells >= eulerbush::par::PAR_MIN || threads == 1);
             let dt = sim.stable_dt();
             let (bad, e) = momentum::update_b(

@@ -195,6 +195,19 @@ pub fn strain_rate_squared<const D: usize>(l: &[[f64; D]; D]) -> f64 {
     dd
 }
 
+/// The elastic (neo-Hookean) materials in order: each one's index, its shear modulus and
+/// the index of its B in `fields.b`.
+fn elastic_materials(mats: &[Material]) -> impl Iterator<Item = (usize, f64, usize)> + '_ {
+    mats.iter()
+        .enumerate()
+        .filter_map(|(m, mat)| match mat.law {
+            Law::NeoHookean { g, .. } => Some((m, g)),
+            _ => None,
+        })
+        .enumerate()
+        .map(|(bi, (m, g))| (m, g, bi))
+}
+
 /// Cell c's part of [`elastic`] for elastic material m (B of the cell `cell`), before the
 /// factor G w / 2: its energy weight times tr B - D at each Gauss point, summed; None
 /// where the material's fraction is not positive (and 0 where the cell's deformable part
@@ -269,14 +282,9 @@ pub fn elastic_keeping_traces<const D: usize>(
         traces.resize(nb * nc, 0.0);
     }
     let mut total = 0.0;
-    let mut bi = 0;
-    for (m, mat) in mats.iter().enumerate() {
-        let Law::NeoHookean { g, .. } = mat.law else {
-            continue;
-        };
+    for (m, g, bi) in elastic_materials(mats) {
         let b = &fields.b[bi];
         let tr = &mut traces[bi * nc..(bi + 1) * nc];
-        bi += 1;
         total += crate::par::update_item_blocks_and_sum(tr, 1, |first, block| {
             let mut s = 0.0;
             for (j, t) in block.iter_mut().enumerate() {
@@ -305,13 +313,8 @@ pub fn elastic_from_traces<const D: usize>(
     let w = grid.vol / ng as f64;
     assert_eq!(traces.len(), fields.b.len() * nc, "traces of every B kept");
     let mut total = 0.0;
-    let mut bi = 0;
-    for (m, mat) in mats.iter().enumerate() {
-        let Law::NeoHookean { g, .. } = mat.law else {
-            continue;
-        };
+    for (m, g, bi) in elastic_materials(mats) {
         let tr = &traces[bi * nc..(bi + 1) * nc];
-        bi += 1;
         total += crate::par::sum_ranges(nc, |r| {
             let mut s = 0.0;
             for c in r {
@@ -341,13 +344,8 @@ pub fn elastic<const D: usize>(
     let ndef = mats.len();
     let w = grid.vol / ng as f64;
     let mut total = 0.0;
-    let mut bi = 0;
-    for (m, mat) in mats.iter().enumerate() {
-        let Law::NeoHookean { g, .. } = mat.law else {
-            continue;
-        };
+    for (m, g, bi) in elastic_materials(mats) {
         let b = &fields.b[bi];
-        bi += 1;
         total += crate::par::sum_ranges(grid.ncells, |r| {
             let mut s = 0.0;
             for c in r {
