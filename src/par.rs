@@ -80,25 +80,7 @@ where
             .map(|(i, c)| f(i * CHUNK, c))
             .sum();
     }
-    fn tree<F: Fn(usize, &mut [f64]) -> f64 + Sync>(
-        first: usize,
-        out: &mut [f64],
-        block: usize,
-        f: &F,
-    ) -> f64 {
-        let blocks = out.len().div_ceil(block);
-        if blocks <= 1 {
-            return f(first * CHUNK, out);
-        }
-        let mid = blocks / 2;
-        let (a, b) = out.split_at_mut(mid * block);
-        let (x, y) = rayon::join(
-            || tree(first, a, block, f),
-            || tree(first + mid, b, block, f),
-        );
-        x + y
-    }
-    tree(0, out, block, &f)
+    tree_sum_mut(0, out, &mut [], block, &|i, x, _| f(i * CHUNK, x))
 }
 
 /// Runs `f(range)` over 0..n in blocks of [`CHUNK`], in parallel when n is large enough.
@@ -186,26 +168,26 @@ pub fn tree_add(parts: &[f64]) -> f64 {
     tree_add(a) + tree_add(b)
 }
 
-/// [`tree_sum`] over the chunks of [`CHUNK`] of two slices of one length (the first chunk
-/// numbered `first`), with `part(chunk_index, a_chunk, b_chunk)` free to write both.
-fn tree_sum_mut<P>(first: usize, a: &mut [f64], b: &mut [f64], part: &P) -> f64
+/// [`tree_sum`] over the chunks of `block` values of two slices of one length (the first
+/// chunk numbered `first`), with `part(chunk_index, a_chunk, b_chunk)` free to write both.
+fn tree_sum_mut<P>(first: usize, a: &mut [f64], b: &mut [f64], block: usize, part: &P) -> f64
 where
     P: Fn(usize, &mut [f64], &mut [f64]) -> f64 + Sync,
 {
-    let blocks = a.len().div_ceil(CHUNK);
+    let blocks = a.len().div_ceil(block);
     if blocks <= 1 {
         return part(first, a, b);
     }
     let mid = blocks / 2;
-    let (a0, a1) = a.split_at_mut(mid * CHUNK);
+    let (a0, a1) = a.split_at_mut(mid * block);
     let (b0, b1) = if b.is_empty() {
         (&mut [][..], &mut [][..])
     } else {
-        b.split_at_mut(mid * CHUNK)
+        b.split_at_mut(mid * block)
     };
     let (x, y) = rayon::join(
-        || tree_sum_mut(first, a0, b0, part),
-        || tree_sum_mut(first + mid, a1, b1, part),
+        || tree_sum_mut(first, a0, b0, block, part),
+        || tree_sum_mut(first + mid, a1, b1, block, part),
     );
     x + y
 }
@@ -247,7 +229,7 @@ where
             .map(|(i, (x, y))| f(i, x, y))
             .sum();
     }
-    tree_sum_mut(0, a, b, &f)
+    tree_sum_mut(0, a, b, CHUNK, &f)
 }
 
 /// [`update_and_sum`] over one slice: `f(chunk_index, a_chunk)`.
@@ -258,7 +240,7 @@ where
     if a.len() < PAR_MIN {
         return a.chunks_mut(CHUNK).enumerate().map(|(i, x)| f(i, x)).sum();
     }
-    tree_sum_mut(0, a, &mut [], &|i, x, _| f(i, x))
+    tree_sum_mut(0, a, &mut [], CHUNK, &|i, x, _| f(i, x))
 }
 
 /// Runs `f(chunk_index, a_chunk)` over `a` in chunks of [`CHUNK`], in parallel when it is

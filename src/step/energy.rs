@@ -197,7 +197,7 @@ pub fn strain_rate_squared<const D: usize>(l: &[[f64; D]; D]) -> f64 {
 
 /// The elastic (neo-Hookean) materials in order: each one's index, its shear modulus and
 /// the index of its B in `fields.b`.
-fn elastic_materials(mats: &[Material]) -> impl Iterator<Item = (usize, f64, usize)> + '_ {
+pub fn elastic_materials(mats: &[Material]) -> impl Iterator<Item = (usize, f64, usize)> + '_ {
     mats.iter()
         .enumerate()
         .filter_map(|(m, mat)| match mat.law {

@@ -877,16 +877,10 @@ pub fn update_b<const D: usize>(
     let ng = Grid::<D>::GPS;
     let nsym = Grid::<D>::SYM;
     let ndef = mats.len();
-    let mut nb = 0;
     // a Gauss point's weight, for the energy
     let w_gp = grid.vol / ng as f64;
     let mut total = 0.0;
-    for (m, mat) in mats.iter().enumerate() {
-        let Law::NeoHookean { g: gm, .. } = mat.law else {
-            continue;
-        };
-        let bi = nb;
-        nb += 1;
+    for (m, gm, bi) in crate::step::energy::elastic_materials(mats) {
         let mut b_all = std::mem::take(&mut fields.b[bi]);
         let fr: &Fields<D> = fields;
         let cell_update = |c: usize, bc: &mut [f64]| {
