@@ -1029,44 +1029,22 @@ impl<const D: usize> Sim<D> {
         }
         let t_d = Instant::now();
 
-        // 3. B source with the new velocity (with a reference map, B follows from the
-        //    map once the shaft has moved, and the budget books the elastic forces' work
-        //    on the velocity as the physical change of elastic energy)
-        let mut bad_det = 0;
-        // a map beside a fluid sets B from the map only in the cells whose nodes are all
-        // the rubber's own, and B is carried as without a map in the others (`hybrid`)
-        let hybrid = self.fields.map_u.is_some() && !self.fields.phi.is_empty();
-        let mapped = self.fields.map_u.is_some() && !hybrid;
-        let mut power0 = 0.0;
-        // (the elastic energy after the B source, summed by it where it runs)
-        let mut e_source = None;
-        if !mapped {
-            let (bad, e) = momentum::update_b(
-                &self.grid,
-                &self.mats,
-                self.rule,
-                &mut self.fields,
-                dt,
-                &self.edges,
-                on,
-            );
-            bad_det = bad;
-            e_source = on.then_some(e);
-        }
+        // 3. B source with the new velocity (with a reference map B is carried as
+        //    without one, and after the shaft's move the map sets B in the cells that
+        //    hold enough rubber; beside a fluid, only in those whose nodes are all the
+        //    rubber's own)
+        let mapped = self.fields.map_u.is_some();
+        let (mut bad_det, e_source) = momentum::update_b(
+            &self.grid,
+            &self.mats,
+            self.rule,
+            &mut self.fields,
+            dt,
+            &self.edges,
+            on,
+        );
         if on {
-            ee[1] = if mapped {
-                power0 = energy::elastic_power(
-                    &self.grid,
-                    &self.mats,
-                    rule,
-                    &self.fields,
-                    &self.fields.v,
-                    &self.edges,
-                );
-                ee[0]
-            } else {
-                e_source.expect("the B source's energy")
-            };
+            ee[1] = e_source;
         }
         let t_e = Instant::now();
 
@@ -1077,18 +1055,16 @@ impl<const D: usize> Sim<D> {
         // the transport's last sweep keeps the traces of B that the budget sums
         self.iwork.keep_traces = on;
         let mut traces_kept = false;
-        if mapped {
-            trep.max_courant = self.advect_reference_map(dt, t1, scheme);
-        } else if self.needs_transport() {
+        if self.needs_transport() {
             let (rep, bad) = self.transport_materials(dt, k0.x, scheme);
             // (a B whose det was not positive was changed after the sweep)
             traces_kept = on && rep.det_failed == 0;
             trep = rep;
             bad_det += bad;
-            if hybrid {
-                let courant = self.advect_reference_map(dt, t1, scheme);
-                trep.max_courant = trep.max_courant.max(courant);
-            }
+        }
+        if mapped {
+            let courant = self.advect_reference_map(dt, t1, scheme);
+            trep.max_courant = trep.max_courant.max(courant);
         }
         self.stats.b_det_nonpositive += bad_det;
         if bad_det > 0 {
@@ -1102,7 +1078,7 @@ impl<const D: usize> Sim<D> {
                 ),
             });
         }
-        if on && !mapped {
+        if on {
             ee[2] = if traces_kept {
                 energy::elastic_from_traces(
                     &self.grid,
@@ -1155,39 +1131,35 @@ impl<const D: usize> Sim<D> {
         }
         let mut t_map = 0.0;
         if mapped {
-            // B of t1 from the map, with the fractions of t1. The budget books what it
-            // changes beyond the elastic forces' work as the map's transport: the shaft's
-            // move and the map are one update here, so the rigid phase keeps only the
-            // kinetic energy of the move
+            // B of t1 from the map in the cells that hold enough rubber (beside a fluid:
+            // the rubber's own cells), with the fractions of t1; the budget books what that
+            // changes as transport
             let t_s = Instant::now();
-            self.stats.map_folds +=
-                reference_map::set_b(&self.grid, &self.mats, &mut self.fields, None);
-            if on {
-                // the work on the projected velocity (kept in vtmp by the velocity's
-                // transport), with the stresses of t0 and t1 averaged
-                let power1 = energy::elastic_power(
-                    &self.grid,
-                    &self.mats,
-                    rule,
-                    &self.fields,
-                    &self.work.vtmp,
-                    &self.edges,
-                );
-                ee[1] = ee[0] + 0.5 * dt * (power0 + power1);
-                ee[2] = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
-            }
-            t_map = t_s.elapsed().as_secs_f64();
-        }
-        if hybrid {
-            // B of t1 from the map in the rubber's own cells, with the fractions of t1; the
-            // budget books what that changes as transport
-            let t_s = Instant::now();
-            let before = on.then(|| energy::elastic(&self.grid, &self.mats, rule, &self.fields));
+            let before = on.then(|| {
+                if traces_kept {
+                    // B is the transport's, whose traces ee[2] kept: only the fractions moved
+                    energy::elastic_from_traces(
+                        &self.grid,
+                        &self.mats,
+                        rule,
+                        &self.fields,
+                        &self.iwork.traces,
+                    )
+                } else {
+                    energy::elastic(&self.grid, &self.mats, rule, &self.fields)
+                }
+            });
             // the roles the map was advected and continued with (a node fitted then is not
             // read now, whatever the shaft's move did to its cells; each cell's own purity
             // is tested with the fractions of t1)
-            let roles = &self.work.map_roles[..];
-            let folds = reference_map::set_b(&self.grid, &self.mats, &mut self.fields, Some(roles));
+            let roles = (!self.fields.phi.is_empty()).then_some(&self.work.map_roles[..]);
+            let folds = reference_map::set_b(
+                &self.grid,
+                &self.mats,
+                &mut self.fields,
+                roles,
+                solver.map_min_fraction,
+            );
             self.stats.map_folds += folds;
             if let Some(before) = before {
                 let after = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
@@ -1199,11 +1171,8 @@ impl<const D: usize> Sim<D> {
         self.refresh_cut_cell_dt();
         if on {
             ek[3] = self.kinetic_energy();
-            // (with a map, B and the fractions are those ee[2] was measured with; beside a
-            // fluid, ee[3] was measured after B from the map, above)
-            if mapped {
-                ee[3] = ee[2];
-            } else if !hybrid {
+            // (with a map, ee[3] was measured after B from the map, above)
+            if !mapped {
                 // B is the transport's, whose traces ee[2] kept: only the fractions moved
                 ee[3] = energy::elastic_from_traces(
                     &self.grid,

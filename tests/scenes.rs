@@ -154,6 +154,21 @@ fn bad_input_is_refused_with_the_key() {
         &["run", "annulus-elastic", "--set", "solver.node_snap=-0.1"],
         &["solver.node_snap", "0 <= snap <= 0.5", "-0.1"],
     );
+    for f in ["-0.1", "1.5"] {
+        refused(
+            &[
+                "run",
+                "annulus-elastic",
+                "--set",
+                &format!("solver.map_min_fraction={f}"),
+            ],
+            &[
+                "solver.map_min_fraction",
+                "0 <= fraction <= 1",
+                &format!("got {f}"),
+            ],
+        );
+    }
     for g in ["0", "9"] {
         refused(
             &[

@@ -469,6 +469,10 @@ fn default_snap() -> f64 {
     0.01
 }
 
+fn default_map_min_fraction() -> f64 {
+    0.5
+}
+
 /// How the viscous stress is integrated in time.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -538,6 +542,11 @@ pub struct SolverSpec {
     /// What carries the rubber's strain: B itself (the paper's) or a reference map.
     #[serde(default)]
     pub strain: Strain,
+    /// With the reference map: the least rubber fraction of a cell that takes B from the
+    /// map; cells a rigid body cuts down to less keep the B that B's transport carries
+    /// (0 to 1).
+    #[serde(default = "default_map_min_fraction")]
+    pub map_min_fraction: f64,
     /// Time integration of the viscous stress.
     #[serde(default)]
     pub viscous: ViscousIntegration,
@@ -605,6 +614,7 @@ impl Default for SolverSpec {
             scheme: Scheme::Quickest,
             velocity_scheme: VelocityScheme::Upwind,
             strain: Strain::B,
+            map_min_fraction: default_map_min_fraction(),
             viscous: ViscousIntegration::Auto,
             viscous_passes: default_viscous_passes(),
             viscous_pass_tolerance: default_viscous_pass_tolerance(),

@@ -411,6 +411,17 @@ pub fn validate(source: &str, s: &Scene) -> Result<()> {
             format!("expected 0 < fraction <= 1, got {f}"),
         ));
     }
+    let mf = s.solver.map_min_fraction;
+    if !(0.0..=1.0).contains(&mf) {
+        return Err(Error::scene(
+            source,
+            "solver.map_min_fraction",
+            format!(
+                "expected 0 <= fraction <= 1 (the least rubber fraction of a cell that takes \
+                 B from the reference map), got {mf}"
+            ),
+        ));
+    }
     let snap = s.solver.node_snap;
     if !(0.0..=0.5).contains(&snap) {
         return Err(Error::scene(

@@ -455,10 +455,11 @@ fn cell_at<const D: usize>(
 }
 
 /// B of the elastic material (the scene's only elastic one) at every Gauss point of the
-/// cells that hold it, from the reference map. Without a fluid (`roles` None) every other
-/// cell takes B = I. Beside a fluid (`roles` from [`node_roles`]) only the cells whose free
-/// nodes are all the material's own take B from the map; the others keep the B their
-/// transport gave them. Returns the number of Gauss points where grad xi has no positive
+/// cells that hold at least `min_fraction` of it, from the reference map; the others (the
+/// cells a rigid body cuts down to less rubber than that, and those without the rubber)
+/// keep the B their transport gave them. Beside a fluid (`roles` from [`node_roles`]) a
+/// cell also needs to be the material's (at [`PURE`]) with its free nodes all the
+/// material's own. Returns the number of Gauss points where grad xi has no positive
 /// determinant (a fold of the map, which no deformation makes): their B is left as it
 /// was, and the caller counts them.
 pub fn set_b<const D: usize>(
@@ -466,6 +467,7 @@ pub fn set_b<const D: usize>(
     mats: &[Material],
     fields: &mut Fields<D>,
     roles: Option<&[Role]>,
+    min_fraction: f64,
 ) -> u64 {
     let folds = std::sync::atomic::AtomicU64::new(0);
     let (ng, nsym, ndef) = (Grid::<D>::GPS, Grid::<D>::SYM, mats.len());
@@ -483,27 +485,25 @@ pub fn set_b<const D: usize>(
         for (ci, bc) in block.chunks_mut(ng * nsym).enumerate() {
             let c = first + ci;
             // a cell without the rubber (round-off traces of it count as none, as in the
-            // transport of B) has no strain: B = I, so that the trace's full stress weight
-            // under the concentrated rule carries no stress from the extension inside a body
+            // transport of B), or with less of it than min_fraction where a rigid body
+            // cuts it, keeps the transport's B: there the extension across the surface
+            // sets most of the cell's gradient, and its secant slope is too soft
             let nodes = grid.cell_nodes(grid.cell_ijk(c));
+            let f = momentum::fractions(fr, ndef, c);
+            if f.def[m] <= crate::step::interface::EMPTY || f.def[m] < min_fraction {
+                continue;
+            }
             if let Some(r) = roles {
                 // beside a fluid: only a cell that is itself the material's (at PURE) and
                 // whose free nodes are all its own (rigid nodes carry the extension
                 // across the surface); the others keep the B their transport gave them
-                let f = momentum::fractions(fr, ndef, c);
-                let pure = f.def[m] > crate::step::interface::EMPTY
-                    && f.def[m] >= PURE * (f.def[0] + f.def[1]);
+                let pure = f.def[m] >= PURE * (f.def[0] + f.def[1]);
                 let own = nodes[..Grid::<D>::NODES]
                     .iter()
                     .all(|&a| matches!(r[a], Role::Own | Role::Rigid));
                 if !(pure && own) {
                     continue;
                 }
-            } else if momentum::fractions(fr, ndef, c).def[m] <= crate::step::interface::EMPTY {
-                for blk in bc.chunks_mut(nsym) {
-                    crate::material::set_identity::<D>(blk);
-                }
-                continue;
             }
             let uv = grid.cell_velocities(u, &nodes);
             let grads = grid.gp_gradients(&uv);
