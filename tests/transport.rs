@@ -291,12 +291,13 @@ fn reference_map_in_a_3d_slab() {
 }
 
 /// The reference map beside a fluid: the rubber pocket (48 cells, 5 mm, 200 Hz, 3 periods,
-/// fit over the last two). B is carried as with "b" in a band along the rubber-fluid
-/// interface and set from the map in the cells that are all rubber around. Its fluid is
-/// nearly inviscid (viscous C about 0.2 N s/m), so C is almost all numerical. The numerical
-/// part of C (the shaft's work as C less the viscous dissipation over the window) is
-/// below half of B's: measured 1150 against 3897 N s/m. K is within 3 % of B's (measured
-/// -1.8 %). The map never folds, the rigid surfaces' extension never falls back, and the
+/// fit over the last two). B is carried as with "b" and kept in a band along the
+/// rubber-fluid interface (and in the cells the shaft cuts down to under half rubber); the
+/// map sets it in the cells that are all rubber around. Its fluid is nearly inviscid
+/// (viscous C about 0.2 N s/m), so C is almost all numerical. The numerical part of C (the
+/// shaft's work as C less the viscous dissipation over the window) is below 0.6 of B's:
+/// measured 1795 against 3897 N s/m (with the map also in the thin cut cells, 1150). K is
+/// within 3 % of B's (measured -1.3 %). The map never folds, the rigid surfaces' extension never falls back, and the
 /// fluid keeps its volume to round-off. With the map advected and read in the mixed cells
 /// instead, they folded within 1.4 ms. With the fluid-side fits reading both sides of a
 /// thin fluid layer, the hydro bush folded where its track closed.
@@ -317,12 +318,12 @@ fn reference_map_beside_a_fluid() {
     let numerical = |o: &eulerbush::Outputs| o.energy.unwrap().window.numerical_damping();
     let (cm, cb) = (numerical(&m), numerical(&b));
     eprintln!("numerical C: map {cm}, B {cb}; stats {:?}", m.stats);
-    assert!(cm > 0.0 && cm < 0.5 * cb, "numerical C: map {cm}, B {cb}");
+    assert!(cm > 0.0 && cm < 0.6 * cb, "numerical C: map {cm}, B {cb}");
     let k = m.fit.unwrap().k / b.fit.unwrap().k - 1.0;
     assert!(k.abs() < 0.03, "K map / K B - 1 = {k}");
     assert_eq!(m.stats.map_folds, 0);
     assert_eq!(m.stats.map_extension_fallbacks, 0);
-    // nodes beside the fluid with no rubber node of their own within two: measured 1084
+    // nodes beside the fluid with no rubber node of their own within two: measured 1225
     // node-steps in 10063 steps, where the shaft at full stroke squeezes the rubber between
     // it and the pocket to three cells
     assert!(

@@ -407,9 +407,10 @@ pub enum Strain {
     /// (`solver.scheme`'s order: upwind, or the third-order nodal update for tvd and
     /// quickest), the body's own map deep in the rigid bodies and the rubber's extended
     /// across their surfaces near them (`step::reference_map`), and B = F F^T with F =
-    /// (grad xi)^-1 at each Gauss point, det 1. Scenes with exactly one neo-hookean
-    /// material, bonded, beside any fluids (B is then carried as with `B` in a band along
-    /// the interfaces and set from the map elsewhere), with no moving walls and the
+    /// (grad xi)^-1 at each Gauss point, det 1, in the cells holding at least
+    /// `map_min_fraction` of rubber; B is also carried as with `B`, and the other cells keep
+    /// it. Scenes with exactly one neo-hookean material, bonded, beside any fluids (B is
+    /// then also kept in a band along the interfaces), with no moving walls and the
     /// concentrated rule.
     ReferenceMap,
 }

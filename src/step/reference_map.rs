@@ -1,6 +1,6 @@
-//! The reference map (`solver.strain = "reference-map"`): instead of carrying B, the
-//! step carries the nodal field xi(x, t), the position each point's material had at the
-//! start, and derives B from it.
+//! The reference map (`solver.strain = "reference-map"`): besides B, the step carries the
+//! nodal field xi(x, t), the position each point's material had at the start, and derives
+//! B from it wherever a cell holds enough rubber.
 //!
 //! xi obeys d xi / dt + v . grad xi = 0 and is advected on the node lattice with the
 //! step's projected velocity, by the update the velocity's transport uses (see
@@ -19,12 +19,19 @@
 //! is nearly linear in x (exactly so where the material is undeformed or translated,
 //! which every scheme here carries exactly), and mixing it is linear.
 //!
-//! Beside a fluid the map and B's transport share the work. The nodes of the mixed cells
-//! carry one velocity for rubber and fluid, whose tangential slip past each other a cell
-//! cannot hold, so a map advected there takes up the fluid's motion as strain (the fluid
-//! pocket's mixed cells folded within 1.4 ms so). B is carried as without a map, by the
-//! rubber's own volume flux; then every cell whose free nodes are all the rubber's own
-//! (every cell around them is rubber, [`node_roles`]) takes B from the map. The map is
+//! The map and B's transport share the work. B is carried as without a map, by the
+//! rubber's own volume flux, and after the shaft's move the map sets B in the cells that
+//! hold at least `solver.map_min_fraction` of rubber ([`set_b`]). The cells a rigid body
+//! cuts down to less keep the carried B: most of their nodes are the body's, whose map is
+//! the extension across the surface described below, and its secant slope is too soft
+//! there (with the map in every cell the elastic annulus's K at 0.1 mm and 32 cells was
+//! 4.5 % low; with those cells on B, 0.4 %).
+//!
+//! Beside a fluid the nodes of the mixed cells carry one velocity for rubber and fluid,
+//! whose tangential slip past each other a cell cannot hold, so a map advected there takes
+//! up the fluid's motion as strain (the fluid pocket's mixed cells folded within 1.4 ms
+//! so). There a cell takes B from the map only where its free nodes are also all the
+//! rubber's own (every cell around them is rubber, [`node_roles`]). The map is
 //! continued into the fluid next to the rubber ([`fill_fluid`]) for the upwind stencils of
 //! the rubber's nodes. So B's transport, with its numerical loss, is left to a band about
 //! two cells wide along each rubber-fluid interface, where it is fed with the map's B.
