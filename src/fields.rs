@@ -32,7 +32,7 @@ pub struct Fields<const D: usize> {
     pub phi_housing: Option<Vec<f64>>,
     /// The reference map's displacement u = x - xi (xi the nodal position each point's
     /// material started from; one array per axis), only with `solver.strain =
-    /// "reference-map"`; B then follows from it.
+    /// "reference-map"`; B then follows from it in the cells holding enough rubber.
     pub map_u: Option<[Vec<f64>; D]>,
 }
 

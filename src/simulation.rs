@@ -86,7 +86,7 @@ pub struct RunStats {
     /// Cell sweeps where B could not be updated positive definite and was kept.
     pub b_kept: u64,
     /// Gauss points where the reference map's gradient had no positive determinant (a
-    /// fold), so B was kept from the step before.
+    /// fold), so they kept the carried B of the step.
     pub map_folds: u64,
     /// Rigid nodes near a surface where the reference map could not be extended across it
     /// (no rubber 2 to 4 cells out along the normal) and took the body's own map.
@@ -1135,19 +1135,16 @@ impl<const D: usize> Sim<D> {
             // the rubber's own cells), with the fractions of t1; the budget books what that
             // changes as transport
             let t_s = Instant::now();
+            // B is the transport's, whose traces ee[2] kept or took anew: only the
+            // fractions moved since
             let before = on.then(|| {
-                if traces_kept {
-                    // B is the transport's, whose traces ee[2] kept: only the fractions moved
-                    energy::elastic_from_traces(
-                        &self.grid,
-                        &self.mats,
-                        rule,
-                        &self.fields,
-                        &self.iwork.traces,
-                    )
-                } else {
-                    energy::elastic(&self.grid, &self.mats, rule, &self.fields)
-                }
+                energy::elastic_from_traces(
+                    &self.grid,
+                    &self.mats,
+                    rule,
+                    &self.fields,
+                    &self.iwork.traces,
+                )
             });
             // the roles the map was advected and continued with (a node fitted then is not
             // read now, whatever the shaft's move did to its cells; each cell's own purity

@@ -175,9 +175,10 @@ fn cavity_disc_orbit_and_area() {
 /// The bonded elastic annulus at the paper's 5 mm, 200 Hz, at the 64 cells: K
 /// within 3 % of the Lagrangian large-deformation reference 4.2207e9 N/m per m
 /// (REFERENCE.md section 6) with every scheme, and the numerical loss factor w C / K
-/// (exactly 0): the default third-order quickest below 0.022 (measured 0.0166) and below
-/// tvd's (measured 0.0251; the target of 0.01 is not reached). The code before
-/// per-material transport gave K -15 % and 0.096 here. The same grid at 0.1 mm: K within
+/// (exactly 0): the default third-order quickest below 0.022 (measured 0.0175 with the
+/// consistent projection, 0.0166 with the compact one) and below tvd's (0.0251 when
+/// measured with the compact one; the target of 0.01 is not reached with B). The
+/// code before per-material transport gave K -15 % and 0.096 here. The same grid at 0.1 mm: K within
 /// 1 % of the exact 4.2070e9 (measured +0.13 %). And tvd beats the paper's upwind at 32
 /// cells (0.082 against 0.175).
 #[test]
@@ -256,6 +257,27 @@ fn reference_map_keeps_the_elastic_energy() {
         let ks = small.fit.unwrap().k / 4.2070e9 - 1.0;
         assert!(ks.abs() < 0.01, "0.1 mm, {n} cells: K {ks}");
     }
+    // with the map's B in the thin cut cells too (measured -4.5 %)
+    let sc = Scene::load(
+        "annulus-elastic",
+        &[
+            "grid.cells=32".to_string(),
+            "drive.amplitude=1e-4".to_string(),
+            "drive.periods=3".to_string(),
+            "solver.strain=\"reference-map\"".to_string(),
+            "solver.map_min_fraction=0".to_string(),
+        ],
+    )
+    .unwrap();
+    let all = eulerbush::Simulation::new(&sc)
+        .unwrap()
+        .run(&mut |_, _| {})
+        .unwrap();
+    let ka = all.fit.unwrap().k / 4.2070e9 - 1.0;
+    assert!(
+        ka < -0.03,
+        "0.1 mm, 32 cells, the map in every cell: K {ka}"
+    );
     let (m48, b48) = (run(48, 5e-3, true), run(48, 5e-3, false));
     assert_eq!(m48.stats.map_folds, 0);
     assert!(
@@ -295,10 +317,10 @@ fn reference_map_in_a_3d_slab() {
 /// rubber-fluid interface (and in the cells the shaft cuts down to under half rubber); the
 /// map sets it in the cells that are all rubber around. Its fluid is nearly inviscid
 /// (viscous C about 0.2 N s/m), so C is almost all numerical. The numerical part of C (the
-/// shaft's work as C less the viscous dissipation over the window) is below 0.6 of B's:
+/// shaft's work as C less the viscous dissipation over the window) is below 0.55 of B's:
 /// measured 1795 against 3897 N s/m (with the map also in the thin cut cells, 1150). K is
-/// within 3 % of B's (measured -1.3 %). The map never folds, the rigid surfaces' extension never falls back, and the
-/// fluid keeps its volume to round-off. With the map advected and read in the mixed cells
+/// within 3 % of B's (measured -1.3 %). The map never folds, the rigid surfaces' extension
+/// never falls back, and the fluid keeps its volume to round-off. With the map advected and read in the mixed cells
 /// instead, they folded within 1.4 ms. With the fluid-side fits reading both sides of a
 /// thin fluid layer, the hydro bush folded where its track closed.
 #[test]
@@ -318,7 +340,7 @@ fn reference_map_beside_a_fluid() {
     let numerical = |o: &eulerbush::Outputs| o.energy.unwrap().window.numerical_damping();
     let (cm, cb) = (numerical(&m), numerical(&b));
     eprintln!("numerical C: map {cm}, B {cb}; stats {:?}", m.stats);
-    assert!(cm > 0.0 && cm < 0.6 * cb, "numerical C: map {cm}, B {cb}");
+    assert!(cm > 0.0 && cm < 0.55 * cb, "numerical C: map {cm}, B {cb}");
     let k = m.fit.unwrap().k / b.fit.unwrap().k - 1.0;
     assert!(k.abs() < 0.03, "K map / K B - 1 = {k}");
     assert_eq!(m.stats.map_folds, 0);

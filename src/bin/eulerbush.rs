@@ -252,7 +252,7 @@ fn command(cmd: Cmd) -> Result<(), Error> {
             }
             if o.stats.map_folds > 0 {
                 eprintln!(
-                    "warning: the reference map folded at {} Gauss points (grad xi without a positive determinant; their B was kept from the step before, reference_map_folds in summary.json): the grid is too coarse for the strain at the rigid surfaces; refine it or take solver.strain = \"b\"",
+                    "warning: the reference map folded at {} Gauss points (grad xi without a positive determinant; they kept the carried B of the step, reference_map_folds in summary.json): the grid is too coarse for the strain at the rigid surfaces; refine it or take solver.strain = \"b\"",
                     o.stats.map_folds
                 );
             }

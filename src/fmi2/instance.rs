@@ -980,7 +980,7 @@ impl Instance {
                 Status::Warning,
                 "logStatusWarning",
                 format!(
-                    "fmi2DoStep from t = {t0} with h = {h}: the reference map folded or could not be extended across a rigid surface at {defects} places (B kept from the step before at a fold, the body's own map at an extension's fallback; the grid is too coarse for the strain at the rigid surfaces)"
+                    "fmi2DoStep from t = {t0} with h = {h}: the reference map folded or could not be extended across a rigid surface at {defects} places (the carried B kept at a fold, the body's own map at an extension's fallback; the grid is too coarse for the strain at the rigid surfaces)"
                 ),
             );
         }

@@ -374,8 +374,9 @@ pub enum Scheme {
     /// among the deformable ones (an interface with the fluid) takes the bounded tvd value,
     /// since the unlimited one piles large B into the interface's round-off traces of
     /// rubber (bush-model1, 48 cells: a largest trace of B over 1e3). The elastic annulus
-    /// at 5 mm and 64 cells: loss factor 0.0165 against tvd's 0.025, K +0.5 % against
-    /// -0.4 % of the Lagrangian reference.
+    /// at 5 mm and 64 cells, with the compact projection: loss factor 0.0165 against tvd's
+    /// 0.025, K +0.5 % against -0.4 % of the Lagrangian reference (with the consistent
+    /// projection, the 2D default, 0.0175 and +0.8 %).
     #[default]
     Quickest,
 }
