@@ -223,7 +223,7 @@ impl<const D: usize> Grid<D> {
         }
     }
 
-    /// The velocity gradient L[i][k] = d v_i / d x_k at every Gauss point of a cell whose
+    /// The velocity gradient `L[i][k]` = d v_i / d x_k at every Gauss point of a cell whose
     /// nodes have the velocities `vel` (the cell's nodes in [`Grid::cell_nodes`] order):
     /// the same as `sum_a vel[a][i] dn_gp[g][a][k]`, by sum factorisation. The Q1
     /// derivative along k is the difference across each edge along k, interpolated

@@ -235,7 +235,7 @@ impl SweepReport {
 
 /// Runs a sweep: every (scene, frequency) as one run, `jobs` of them side by side. Each
 /// run writes `f<FREQ>/history.csv`, `summary.json` and (with pictures) `flow.png` under
-/// its scene's directory (OUT with one scene, OUT/<scene name> with several); each scene
+/// its scene's directory (OUT with one scene, `OUT/<scene name>` with several); each scene
 /// gets `kc.csv` and `loops.png` and `kc.png`; with several scenes OUT/kc.png compares
 /// them. Every scene is loaded and checked before anything runs. A run that fails is a
 /// row with status `error`, and the others go on.

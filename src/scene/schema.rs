@@ -126,9 +126,9 @@ pub struct GridSpec {
     /// Cells across the slab thickness when a 2D cross-section runs with `dimension = 3`.
     #[serde(default = "default_cells_z")]
     pub cells_z: u32,
-    /// Lower corner of the domain (m), x y [z].
+    /// Lower corner of the domain (m), x y (z).
     pub min: Vec<f64>,
-    /// Upper corner of the domain (m), x y [z].
+    /// Upper corner of the domain (m), x y (z).
     pub max: Vec<f64>,
 }
 

@@ -55,7 +55,7 @@ pub struct RigidDensities {
 /// Stress weights of the deformable materials in a cell: Voigt (phi_m) or concentrated
 /// (phi_m / phi_def / max(phi_def, floor)), see [`crate::scene::schema::CutCell`]. With
 /// the concentrated rule a cell whose deformable fraction is at most
-/// [`EMPTY`](crate::step::interface::EMPTY) holds no material: its weights are 0, not the
+/// [`EMPTY`] holds no material: its weights are 0, not the
 /// floor's. (A cell the shaft has swept over keeps about 1e-14 of rubber and the B it had;
 /// weighted by the floor, that B stood for a quarter of the cell: about 10 J of elastic
 /// energy in the shaft at the end of bush-model1 at 64 cells, against 25 J in the rubber.)

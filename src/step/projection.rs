@@ -1257,7 +1257,7 @@ impl<const D: usize> Poisson<D> {
     /// only the preconditioner), and from the best combination of the `guesses` (at most
     /// [`MAX_GUESSES`]; none: from zero). The start is the Galerkin one: the combination
     /// x0 = sum c_k w_k whose error has the least A-norm, (W^T A W) c = W^T b, solved by
-    /// a Cholesky factorisation that leaves out a guess adding less than [`GUESS_DROP`]
+    /// a Cholesky factorisation that leaves out a guess adding less than `GUESS_DROP`
     /// of its own A-norm squared (zero guesses, repeats). It costs one product A w_k a
     /// guess; one guess alone is its optimal multiple. The tolerance stays relative to
     /// `||b||`, so a good start saves iterations without loosening the solve. A guess's

@@ -20,7 +20,7 @@ pub enum Motion {
         dir: [f64; 2],
     },
     /// Driven from outside (an FMU input): a cubic per axis in tau = t - t0, valid over
-    /// the current communication step, x_k(t) = sum_i c[k][i] tau^i.
+    /// the current communication step, `x_k(t) = sum_i c[k][i] tau^i`.
     Polynomial {
         /// Start of the interval (s).
         t0: f64,
