@@ -289,7 +289,7 @@ fn reference_map_keeps_the_elastic_energy() {
 }
 
 /// The reference map in a 3D slab, periodic in z (2 cells thick): K within 1 % of the 2D
-/// run's (measured -0.42 %; the slab with B is within 0.5 %) and no fold. The map is kept
+/// run's (measured -0.33 %; the slab with B is within 0.5 %) and no fold. The map is kept
 /// as its displacement u = x - xi: with xi itself the periodic seam saw a jump of the box
 /// in xi_z, and every Gauss point of the seam's layer folded.
 #[test]
