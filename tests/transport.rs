@@ -318,7 +318,7 @@ fn reference_map_in_a_3d_slab() {
 /// map sets it in the cells that are all rubber around. Its fluid is nearly inviscid
 /// (viscous C about 0.2 N s/m), so C is almost all numerical. The numerical part of C (the
 /// shaft's work as C less the viscous dissipation over the window) is below 0.55 of B's:
-/// measured 1795 against 3897 N s/m (with the map also in the thin cut cells, 1150). K is
+/// measured 1795 against 3925 N s/m (with the map also in the thin cut cells, 1150). K is
 /// within 3 % of B's (measured -1.3 %). The map never folds, the rigid surfaces' extension
 /// never falls back, and the fluid keeps its volume to round-off. With the map advected and read in the mixed cells
 /// instead, they folded within 1.4 ms. With the fluid-side fits reading both sides of a
