@@ -1129,23 +1129,23 @@ impl<const D: usize> Sim<D> {
                 &mut self.iwork.cour,
             );
         }
+        // the elastic energy after the shaft's move: B is the transport's, whose traces
+        // ee[2] kept or took anew, and only the fractions moved since
+        let e_moved = on.then(|| {
+            energy::elastic_from_traces(
+                &self.grid,
+                &self.mats,
+                rule,
+                &self.fields,
+                &self.iwork.traces,
+            )
+        });
         let mut t_map = 0.0;
         if mapped {
             // B of t1 from the map in the cells that hold enough rubber (beside a fluid:
             // the rubber's own cells), with the fractions of t1; the budget books what that
             // changes as transport
             let t_s = Instant::now();
-            // B is the transport's, whose traces ee[2] kept or took anew: only the
-            // fractions moved since
-            let before = on.then(|| {
-                energy::elastic_from_traces(
-                    &self.grid,
-                    &self.mats,
-                    rule,
-                    &self.fields,
-                    &self.iwork.traces,
-                )
-            });
             // the roles the map was advected and continued with (a node fitted then is not
             // read now, whatever the shaft's move did to its cells; each cell's own purity
             // is tested with the fractions of t1)
@@ -1158,7 +1158,7 @@ impl<const D: usize> Sim<D> {
                 solver.map_min_fraction,
             );
             self.stats.map_folds += folds;
-            if let Some(before) = before {
+            if let Some(before) = e_moved {
                 let after = energy::elastic(&self.grid, &self.mats, rule, &self.fields);
                 ee[2] += after - before;
                 ee[3] = after;
@@ -1170,14 +1170,7 @@ impl<const D: usize> Sim<D> {
             ek[3] = self.kinetic_energy();
             // (with a map, ee[3] was measured after B from the map, above)
             if !mapped {
-                // B is the transport's, whose traces ee[2] kept: only the fractions moved
-                ee[3] = energy::elastic_from_traces(
-                    &self.grid,
-                    &self.mats,
-                    rule,
-                    &self.fields,
-                    &self.iwork.traces,
-                );
+                ee[3] = e_moved.expect("measured where the budget runs");
             }
             // the shaft's displacement over the step, by the velocity at t0 where the
             // reaction force is, as the fit pairs them (the left-point x1 - x0 would add
